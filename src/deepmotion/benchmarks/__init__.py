@@ -1,0 +1,1 @@
+"""Speed measurements behind ``deepmotion bench``: medians of repeated runs, never assertions."""

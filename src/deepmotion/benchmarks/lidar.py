@@ -1,0 +1,38 @@
+"""LiDAR throughput: scans per second for a batch of robots at recorded positions."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from deepmotion.benchmarks.timing import median_seconds
+from deepmotion.data.scene import Scene
+from deepmotion.simulator.lidar import LidarConfig, people_around, scan_batch, scene_walls
+
+
+def bench_lidar(
+    scene: Scene, *, batch: int = 256, range_m: float = 30.0, repeats: int = 7, seed: int = 0
+) -> dict:
+    """Scans/s for ``batch`` robots placed at random annotated (frame, position) rows."""
+    rng = np.random.default_rng(seed)
+    tracks = [scene.track(p) for p in scene.people]
+    frames = np.concatenate([t.frames for t in tracks])
+    xy = np.concatenate([t.xy_m for t in tracks])
+    owner = np.concatenate([np.full(len(t), t.person_id) for t in tracks])
+    rows = rng.choice(len(frames), size=batch, replace=len(frames) < batch)
+    walls = scene_walls(scene)
+    people_xy, present = people_around(scene, frames[rows], owner[rows])
+    config = LidarConfig(range_m=range_m)
+    median, times = median_seconds(
+        lambda: scan_batch(walls, xy[rows], people_xy, present, config), repeats=repeats
+    )
+    return {
+        "benchmark": "lidar",
+        "scene": scene.name,
+        "batch": batch,
+        "range_m": range_m,
+        "wall_discs": len(walls),
+        "repeats": repeats,
+        "median_s": median,
+        "scans_per_s": batch / median,
+        "times_s": times,
+    }

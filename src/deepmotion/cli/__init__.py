@@ -1,0 +1,1 @@
+"""The ``deepmotion`` command line."""

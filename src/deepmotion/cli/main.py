@@ -1,0 +1,52 @@
+"""Entry point of the ``deepmotion`` command: one subcommand per pipeline stage.
+
+Each subcommand lives in its own module with ``register(subparsers)``, which adds its parser and
+sets ``func`` to a callable taking the parsed arguments and returning an exit code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from deepmotion import __version__
+from deepmotion.errors import DeepMotionError
+
+# Modules of deepmotion.cli that register subcommands, in the order --help lists them.
+COMMAND_MODULES = (
+    "deepmotion.cli.data_cmd",
+    "deepmotion.cli.bench_cmd",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="deepmotion",
+        description="Learn to navigate through crowds like people do (DeepMoTIon and baselines).",
+    )
+    parser.add_argument("--version", action="version", version=f"deepmotion {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except DeepMotionError as err:
+        print(f"deepmotion: error: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("deepmotion: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

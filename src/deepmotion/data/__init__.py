@@ -1,0 +1,5 @@
+"""Scenes in the EWAP layout: loading, checking, synthetic generation, download."""
+
+from deepmotion.data.scene import ObstacleMap, Scene, Track, load_scene, load_scenes
+
+__all__ = ["ObstacleMap", "Scene", "Track", "load_scene", "load_scenes"]

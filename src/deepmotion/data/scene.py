@@ -1,0 +1,444 @@
+"""A scene in the EWAP layout (ETH BIWI Walking Pedestrians): tracks, obstacle map, transforms.
+
+A scene is a folder holding
+
+* ``obsmat.txt``: rows ``frame id pos_x pos_z pos_y v_x v_z v_y`` (metres; z unused),
+* ``H.txt``: the 3x3 homography; ``H @ [row, col, 1]`` gives world ``(x, y, w)``, divide by ``w``,
+* ``map.png``: the static obstacle map, non-zero pixels are obstacles,
+* optionally ``destinations.txt`` (rows ``x y``) and ``groups.txt`` (rows of person ids).
+
+Any folder in that layout loads; nothing here knows the two ETH sequences by name.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, UnidentifiedImageError
+
+from deepmotion.errors import DeepMotionError
+
+OBSMAT_COLUMNS = "frame id pos_x pos_z pos_y v_x v_z v_y"
+DEFAULT_DT_S = 0.4
+# A position may lie this many pixels outside the map image and still count as covered:
+# the ETH annotations were clicked on pixel centres, and one of seq_hotel's lies just past the
+# last column.
+MAP_COVER_TOLERANCE_PX = 1.5
+
+
+@dataclass(frozen=True)
+class Track:
+    """One person's annotated path: ``frames`` (T,) dataset frame numbers, ``xy_m`` (T, 2)
+    positions and ``velocity_mps`` (T, 2) the annotated velocities (obsmat's v_x, v_y)."""
+
+    person_id: int
+    frames: np.ndarray
+    xy_m: np.ndarray
+    velocity_mps: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    @property
+    def start_xy_m(self) -> np.ndarray:
+        return self.xy_m[0]
+
+    @property
+    def goal_xy_m(self) -> np.ndarray:
+        return self.xy_m[-1]
+
+
+@dataclass(frozen=True)
+class ObstacleMap:
+    """The static obstacle map: ``occupied[row, col]`` and the pixel -> world homography."""
+
+    occupied: np.ndarray
+    homography: np.ndarray
+    source: str = ""
+
+    @property
+    def shape_px(self) -> tuple[int, int]:
+        return (int(self.occupied.shape[0]), int(self.occupied.shape[1]))
+
+    def pixel_to_world(self, rc: np.ndarray) -> np.ndarray:
+        """Map (..., 2) pixel coordinates ``(row, col)`` to world ``(x, y)`` metres."""
+        rc = np.asarray(rc, dtype=np.float64)
+        homog = np.concatenate([rc, np.ones(rc.shape[:-1] + (1,))], axis=-1) @ self.homography.T
+        return homog[..., :2] / homog[..., 2:3]
+
+    def world_to_pixel(self, xy_m: np.ndarray) -> np.ndarray:
+        """Map (..., 2) world ``(x, y)`` metres to pixel coordinates ``(row, col)`` (float)."""
+        xy_m = np.asarray(xy_m, dtype=np.float64)
+        inverse = np.linalg.inv(self.homography)
+        homog = np.concatenate([xy_m, np.ones(xy_m.shape[:-1] + (1,))], axis=-1) @ inverse.T
+        return homog[..., :2] / homog[..., 2:3]
+
+    def is_occupied(self, xy_m: np.ndarray) -> np.ndarray:
+        """True where the world point falls on an obstacle pixel (outside the image: free)."""
+        rc = np.rint(self.world_to_pixel(xy_m)).astype(np.int64)
+        rows, cols = self.shape_px
+        inside = (rc[..., 0] >= 0) & (rc[..., 0] < rows) & (rc[..., 1] >= 0) & (rc[..., 1] < cols)
+        out = np.zeros(rc.shape[:-1], dtype=bool)
+        out[inside] = self.occupied[rc[..., 0][inside], rc[..., 1][inside]]
+        return out
+
+    def pixel_size_m(self) -> float:
+        """The smallest side of a map pixel in metres, over the image's corners and centre."""
+        rows, cols = self.shape_px
+        probes = np.array(
+            [[0, 0], [0, cols - 1], [rows - 1, 0], [rows - 1, cols - 1], [rows / 2, cols / 2]],
+            dtype=np.float64,
+        )
+        here = self.pixel_to_world(probes)
+        down = self.pixel_to_world(probes + [1.0, 0.0])
+        right = self.pixel_to_world(probes + [0.0, 1.0])
+        sides = np.concatenate(
+            [np.linalg.norm(down - here, axis=1), np.linalg.norm(right - here, axis=1)]
+        )
+        return float(sides.min())
+
+    def world_bounds_m(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper world corners of the axis-aligned box around the map's footprint."""
+        rows, cols = self.shape_px
+        corners = np.array(
+            [[-0.5, -0.5], [-0.5, cols - 0.5], [rows - 0.5, -0.5], [rows - 0.5, cols - 0.5]]
+        )
+        world = self.pixel_to_world(corners)
+        return world.min(axis=0), world.max(axis=0)
+
+
+@dataclass(frozen=True)
+class FrameTable:
+    """Everyone present at each annotated frame, padded: the fast lookup the simulator uses.
+
+    ``frames`` (F,) sorted frame numbers; ``ids`` (F, P) person ids with -1 as padding;
+    ``xy_m`` (F, P, 2) positions and ``velocity_mps`` (F, P, 2) velocities (NaN as padding).
+    """
+
+    frames: np.ndarray
+    ids: np.ndarray
+    xy_m: np.ndarray
+    velocity_mps: np.ndarray
+
+    def rows(self, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Table rows of ``frames`` (N,) and whether each frame is annotated at all."""
+        frames = np.asarray(frames, dtype=np.int64)
+        if len(self.frames) == 0:
+            return np.zeros(len(frames), np.int64), np.zeros(len(frames), bool)
+        pos = np.minimum(np.searchsorted(self.frames, frames), len(self.frames) - 1)
+        return pos, self.frames[pos] == frames
+
+    def lookup(self, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Ids (N, P) and positions (N, P, 2) at each of ``frames`` (N,); absent frames: empty."""
+        pos, found = self.rows(frames)
+        ids = np.where(found[:, None], self.ids[pos], -1)
+        xy = np.where(found[:, None, None], self.xy_m[pos], np.nan)
+        return ids, xy
+
+    def velocities(self, frames: np.ndarray) -> np.ndarray:
+        """Velocities (N, P, 2) at each of ``frames``, aligned with :meth:`lookup`."""
+        pos, found = self.rows(frames)
+        return np.where(found[:, None, None], self.velocity_mps[pos], np.nan)
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A loaded EWAP scene. ``people`` lists the person ids in ascending order."""
+
+    name: str
+    folder: Path
+    dt_s: float
+    frame_step: int
+    tracks: dict[int, Track]
+    obstacle_map: ObstacleMap
+    destinations_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    groups: tuple[tuple[int, ...], ...] = ()
+    frame_table: FrameTable = field(init=False, repr=False)
+    # Derived structures built on first use (the simulator's obstacle field), keyed by name.
+    cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "frame_table", _build_frame_table(self.tracks))
+
+    @property
+    def people(self) -> list[int]:
+        return sorted(self.tracks)
+
+    @property
+    def frames(self) -> np.ndarray:
+        """All annotated frame numbers, sorted."""
+        return self.frame_table.frames
+
+    @property
+    def duration_s(self) -> float:
+        if len(self.frames) == 0:
+            return 0.0
+        return float(self.frames[-1] - self.frames[0]) / self.frame_step * self.dt_s
+
+    def track(self, person_id: int) -> Track:
+        try:
+            return self.tracks[int(person_id)]
+        except KeyError:
+            raise DeepMotionError(
+                f"scene {self.name!r} has no person {person_id}; its ids run from "
+                f"{self.people[0]} to {self.people[-1]}"
+            ) from None
+
+    def positions_at(self, frame: int) -> tuple[np.ndarray, np.ndarray]:
+        """Who is where at a dataset frame: ids (P,) and positions (P, 2) in metres."""
+        ids, xy = self.frame_table.lookup(np.array([frame]))
+        keep = ids[0] >= 0
+        return ids[0][keep], xy[0][keep]
+
+    def positions_on_obstacles(self) -> float:
+        """Fraction of annotated positions that fall on obstacle pixels."""
+        xy = np.concatenate([t.xy_m for t in self.tracks.values()])
+        return float(self.obstacle_map.is_occupied(xy).mean())
+
+    def mean_speed_mps(self) -> float:
+        """Mean speed over every annotated step of every person."""
+        speeds = [
+            np.linalg.norm(np.diff(t.xy_m, axis=0), axis=1)
+            / (np.diff(t.frames) / self.frame_step * self.dt_s)
+            for t in self.tracks.values()
+            if len(t) > 1
+        ]
+        return float(np.concatenate(speeds).mean()) if speeds else 0.0
+
+
+def _build_frame_table(tracks: dict[int, Track]) -> FrameTable:
+    if not tracks:
+        empty = np.zeros((0, 0, 2))
+        return FrameTable(np.zeros(0, np.int64), np.zeros((0, 0), np.int64), empty, empty)
+    frames = np.concatenate([t.frames for t in tracks.values()])
+    ids = np.concatenate([np.full(len(t), pid) for pid, t in tracks.items()])
+    xy = np.concatenate([t.xy_m for t in tracks.values()])
+    vel = np.concatenate([t.velocity_mps for t in tracks.values()])
+    unique, inverse = np.unique(frames, return_inverse=True)
+    order = np.argsort(inverse, kind="stable")
+    counts = np.bincount(inverse, minlength=len(unique))
+    slot = np.arange(len(frames)) - np.repeat(np.cumsum(counts) - counts, counts)
+    table_ids = np.full((len(unique), counts.max()), -1, dtype=np.int64)
+    table_xy = np.full((len(unique), counts.max(), 2), np.nan)
+    table_ids[inverse[order], slot] = ids[order]
+    table_xy[inverse[order], slot] = xy[order]
+    table_vel = np.full_like(table_xy, np.nan)
+    table_vel[inverse[order], slot] = vel[order]
+    return FrameTable(unique.astype(np.int64), table_ids, table_xy, table_vel)
+
+
+# --------------------------------------------------------------------------- parsing
+
+
+def _read_lines(path: Path) -> list[str]:
+    if not path.is_file():
+        raise DeepMotionError("file not found; a scene folder in the EWAP layout needs it", file=path)
+    try:
+        text = path.read_text(encoding="utf-8", errors="strict")
+    except UnicodeDecodeError as err:
+        raise DeepMotionError(f"not a text file ({err.reason})", file=path) from None
+    return text.splitlines()  # handles LF, CRLF and CR line endings
+
+
+def _parse_numbers(path: Path, lineno: int, line: str, expected: str) -> list[float]:
+    try:
+        values = [float(tok) for tok in line.replace(",", " ").split()]
+    except ValueError:
+        raise DeepMotionError(f"expected {expected}, got {line.strip()!r}", file=path, line=lineno) from None
+    if not all(math.isfinite(v) for v in values):
+        raise DeepMotionError(
+            f"expected finite numbers ({expected}), got {line.strip()!r}", file=path, line=lineno
+        )
+    return values
+
+
+def read_homography(path: Path) -> np.ndarray:
+    rows = []
+    for lineno, line in enumerate(_read_lines(path), start=1):
+        if not line.strip():
+            continue
+        values = _parse_numbers(path, lineno, line, "3 numbers per row of the 3x3 homography")
+        if len(values) != 3:
+            raise DeepMotionError(
+                f"expected 3 numbers per row of the 3x3 homography, got {len(values)}",
+                file=path,
+                line=lineno,
+            )
+        rows.append(values)
+    if len(rows) != 3:
+        raise DeepMotionError(f"expected 3 rows of a 3x3 homography, got {len(rows)}", file=path)
+    homography = np.array(rows, dtype=np.float64)
+    scale = np.abs(homography).max()
+    if scale == 0 or abs(np.linalg.det(homography / scale)) < 1e-12:
+        raise DeepMotionError(
+            "the homography is singular (determinant ~0); expected an invertible 3x3 matrix", file=path
+        )
+    return homography
+
+
+def read_obsmat(path: Path) -> dict[int, Track]:
+    """Parse ``obsmat.txt`` into tracks, checking every row."""
+    rows: list[tuple[int, int, float, float, float, float]] = []
+    seen: dict[tuple[int, int], int] = {}
+    for lineno, line in enumerate(_read_lines(path), start=1):
+        if not line.strip():
+            continue
+        values = _parse_numbers(path, lineno, line, f"8 numbers ({OBSMAT_COLUMNS})")
+        if len(values) != 8:
+            raise DeepMotionError(
+                f"expected 8 numbers ({OBSMAT_COLUMNS}), got {len(values)}", file=path, line=lineno
+            )
+        frame, pid = values[0], values[1]
+        if frame != int(frame) or pid != int(pid) or frame < 0 or pid < 0:
+            raise DeepMotionError(
+                f"expected a non-negative integer frame and person id, got {frame:g} and {pid:g}",
+                file=path,
+                line=lineno,
+            )
+        key = (int(frame), int(pid))
+        if key in seen:
+            raise DeepMotionError(
+                f"duplicate row for frame {key[0]} and person {key[1]} (first at line {seen[key]}); "
+                "expected one row per (frame, id)",
+                file=path,
+                line=lineno,
+            )
+        seen[key] = lineno
+        rows.append((key[0], key[1], values[2], values[4], values[5], values[7]))
+    if not rows:
+        raise DeepMotionError(f"the file is empty; expected rows of '{OBSMAT_COLUMNS}'", file=path)
+    table = np.array(rows, dtype=np.float64)
+    order = np.lexsort((table[:, 0], table[:, 1]))
+    table = table[order]
+    tracks: dict[int, Track] = {}
+    ids, starts = np.unique(table[:, 1].astype(np.int64), return_index=True)
+    ends = np.append(starts[1:], len(table))
+    for pid, lo, hi in zip(ids, starts, ends, strict=True):
+        tracks[int(pid)] = Track(
+            person_id=int(pid),
+            frames=table[lo:hi, 0].astype(np.int64),
+            xy_m=table[lo:hi, 2:4].copy(),
+            velocity_mps=table[lo:hi, 4:6].copy(),
+        )
+    return tracks
+
+
+def read_map(path: Path) -> np.ndarray:
+    if not path.is_file():
+        raise DeepMotionError("file not found; a scene folder in the EWAP layout needs it", file=path)
+    try:
+        with Image.open(path) as image:
+            pixels = np.asarray(image.convert("L"))
+    except (UnidentifiedImageError, OSError) as err:
+        raise DeepMotionError(f"expected a PNG image of the obstacle map ({err})", file=path) from None
+    if pixels.ndim != 2 or pixels.size == 0:
+        raise DeepMotionError("expected a non-empty 2-D obstacle image", file=path)
+    return pixels > 0
+
+
+def read_destinations(path: Path) -> np.ndarray:
+    if not path.exists():
+        return np.zeros((0, 2))
+    points = []
+    for lineno, line in enumerate(_read_lines(path), start=1):
+        if not line.strip():
+            continue
+        values = _parse_numbers(path, lineno, line, "2 numbers (x y) per destination")
+        if len(values) != 2:
+            raise DeepMotionError(
+                f"expected 2 numbers (x y) per destination, got {len(values)}", file=path, line=lineno
+            )
+        points.append(values)
+    return np.array(points, dtype=np.float64).reshape(-1, 2)
+
+
+def read_groups(path: Path) -> tuple[tuple[int, ...], ...]:
+    if not path.exists():
+        return ()
+    groups = []
+    for lineno, line in enumerate(_read_lines(path), start=1):
+        if not line.strip():
+            continue
+        values = _parse_numbers(path, lineno, line, "person ids separated by spaces")
+        if any(v != int(v) for v in values):
+            raise DeepMotionError("expected integer person ids", file=path, line=lineno)
+        groups.append(tuple(int(v) for v in values))
+    return tuple(groups)
+
+
+def _infer_frame_step(tracks: dict[int, Track], path: Path) -> int:
+    steps = np.concatenate([np.diff(t.frames) for t in tracks.values() if len(t) > 1] or [[]])
+    if len(steps) == 0:
+        raise DeepMotionError(
+            "no person has two annotated frames; expected tracks to infer the frame step", file=path
+        )
+    values, counts = np.unique(steps.astype(np.int64), return_counts=True)
+    return int(values[np.argmax(counts)])
+
+
+def _check_map_covers(tracks: dict[int, Track], obstacle_map: ObstacleMap, obsmat: Path) -> None:
+    rows, cols = obstacle_map.shape_px
+    tol = MAP_COVER_TOLERANCE_PX
+    for track in tracks.values():
+        rc = obstacle_map.world_to_pixel(track.xy_m)
+        bad = (
+            (rc[:, 0] < -tol) | (rc[:, 0] > rows - 1 + tol) | (rc[:, 1] < -tol) | (rc[:, 1] > cols - 1 + tol)
+        )
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise DeepMotionError(
+                f"person {track.person_id} at frame {track.frames[i]} stands at "
+                f"({track.xy_m[i, 0]:.2f}, {track.xy_m[i, 1]:.2f}) m, which maps to pixel "
+                f"(row {rc[i, 0]:.1f}, col {rc[i, 1]:.1f}) outside the {rows}x{cols} map; "
+                "expected map.png and H.txt to cover every annotated position",
+                file=obsmat,
+            )
+
+
+def load_scene(folder: str | Path, *, dt_s: float = DEFAULT_DT_S, name: str | None = None) -> Scene:
+    """Load a folder in the EWAP layout into a :class:`Scene`.
+
+    ``dt_s`` is the time between consecutive annotated frames (0.4 s for ETH BIWI). Raises
+    :class:`~deepmotion.errors.DeepMotionError` naming the file (and line) on invalid input.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise DeepMotionError(
+            "scene folder not found; expected a folder with obsmat.txt, H.txt and map.png",
+            file=folder,
+        )
+    homography = read_homography(folder / "H.txt")
+    tracks = read_obsmat(folder / "obsmat.txt")
+    occupied = read_map(folder / "map.png")
+    obstacle_map = ObstacleMap(occupied=occupied, homography=homography, source=str(folder / "map.png"))
+    _check_map_covers(tracks, obstacle_map, folder / "obsmat.txt")
+    return Scene(
+        name=name or folder.resolve().name,
+        folder=folder,
+        dt_s=float(dt_s),
+        frame_step=_infer_frame_step(tracks, folder / "obsmat.txt"),
+        tracks=tracks,
+        obstacle_map=obstacle_map,
+        destinations_m=read_destinations(folder / "destinations.txt"),
+        groups=read_groups(folder / "groups.txt"),
+    )
+
+
+def load_scenes(folders: list[str | Path], *, dt_s: float = DEFAULT_DT_S) -> list[Scene]:
+    """Load several scenes; a folder holding no obsmat.txt but scene subfolders expands to them."""
+    scenes = []
+    for folder in folders:
+        folder = Path(folder)
+        if folder.is_dir() and not (folder / "obsmat.txt").exists():
+            children = sorted(p for p in folder.iterdir() if (p / "obsmat.txt").is_file())
+            if children:
+                scenes.extend(load_scene(c, dt_s=dt_s) for c in children)
+                continue
+        scenes.append(load_scene(folder, dt_s=dt_s))
+    names = [s.name for s in scenes]
+    if len(set(names)) != len(names):
+        raise DeepMotionError(f"two scenes share a name ({names}); rename one folder")
+    return scenes

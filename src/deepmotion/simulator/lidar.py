@@ -1,0 +1,111 @@
+"""The simulated 360-beam LiDAR: world-frame beams, raw metres, static map plus person discs."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from deepmotion.data.scene import Scene
+from deepmotion.errors import DeepMotionError
+from deepmotion.simulator.raycast import Discs, cast_beams, wall_discs
+
+
+@dataclass(frozen=True)
+class LidarConfig:
+    """Beam ``k`` points at ``k * 360 / n_beams`` degrees counter-clockwise from +x (world).
+
+    ``range_m`` caps every return; values are raw metres, never divided by the range.
+    ``person_radius_m`` is the radius of the disc each person presents to the beams.
+    """
+
+    n_beams: int = 360
+    range_m: float = 30.0
+    person_radius_m: float = 0.2
+
+    def __post_init__(self) -> None:
+        if self.n_beams <= 0 or self.range_m <= 0 or self.person_radius_m < 0:
+            raise DeepMotionError(
+                f"LidarConfig needs n_beams > 0, range_m > 0 and person_radius_m >= 0, got {self}"
+            )
+
+
+def beam_directions(n_beams: int = 360) -> np.ndarray:
+    """Unit vectors (n_beams, 2) of the beams in the world frame."""
+    angles = np.deg2rad(np.arange(n_beams) * (360.0 / n_beams))
+    return np.stack([np.cos(angles), np.sin(angles)], axis=1)
+
+
+def scene_walls(scene: Scene) -> Discs:
+    """The scene's static map as wall discs, built once and kept on the scene."""
+    if "wall_discs" not in scene.cache:
+        scene.cache["wall_discs"] = wall_discs(scene.obstacle_map)
+    return scene.cache["wall_discs"]
+
+
+def scan_batch(
+    walls: Discs,
+    xy_m: np.ndarray,
+    people_xy_m: np.ndarray,
+    people_present: np.ndarray,
+    config: LidarConfig,
+    *,
+    chunk: int = 512,
+) -> np.ndarray:
+    """Scans (N, n_beams) from robots at ``xy_m`` (N, 2) among discs ``people_xy_m`` (N, P, 2).
+
+    Robots are processed in chunks of ``chunk`` to bound memory on large batches.
+    """
+    xy_m = np.asarray(xy_m, dtype=np.float64)
+    out = np.empty((len(xy_m), config.n_beams))
+    for lo in range(0, len(xy_m), chunk):
+        sl = slice(lo, lo + chunk)
+        static = cast_beams(
+            xy_m[sl], walls.centres_m, walls.radii_m, None, config.n_beams, config.range_m
+        )
+        people = cast_beams(
+            xy_m[sl], people_xy_m[sl], config.person_radius_m, people_present[sl],
+            config.n_beams, config.range_m,
+        )
+        out[sl] = np.minimum(static, people)
+    return out
+
+
+def people_around(
+    scene: Scene, frames: np.ndarray, exclude: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (N, P, 2) and presence (N, P) of everyone at ``frames`` except ``exclude``."""
+    ids, xy = scene.frame_table.lookup(frames)
+    present = (ids >= 0) & (ids != np.asarray(exclude)[:, None])
+    return xy, present
+
+
+def simulate_scan(
+    scene: Scene,
+    frame: int | np.ndarray,
+    xy: np.ndarray,
+    exclude: int | np.ndarray | None = None,
+    range_m: float = 30.0,
+    *,
+    n_beams: int = 360,
+    person_radius_m: float = 0.2,
+) -> np.ndarray:
+    """Simulate LiDAR scans in ``scene`` at dataset frame ``frame``.
+
+    ``xy`` is (2,) or (N, 2) world positions in metres; ``frame`` a frame number (or (N,) of
+    them); ``exclude`` a person id (or (N,) ids) left out of the scan, typically the person the
+    robot replaces. Returns (n_beams,) or (N, n_beams) distances in metres, beam ``k`` at ``k``
+    degrees counter-clockwise from world +x, capped at ``range_m``.
+    """
+    xy = np.asarray(xy, dtype=np.float64)
+    single = xy.ndim == 1
+    xy2 = xy.reshape(-1, 2)
+    if xy2.shape[1] != 2 or not np.isfinite(xy2).all():
+        raise DeepMotionError(f"simulate_scan: expected finite xy of shape (2,) or (N, 2), got {xy.shape}")
+    n = xy2.shape[0]
+    frames = np.broadcast_to(np.asarray(frame, dtype=np.int64), (n,))
+    excl = np.broadcast_to(np.asarray(-1 if exclude is None else exclude, dtype=np.int64), (n,))
+    config = LidarConfig(n_beams=n_beams, range_m=range_m, person_radius_m=person_radius_m)
+    people_xy, present = people_around(scene, frames, excl)
+    scans = scan_batch(scene_walls(scene), xy2, people_xy, present, config)
+    return scans[0] if single else scans

@@ -1,0 +1,141 @@
+"""Ray casting against discs: the people, and the static map seen as one disc per wall pixel.
+
+The static map is turned once into discs: each obstacle pixel on the boundary of an obstacle
+(one with a free 4-neighbour, or on the image border) becomes a disc centred on the pixel's
+world position whose radius reaches the pixel's farthest corner. A ray that enters an obstacle
+region crosses one of its boundary pixels, so the first disc a ray meets lies within one pixel of
+the true surface. People are discs of their body radius.
+
+Beams are cast by splatting: for each (robot, disc) pair, the beams inside the disc's angular
+extent are found in closed form and each gets the exact ray-disc entry distance; a scatter-min
+keeps the nearest. There is no Python loop over beams or robots, only over the number of beams
+a single disc spans.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from deepmotion.data.scene import ObstacleMap
+
+
+@dataclass(frozen=True)
+class Discs:
+    """Static discs: centres (M, 2) metres and radii (M,) metres."""
+
+    centres_m: np.ndarray
+    radii_m: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.radii_m)
+
+
+def wall_discs(obstacle_map: ObstacleMap) -> Discs:
+    """The boundary pixels of the obstacle map as world discs circumscribing each pixel."""
+    occ = obstacle_map.occupied
+    padded = np.pad(occ, 1, constant_values=False)
+    interior = (
+        padded[:-2, 1:-1] & padded[2:, 1:-1] & padded[1:-1, :-2] & padded[1:-1, 2:] & occ
+    )
+    boundary = occ & ~interior
+    rc = np.argwhere(boundary).astype(np.float64)
+    centres = obstacle_map.pixel_to_world(rc)
+    corners = np.stack(
+        [obstacle_map.pixel_to_world(rc + offset) for offset in
+         ([-0.5, -0.5], [-0.5, 0.5], [0.5, -0.5], [0.5, 0.5])],
+        axis=1,
+    )  # (M, 4, 2)
+    radii = np.linalg.norm(corners - centres[:, None, :], axis=-1).max(axis=1)
+    return Discs(centres_m=centres, radii_m=radii)
+
+
+def cast_beams(
+    origin_m: np.ndarray,
+    centres_m: np.ndarray,
+    radii_m: np.ndarray | float,
+    present: np.ndarray | None,
+    n_beams: int,
+    range_m: float,
+) -> np.ndarray:
+    """Distance along each of ``n_beams`` world-frame beams to the first disc, capped at range.
+
+    ``origin_m`` (N, 2); ``centres_m`` (N, K, 2) or (K, 2) shared by all robots; ``radii_m``
+    scalar, (K,) or (N, K); ``present`` (N, K) or None (all present). Beam ``b`` points at
+    ``b * 360 / n_beams`` degrees. A robot whose centre lies inside a disc sees 0 on every beam.
+    Returns (N, n_beams).
+    """
+    origin_m = np.asarray(origin_m, dtype=np.float64)
+    n = origin_m.shape[0]
+    out = np.full((n, n_beams), float(range_m))
+    centres_m = np.asarray(centres_m, dtype=np.float64)
+    if centres_m.size == 0 or n == 0:
+        return out
+    # Dense (robot, disc) stage in float32: offsets, distance, bearing and angular half-width.
+    centres = centres_m if centres_m.ndim == 3 else centres_m[None]
+    dx = (centres[..., 0] - origin_m[:, :1]).astype(np.float32)
+    dy = (centres[..., 1] - origin_m[:, 1:]).astype(np.float32)
+    k = dx.shape[1]
+    radii = np.broadcast_to(np.asarray(radii_m, dtype=np.float32), (n, k))
+    dist = np.hypot(dx, dy)
+    usable = dist - radii < range_m
+    if present is not None:
+        usable &= present
+    inside = usable & (dist <= radii)
+    usable &= ~inside
+    beams_per_rad = np.float32(n_beams / (2 * np.pi))
+    theta_b = np.arctan2(dy, dx) * beams_per_rad  # bearing in beam units
+    half_b = np.arcsin(np.minimum(radii / np.maximum(dist, 1e-9), 1.0)) * beams_per_rad
+    first = np.ceil(theta_b - half_b)
+    count = np.where(usable, np.floor(theta_b + half_b) - first + 1, 0).astype(np.int32)
+    # Sparse stage: only (robot, disc) pairs that cover at least one beam.
+    robot_idx, disc_idx = np.nonzero(count > 0)
+    d = dist[robot_idx, disc_idx].astype(np.float64)
+    r = radii[robot_idx, disc_idx].astype(np.float64)
+    theta = theta_b[robot_idx, disc_idx].astype(np.float64) / beams_per_rad
+    first = first[robot_idx, disc_idx].astype(np.int64)
+    count = count[robot_idx, disc_idx]
+    flat = out.reshape(-1)
+    offset = 0
+    while robot_idx.size:
+        beam = first + offset
+        delta = beam / beams_per_rad - theta
+        proj = d * np.cos(delta)
+        perp = d * np.sin(delta)
+        entry = proj - np.sqrt(np.maximum(r**2 - perp**2, 0.0))
+        np.minimum.at(flat, robot_idx * n_beams + beam % n_beams, np.maximum(entry, 0.0))
+        # Only discs that span more beams stay for the next round.
+        offset += 1
+        more = count > offset
+        robot_idx, d, r, theta, first, count = (
+            a[more] for a in (robot_idx, d, r, theta, first, count)
+        )
+    out[inside.any(axis=1)] = 0.0
+    return out
+
+
+def cast_rays(
+    origin_m: np.ndarray,
+    direction: np.ndarray,
+    discs: Discs,
+    max_range_m: np.ndarray | float,
+) -> np.ndarray:
+    """Distance along one arbitrary ray per robot to the first static disc, capped at range.
+
+    ``origin_m`` (N, 2), ``direction`` (N, 2) unit vectors, ``max_range_m`` scalar or (N,).
+    Discs that already contain the origin are ignored (the ray starts inside them).
+    """
+    origin_m = np.asarray(origin_m, dtype=np.float64)
+    n = origin_m.shape[0]
+    limit = np.broadcast_to(np.asarray(max_range_m, dtype=np.float64), (n,)).copy()
+    if len(discs) == 0 or n == 0:
+        return limit
+    rel = discs.centres_m[None] - origin_m[:, None, :]  # (N, M, 2)
+    proj = np.einsum("nmk,nk->nm", rel, direction)
+    dist2 = np.sum(rel**2, axis=-1)
+    r2 = discs.radii_m[None] ** 2
+    perp2 = dist2 - proj**2
+    hits = (perp2 <= r2) & (proj > 0) & (dist2 > r2)
+    entry = np.where(hits, proj - np.sqrt(np.maximum(r2 - perp2, 0.0)), np.inf)
+    return np.minimum(limit, entry.min(axis=1))
