@@ -11,4 +11,12 @@ from deepmotion.simulator.lidar import simulate_scan
 
 __version__ = "0.1.0"
 
-__all__ = ["DeepMotionError", "Scene", "Track", "__version__", "load_scene", "load_scenes", "simulate_scan"]
+__all__ = [
+    "DeepMotionError",
+    "Scene",
+    "Track",
+    "__version__",
+    "load_scene",
+    "load_scenes",
+    "simulate_scan",
+]

@@ -235,7 +235,9 @@ def _build_frame_table(tracks: dict[int, Track]) -> FrameTable:
 
 def _read_lines(path: Path) -> list[str]:
     if not path.is_file():
-        raise DeepMotionError("file not found; a scene folder in the EWAP layout needs it", file=path)
+        raise DeepMotionError(
+            "file not found; a scene folder in the EWAP layout needs it", file=path
+        )
     try:
         text = path.read_text(encoding="utf-8", errors="strict")
     except UnicodeDecodeError as err:
@@ -247,7 +249,9 @@ def _parse_numbers(path: Path, lineno: int, line: str, expected: str) -> list[fl
     try:
         values = [float(tok) for tok in line.replace(",", " ").split()]
     except ValueError:
-        raise DeepMotionError(f"expected {expected}, got {line.strip()!r}", file=path, line=lineno) from None
+        raise DeepMotionError(
+            f"expected {expected}, got {line.strip()!r}", file=path, line=lineno
+        ) from None
     if not all(math.isfinite(v) for v in values):
         raise DeepMotionError(
             f"expected finite numbers ({expected}), got {line.strip()!r}", file=path, line=lineno
@@ -274,7 +278,8 @@ def read_homography(path: Path) -> np.ndarray:
     scale = np.abs(homography).max()
     if scale == 0 or abs(np.linalg.det(homography / scale)) < 1e-12:
         raise DeepMotionError(
-            "the homography is singular (determinant ~0); expected an invertible 3x3 matrix", file=path
+            "the homography is singular (determinant ~0); expected an invertible 3x3 matrix",
+            file=path,
         )
     return homography
 
@@ -328,12 +333,16 @@ def read_obsmat(path: Path) -> dict[int, Track]:
 
 def read_map(path: Path) -> np.ndarray:
     if not path.is_file():
-        raise DeepMotionError("file not found; a scene folder in the EWAP layout needs it", file=path)
+        raise DeepMotionError(
+            "file not found; a scene folder in the EWAP layout needs it", file=path
+        )
     try:
         with Image.open(path) as image:
             pixels = np.asarray(image.convert("L"))
     except (UnidentifiedImageError, OSError) as err:
-        raise DeepMotionError(f"expected a PNG image of the obstacle map ({err})", file=path) from None
+        raise DeepMotionError(
+            f"expected a PNG image of the obstacle map ({err})", file=path
+        ) from None
     if pixels.ndim != 2 or pixels.size == 0:
         raise DeepMotionError("expected a non-empty 2-D obstacle image", file=path)
     return pixels > 0
@@ -349,7 +358,9 @@ def read_destinations(path: Path) -> np.ndarray:
         values = _parse_numbers(path, lineno, line, "2 numbers (x y) per destination")
         if len(values) != 2:
             raise DeepMotionError(
-                f"expected 2 numbers (x y) per destination, got {len(values)}", file=path, line=lineno
+                f"expected 2 numbers (x y) per destination, got {len(values)}",
+                file=path,
+                line=lineno,
             )
         points.append(values)
     return np.array(points, dtype=np.float64).reshape(-1, 2)
@@ -385,7 +396,10 @@ def _check_map_covers(tracks: dict[int, Track], obstacle_map: ObstacleMap, obsma
     for track in tracks.values():
         rc = obstacle_map.world_to_pixel(track.xy_m)
         bad = (
-            (rc[:, 0] < -tol) | (rc[:, 0] > rows - 1 + tol) | (rc[:, 1] < -tol) | (rc[:, 1] > cols - 1 + tol)
+            (rc[:, 0] < -tol)
+            | (rc[:, 0] > rows - 1 + tol)
+            | (rc[:, 1] < -tol)
+            | (rc[:, 1] > cols - 1 + tol)
         )
         if bad.any():
             i = int(np.argmax(bad))
@@ -413,7 +427,9 @@ def load_scene(folder: str | Path, *, dt_s: float = DEFAULT_DT_S, name: str | No
     homography = read_homography(folder / "H.txt")
     tracks = read_obsmat(folder / "obsmat.txt")
     occupied = read_map(folder / "map.png")
-    obstacle_map = ObstacleMap(occupied=occupied, homography=homography, source=str(folder / "map.png"))
+    obstacle_map = ObstacleMap(
+        occupied=occupied, homography=homography, source=str(folder / "map.png")
+    )
     _check_map_covers(tracks, obstacle_map, folder / "obsmat.txt")
     return Scene(
         name=name or folder.resolve().name,

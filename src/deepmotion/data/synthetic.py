@@ -51,7 +51,9 @@ def homography(config: SyntheticSceneConfig, rows: int) -> np.ndarray:
     return np.array([[0.0, p, 0.0], [-p, 0.0, (rows - 1) * p], [0.0, 0.0, 1.0]])
 
 
-def simulate_people(config: SyntheticSceneConfig, rng: np.random.Generator) -> list[tuple[int, np.ndarray, np.ndarray]]:
+def simulate_people(
+    config: SyntheticSceneConfig, rng: np.random.Generator
+) -> list[tuple[int, np.ndarray, np.ndarray]]:
     """Tracks (person id, frame numbers, positions) of the two streams."""
     n_steps = int(config.duration_s / config.dt_s)
     margin = config.wall_thickness_m + 0.5
@@ -131,12 +133,12 @@ def write_synthetic_scene(
         for f, p, v in zip(frames, xy, vel, strict=True):
             lines.append((f, pid, p[0], 0.0, p[1], v[0], 0.0, v[1]))
     lines.sort(key=lambda r: (r[0], r[1]))
-    text = "".join(
-        "".join(f"{v:15.7e}" for v in row) + "\n" for row in lines
-    )
+    text = "".join("".join(f"{v:15.7e}" for v in row) + "\n" for row in lines)
     write_atomic(folder / "obsmat.txt", text.encode())
     h = homography(config, rows_px)
-    write_atomic(folder / "H.txt", "".join(" ".join(f"{v:.8e}" for v in r) + "\n" for r in h).encode())
+    write_atomic(
+        folder / "H.txt", "".join(" ".join(f"{v:.8e}" for v in r) + "\n" for r in h).encode()
+    )
     png = io.BytesIO()
     Image.fromarray((occupied * 255).astype(np.uint8)).save(png, format="PNG")
     write_atomic(folder / "map.png", png.getvalue())

@@ -21,7 +21,9 @@ def direction_bin(vector: np.ndarray, n_bins: int = N_BINS) -> np.ndarray:
     return np.mod(bins, n_bins)  # an angle that rounds up to 360.0 belongs to bin 0
 
 
-def encode_target(robot_xy_m: np.ndarray, goal_xy_m: np.ndarray, n_bins: int = N_BINS) -> np.ndarray:
+def encode_target(
+    robot_xy_m: np.ndarray, goal_xy_m: np.ndarray, n_bins: int = N_BINS
+) -> np.ndarray:
     """The target (..., n_bins + 1): one-hot direction from robot to goal, then the distance (m).
 
     At the goal itself (zero distance) the direction is bin 0 by convention.

@@ -64,8 +64,12 @@ def scan_batch(
             xy_m[sl], walls.centres_m, walls.radii_m, None, config.n_beams, config.range_m
         )
         people = cast_beams(
-            xy_m[sl], people_xy_m[sl], config.person_radius_m, people_present[sl],
-            config.n_beams, config.range_m,
+            xy_m[sl],
+            people_xy_m[sl],
+            config.person_radius_m,
+            people_present[sl],
+            config.n_beams,
+            config.range_m,
         )
         out[sl] = np.minimum(static, people)
     return out
@@ -101,7 +105,9 @@ def simulate_scan(
     single = xy.ndim == 1
     xy2 = xy.reshape(-1, 2)
     if xy2.shape[1] != 2 or not np.isfinite(xy2).all():
-        raise DeepMotionError(f"simulate_scan: expected finite xy of shape (2,) or (N, 2), got {xy.shape}")
+        raise DeepMotionError(
+            f"simulate_scan: expected finite xy of shape (2,) or (N, 2), got {xy.shape}"
+        )
     n = xy2.shape[0]
     frames = np.broadcast_to(np.asarray(frame, dtype=np.int64), (n,))
     excl = np.broadcast_to(np.asarray(-1 if exclude is None else exclude, dtype=np.int64), (n,))

@@ -36,15 +36,15 @@ def wall_discs(obstacle_map: ObstacleMap) -> Discs:
     """The boundary pixels of the obstacle map as world discs circumscribing each pixel."""
     occ = obstacle_map.occupied
     padded = np.pad(occ, 1, constant_values=False)
-    interior = (
-        padded[:-2, 1:-1] & padded[2:, 1:-1] & padded[1:-1, :-2] & padded[1:-1, 2:] & occ
-    )
+    interior = padded[:-2, 1:-1] & padded[2:, 1:-1] & padded[1:-1, :-2] & padded[1:-1, 2:] & occ
     boundary = occ & ~interior
     rc = np.argwhere(boundary).astype(np.float64)
     centres = obstacle_map.pixel_to_world(rc)
     corners = np.stack(
-        [obstacle_map.pixel_to_world(rc + offset) for offset in
-         ([-0.5, -0.5], [-0.5, 0.5], [0.5, -0.5], [0.5, 0.5])],
+        [
+            obstacle_map.pixel_to_world(rc + offset)
+            for offset in ([-0.5, -0.5], [-0.5, 0.5], [0.5, -0.5], [0.5, 0.5])
+        ],
         axis=1,
     )  # (M, 4, 2)
     radii = np.linalg.norm(corners - centres[:, None, :], axis=-1).max(axis=1)

@@ -78,7 +78,9 @@ class ReplayBatch:
     >>> records = batch.records()
     """
 
-    def __init__(self, scene: Scene, person_ids: list[int] | np.ndarray, config: SimConfig | None = None):
+    def __init__(
+        self, scene: Scene, person_ids: list[int] | np.ndarray, config: SimConfig | None = None
+    ):
         self.scene = scene
         self.config = config or SimConfig()
         ids = np.asarray(person_ids, dtype=np.int64).reshape(-1)
@@ -208,7 +210,9 @@ class ReplayBatch:
         ids, people_xy = self.scene.frame_table.lookup(frames)
         present = (ids >= 0) & (ids != self.person_ids[idx, None])
         centre = np.linalg.norm(people_xy - self.xy_m[idx, None, :], axis=-1)
-        gap = np.where(present, centre - self.config.robot_radius_m - self.config.person_radius_m, np.inf)
+        gap = np.where(
+            present, centre - self.config.robot_radius_m - self.config.person_radius_m, np.inf
+        )
         nearest = gap.min(axis=1) if gap.shape[1] else np.full(len(idx), np.inf)
         touching = gap <= 0
         now = {(int(idx[r]), int(ids[r, c])) for r, c in zip(*np.nonzero(touching), strict=True)}
@@ -220,7 +224,10 @@ class ReplayBatch:
             self._gaps[i].append(max(float(nearest[row]), 0.0))
 
     def _check_goal(self, idx: np.ndarray) -> None:
-        reached = np.linalg.norm(self.xy_m[idx] - self.goal_xy_m[idx], axis=1) <= self.config.goal_tolerance_m
+        reached = (
+            np.linalg.norm(self.xy_m[idx] - self.goal_xy_m[idx], axis=1)
+            <= self.config.goal_tolerance_m
+        )
         hit = idx[reached & self.active[idx]]
         self.end[hit] = END_GOAL
         self.active[hit] = False
@@ -238,7 +245,9 @@ class ReplayBatch:
                     human_xy_m=track.xy_m.copy(),
                     contacts=int(self.contacts[i]),
                     wall_contacts=int(self.wall_contacts[i]),
-                    min_gap_m=float(gaps.min()) if len(gaps) and np.isfinite(gaps.min()) else float("inf"),
+                    min_gap_m=float(gaps.min())
+                    if len(gaps) and np.isfinite(gaps.min())
+                    else float("inf"),
                     end=str(self.end[i]),
                     steps=int(self.steps[i]),
                     gaps_m=gaps,

@@ -54,7 +54,8 @@ class Samples:
         """The samples of the given track indices, in that order."""
         tracks = np.asarray(tracks, dtype=np.int64)
         rows = np.concatenate(
-            [np.arange(self.offsets[k], self.offsets[k + 1]) for k in tracks] or [np.zeros(0, np.int64)]
+            [np.arange(self.offsets[k], self.offsets[k + 1]) for k in tracks]
+            or [np.zeros(0, np.int64)]
         )
         lengths = self.track_lengths()[tracks]
         return Samples(

@@ -1,0 +1,1 @@
+"""Training: the train/test split, the loss, the training loop, checkpoints."""

@@ -1,0 +1,84 @@
+"""The train/test split of people, pooled over scenes, seeded, saved next to every run.
+
+People with fewer than two annotated positions have no step to learn or episode to run and are
+left out of both sides. The split is a JSON object ``{"seed", "train_fraction", "train":
+[[scene, id], ...], "test": [[scene, id], ...]}``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from deepmotion.data.scene import Scene
+from deepmotion.errors import DeepMotionError
+from deepmotion.io import write_json
+
+PersonKey = tuple[str, int]
+
+
+@dataclass(frozen=True)
+class Split:
+    seed: int
+    train_fraction: float
+    train: tuple[PersonKey, ...]
+    test: tuple[PersonKey, ...]
+
+    def to_json(self) -> dict:
+        return {
+            "seed": self.seed,
+            "train_fraction": self.train_fraction,
+            "train": [list(k) for k in self.train],
+            "test": [list(k) for k in self.test],
+        }
+
+    @classmethod
+    def from_json(cls, obj: dict, *, source: str = "split") -> Split:
+        try:
+            return cls(
+                seed=int(obj["seed"]),
+                train_fraction=float(obj["train_fraction"]),
+                train=tuple((str(s), int(p)) for s, p in obj["train"]),
+                test=tuple((str(s), int(p)) for s, p in obj["test"]),
+            )
+        except (KeyError, TypeError, ValueError) as err:
+            raise DeepMotionError(
+                f"expected a split with seed, train_fraction, train and test ({err})", file=source
+            ) from None
+
+    def save(self, path: str | Path) -> Path:
+        return write_json(path, self.to_json())
+
+    @classmethod
+    def load(cls, path: str | Path) -> Split:
+        try:
+            obj = json.loads(Path(path).read_text())
+        except (OSError, json.JSONDecodeError) as err:
+            raise DeepMotionError(f"cannot read the split ({err})", file=path) from None
+        return cls.from_json(obj, source=str(path))
+
+    def people(self, side: str, scene: str) -> list[int]:
+        """Person ids of ``scene`` on ``side`` ("train" or "test")."""
+        keys = self.train if side == "train" else self.test
+        return [p for s, p in keys if s == scene]
+
+
+def usable_people(scene: Scene) -> list[int]:
+    return [p for p in scene.people if len(scene.track(p)) >= 2]
+
+
+def split_people(scenes: list[Scene], *, seed: int = 0, train_fraction: float = 2 / 3) -> Split:
+    """A seeded random split of every usable person of ``scenes``, pooled."""
+    keys = [(s.name, p) for s in scenes for p in usable_people(s)]
+    if len(keys) < 2:
+        raise DeepMotionError("a split needs at least two people with two or more positions")
+    rng = np.random.default_rng(seed)
+    order = rng.permutation(len(keys))
+    n_train = int(round(train_fraction * len(keys)))
+    n_train = min(max(n_train, 1), len(keys) - 1)
+    train = sorted(keys[i] for i in order[:n_train])
+    test = sorted(keys[i] for i in order[n_train:])
+    return Split(seed=seed, train_fraction=train_fraction, train=tuple(train), test=tuple(test))

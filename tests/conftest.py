@@ -1,0 +1,46 @@
+"""Shared fixtures: a synthetic scene (no data needed) and the real ETH sequences (if given)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from deepmotion.data.scene import Scene, load_scene
+from deepmotion.data.synthetic import write_synthetic_scene
+
+
+@pytest.fixture(scope="session")
+def synthetic_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write_synthetic_scene(tmp_path_factory.mktemp("synthetic") / "synthetic", seed=0)
+
+
+@pytest.fixture(scope="session")
+def synthetic_scene(synthetic_dir: Path) -> Scene:
+    return load_scene(synthetic_dir)
+
+
+def _ewap_root() -> Path | None:
+    root = os.environ.get("DEEPMOTION_DATA")
+    if root and (Path(root) / "seq_eth" / "obsmat.txt").is_file():
+        return Path(root)
+    return None
+
+
+@pytest.fixture(scope="session")
+def ewap_root() -> Path:
+    root = _ewap_root()
+    if root is None:
+        pytest.skip("DEEPMOTION_DATA does not point at the ETH BIWI sequences")
+    return root
+
+
+@pytest.fixture(scope="session")
+def seq_eth(ewap_root: Path) -> Scene:
+    return load_scene(ewap_root / "seq_eth")
+
+
+@pytest.fixture(scope="session")
+def seq_hotel(ewap_root: Path) -> Scene:
+    return load_scene(ewap_root / "seq_hotel")
