@@ -1,4 +1,4 @@
-"""``deepmotion data check|synthetic``: inspect scenes, write the synthetic scene."""
+"""``deepmotion data check|synthetic|download``: inspect, generate or fetch scenes."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import argparse
 import json
 
 from deepmotion.data.check import format_table, summarize
+from deepmotion.data.download import DEFAULT_URL, download_ewap
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import load_scenes
 from deepmotion.data.synthetic import write_synthetic_scene
@@ -25,6 +26,26 @@ def register(sub: argparse._SubParsersAction) -> None:
     syn.add_argument("--seed", type=int, default=0)
     syn.set_defaults(func=run_synthetic)
 
+    dl = data_sub.add_parser(
+        "download",
+        help="fetch seq_eth and seq_hotel from the official archive and verify them",
+        description="Download the ETH BIWI archive, extract only the annotation and map files of "
+        "seq_eth and seq_hotel (safely), and check each against the pinned SHA-256 sums.",
+    )
+    dl.add_argument(
+        "--dest",
+        default=None,
+        help="folder to create (default: the user cache, where --data looks)",
+    )
+    dl.add_argument("--url", default=DEFAULT_URL, help=f"archive URL (default: {DEFAULT_URL})")
+    dl.add_argument(
+        "--allow-checksum-mismatch",
+        action="store_true",
+        help="keep files whose SHA-256 differs from the pinned sums (listed as a warning)",
+    )
+    dl.add_argument("--quiet", action="store_true", help="no progress bar")
+    dl.set_defaults(func=run_download)
+
 
 def run_check(args: argparse.Namespace) -> int:
     scenes = load_scenes(resolve_data(args.folders))
@@ -39,4 +60,20 @@ def run_check(args: argparse.Namespace) -> int:
 def run_synthetic(args: argparse.Namespace) -> int:
     folder = write_synthetic_scene(args.out, seed=args.seed)
     print(f"wrote a synthetic scene to {folder}")
+    return 0
+
+
+def run_download(args: argparse.Namespace) -> int:
+    result = download_ewap(
+        args.dest,
+        url=args.url,
+        allow_checksum_mismatch=args.allow_checksum_mismatch,
+        progress=not args.quiet,
+    )
+    if result.already_present:
+        print(f"{result.dest} already holds a verified copy ({len(result.files)} files)")
+        return 0
+    for rel in result.mismatched:
+        print(f"warning: {rel} differs from the pinned checksum (kept, as asked)")
+    print(f"wrote {len(result.files)} files to {result.dest}")
     return 0
