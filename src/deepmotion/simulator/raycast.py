@@ -1,7 +1,7 @@
 """Ray casting against discs: the people, and the static map seen as one disc per wall pixel.
 
 The static map is turned once into discs: each obstacle pixel on the boundary of an obstacle
-(one with a free 4-neighbour, or on the image border) becomes a disc centred on the pixel's
+(one with a free 8-neighbour, or on the image border) becomes a disc centred on the pixel's
 world position whose radius reaches the pixel's farthest corner. A ray that enters an obstacle
 region crosses one of its boundary pixels, so the first disc a ray meets lies within one pixel of
 the true surface. People are discs of their body radius.
@@ -36,7 +36,11 @@ def wall_discs(obstacle_map: ObstacleMap) -> Discs:
     """The boundary pixels of the obstacle map as world discs circumscribing each pixel."""
     occ = obstacle_map.occupied
     padded = np.pad(occ, 1, constant_values=False)
-    interior = padded[:-2, 1:-1] & padded[2:, 1:-1] & padded[1:-1, :-2] & padded[1:-1, 2:] & occ
+    rows, cols = occ.shape
+    interior = occ.copy()
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            interior &= padded[1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols]
     boundary = occ & ~interior
     rc = np.argwhere(boundary).astype(np.float64)
     centres = obstacle_map.pixel_to_world(rc)

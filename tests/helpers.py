@@ -1,0 +1,39 @@
+"""Small scene builders for tests: write EWAP-layout folders with chosen geometry."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+
+def write_scene(
+    folder: Path,
+    occupied: np.ndarray,
+    homography: np.ndarray,
+    rows: list[tuple[int, int, float, float]],
+    *,
+    newline: str = "\n",
+) -> Path:
+    """Write obsmat.txt (frame, id, x, y; velocities from positions), H.txt and map.png."""
+    folder.mkdir(parents=True, exist_ok=True)
+    lines = []
+    for frame, pid, x, y in rows:
+        lines.append(f"{frame} {pid} {float(x)!r} 0 {float(y)!r} 0 0 0")
+    (folder / "obsmat.txt").write_bytes((newline.join(lines) + newline).encode())
+    (folder / "H.txt").write_text(
+        "\n".join(" ".join(repr(float(v)) for v in r) for r in homography)
+    )
+    Image.fromarray(occupied.astype(np.uint8) * 255).save(folder / "map.png")
+    return folder
+
+
+def metric_homography(pixel_m: float, rows: int) -> np.ndarray:
+    """x = col * pixel_m, y = (rows - 1 - row) * pixel_m."""
+    return np.array([[0.0, pixel_m, 0.0], [-pixel_m, 0.0, (rows - 1) * pixel_m], [0.0, 0.0, 1.0]])
+
+
+def rotation_about_origin(deg: float) -> np.ndarray:
+    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
