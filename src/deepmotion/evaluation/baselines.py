@@ -1,0 +1,261 @@
+"""Non-learned rows of the results table (SPEC section 3): SFM, straight lines, human replay.
+
+All are :class:`~deepmotion.simulator.policy.Policy` objects acting on a whole batch at once.
+``sfm``, ``straight_line_oracle`` and ``human_replay`` are privileged: they read the true
+positions and velocities of the people, the static map, or the replaced person's own track.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from deepmotion.data.scene import Scene
+from deepmotion.errors import DeepMotionError
+from deepmotion.simulator.encoding import direction_deg
+from deepmotion.simulator.lidar import scene_walls
+from deepmotion.simulator.policy import Action, Observation, Policy
+
+BASELINES = ("sfm", "straight_line", "straight_line_oracle", "human_replay")
+
+
+def mean_speed_mps(scene: Scene, person_id: int) -> float:
+    """A person's mean speed (m/s): recorded path length over recorded duration."""
+    track = scene.track(person_id)
+    if len(track) < 2:
+        return 0.0
+    step_m = np.linalg.norm(np.diff(track.xy_m, axis=0), axis=1)
+    return float(step_m.sum() / ((len(track) - 1) * scene.dt_s))
+
+
+def mean_speed_of_people(scenes: list[Scene], people: list[tuple[str, int]]) -> float:
+    """The average over ``people`` ((scene name, id) pairs) of each one's mean speed (m/s)."""
+    by_name = {s.name: s for s in scenes}
+    speeds = [mean_speed_mps(by_name[name], pid) for name, pid in people if name in by_name]
+    if not speeds:
+        raise DeepMotionError("no people to take a mean speed from (is the training set empty?)")
+    return float(np.mean(speeds))
+
+
+def _toward_goal(obs: Observation, speed_mps: np.ndarray) -> Action:
+    """Head straight at the goal; never overshoot it within one step."""
+    offset = obs.goal_xy_m - obs.robot_xy_m
+    dist_m = np.linalg.norm(offset, axis=1)
+    speed = np.minimum(speed_mps, dist_m / obs.dt_s)
+    return Action(heading_deg=direction_deg(offset), speed_mps=speed)
+
+
+class _PerPersonSpeed:
+    """The replaced people's own mean speeds, looked up once per batch."""
+
+    def __init__(self) -> None:
+        self._key: tuple | None = None
+        self._speed = np.zeros(0)
+
+    def __call__(self, obs: Observation) -> np.ndarray:
+        key = (obs.scene.name, tuple(int(p) for p in obs.person_ids))
+        if key != self._key:
+            self._speed = np.array([mean_speed_mps(obs.scene, int(p)) for p in obs.person_ids])
+            self._key = key
+        return self._speed
+
+
+class StraightLinePolicy:
+    """Walk straight at the goal at a fixed ``speed_mps`` (the training people's mean speed)."""
+
+    def __init__(self, speed_mps: float, *, name: str = "straight_line"):
+        if not np.isfinite(speed_mps) or speed_mps <= 0:
+            raise DeepMotionError(f"StraightLinePolicy needs a positive speed, got {speed_mps}")
+        self.name = name
+        self.speed_mps = float(speed_mps)
+
+    def reset(self, n_episodes: int) -> None:
+        pass
+
+    def act(self, observation: Observation) -> Action:
+        return _toward_goal(observation, np.full(len(observation.robot_xy_m), self.speed_mps))
+
+
+class StraightLineOraclePolicy:
+    """Walk straight at the goal at the replaced person's own mean speed (privileged)."""
+
+    def __init__(self, *, name: str = "straight_line_oracle"):
+        self.name = name
+        self._speeds = _PerPersonSpeed()
+
+    def reset(self, n_episodes: int) -> None:
+        pass
+
+    def act(self, observation: Observation) -> Action:
+        return _toward_goal(observation, self._speeds(observation))
+
+
+class HumanReplayPolicy:
+    """The replaced person's own recorded track.
+
+    The evaluation runner recognises this policy and replays the recorded positions exactly
+    (``deepmotion.evaluation.runner.replay_recorded``), so SPD = DTW = 0 and the contacts are
+    those the person really had. ``act`` is the closed-loop approximation (step towards the next
+    recorded position), used only if a caller drives it through ``ReplayBatch`` directly.
+    """
+
+    name = "human_replay"
+    replays_recording = True
+
+    def reset(self, n_episodes: int) -> None:
+        pass
+
+    def act(self, observation: Observation) -> Action:
+        nxt = []
+        for pid in observation.person_ids:
+            xy = observation.scene.track(int(pid)).xy_m
+            nxt.append(xy[min(observation.step + 1, len(xy) - 1)])
+        offset = np.array(nxt) - observation.robot_xy_m
+        return Action(
+            heading_deg=direction_deg(offset),
+            speed_mps=np.linalg.norm(offset, axis=1) / observation.dt_s,
+        )
+
+
+@dataclass(frozen=True)
+class SocialForceConfig:
+    """Social force parameters. Times in s, lengths in m, accelerations in m/s^2.
+
+    People terms are Ferrer et al.'s published values. The obstacle terms are not published;
+    ours (fixed, chosen so that the robot keeps about a body radius from walls without being
+    deflected by walls several metres away) are ``obstacle_a_mps2 = 10``, ``obstacle_b_m = 0.2``,
+    ``obstacle_d_m = 0.2`` (the robot's radius; an obstacle point has no extent), applied to the
+    single nearest obstacle point with the same anisotropy as for people.
+    """
+
+    kappa_per_s: float = 2.3
+    person_a_mps2: float = 2.66
+    person_b_m: float = 0.79
+    person_d_m: float = 0.4
+    anisotropy_lambda: float = 0.59
+    obstacle_a_mps2: float = 10.0
+    obstacle_b_m: float = 0.2
+    obstacle_d_m: float = 0.2
+    # Speeds are capped at this multiple of v0 (and by the simulator's 2.5 m/s).
+    max_speed_factor: float = 1.3
+    substeps: int = 4
+    # People beyond this centre distance exert no force (their exp term is < 1e-5 of A).
+    cutoff_m: float = 10.0
+
+
+class SocialForcePolicy:
+    """The Social Force Model as used by Ferrer et al. (SPEC section 3).
+
+    Force on the robot: ``kappa (v0 e_goal - v)`` + for each present person
+    ``A exp((d - dist) / B) w(phi) n`` + the same form for the nearest static obstacle point,
+    with ``w = lambda + (1 - lambda)(1 + cos phi) / 2``, phi the angle between the robot's
+    heading and the direction to the other, ``n`` the unit vector from the other to the robot,
+    v0 the replaced person's mean speed. Integrated with ``substeps`` explicit Euler steps per
+    0.4 s step; people are moved along their observed velocities within the step. The action is
+    the resulting displacement (heading, distance / dt), never overshooting the goal.
+    """
+
+    name = "sfm"
+
+    def __init__(self, config: SocialForceConfig | None = None):
+        self.config = config or SocialForceConfig()
+        if self.config.substeps < 1:
+            raise DeepMotionError("SocialForceConfig.substeps must be >= 1")
+        self._speeds = _PerPersonSpeed()
+
+    def reset(self, n_episodes: int) -> None:
+        pass
+
+    @staticmethod
+    def _wall_tree(scene: Scene) -> cKDTree | None:
+        if "sfm_wall_tree" not in scene.cache:
+            centres = scene_walls(scene).centres_m
+            scene.cache["sfm_wall_tree"] = cKDTree(centres) if len(centres) else None
+        return scene.cache["sfm_wall_tree"]
+
+    def _anisotropy(self, heading: np.ndarray, to_other: np.ndarray) -> np.ndarray:
+        """w(phi) for unit headings (N, 2) and unit directions to the others (N, ..., 2)."""
+        lam = self.config.anisotropy_lambda
+        extra = (1,) * (to_other.ndim - heading.ndim)
+        cos_phi = np.sum(heading.reshape(heading.shape[:1] + extra + (2,)) * to_other, axis=-1)
+        return lam + (1.0 - lam) * (1.0 + cos_phi) / 2.0
+
+    def force(
+        self,
+        xy_m: np.ndarray,
+        velocity_mps: np.ndarray,
+        goal_xy_m: np.ndarray,
+        v0_mps: np.ndarray,
+        people_xy_m: np.ndarray,
+        people_present: np.ndarray,
+        tree: cKDTree | None,
+    ) -> np.ndarray:
+        """Acceleration (N, 2) in m/s^2 on robots at ``xy_m`` (N, 2) moving at ``velocity_mps``."""
+        c = self.config
+        to_goal = goal_xy_m - xy_m
+        e_goal = to_goal / np.maximum(np.linalg.norm(to_goal, axis=1, keepdims=True), 1e-9)
+        force = c.kappa_per_s * (v0_mps[:, None] * e_goal - velocity_mps)
+        speed = np.linalg.norm(velocity_mps, axis=1, keepdims=True)
+        heading = np.where(speed > 1e-6, velocity_mps / np.maximum(speed, 1e-9), e_goal)
+
+        if people_xy_m.shape[1]:
+            away = xy_m[:, None, :] - np.nan_to_num(people_xy_m)  # (N, P, 2), other -> robot
+            dist = np.linalg.norm(away, axis=-1)
+            use = people_present & (dist < c.cutoff_m) & (dist > 1e-9)
+            n = away / np.maximum(dist, 1e-9)[..., None]
+            w = self._anisotropy(heading, -n)
+            mag = np.where(use, c.person_a_mps2 * np.exp((c.person_d_m - dist) / c.person_b_m), 0.0)
+            force += np.sum((mag * w)[..., None] * n, axis=1)
+
+        if tree is not None:
+            dist, idx = tree.query(xy_m)
+            away = xy_m - tree.data[idx]
+            n = away / np.maximum(dist, 1e-9)[:, None]
+            w = self._anisotropy(heading, -n)
+            mag = c.obstacle_a_mps2 * np.exp((c.obstacle_d_m - dist) / c.obstacle_b_m)
+            force += (mag * w)[:, None] * n
+        return force
+
+    def act(self, observation: Observation) -> Action:
+        c = self.config
+        obs = observation
+        v0 = self._speeds(obs)
+        tree = self._wall_tree(obs.scene)
+        h_s = obs.dt_s / c.substeps
+        v_max = np.minimum(c.max_speed_factor * v0, 2.5)[:, None]
+        start = obs.robot_xy_m.astype(np.float64)
+        xy = start.copy()
+        vel = np.asarray(obs.robot_velocity_mps, dtype=np.float64).copy()
+        people = np.asarray(obs.people_xy_m, dtype=np.float64)
+        people_v = np.nan_to_num(np.asarray(obs.people_velocity_mps, dtype=np.float64))
+        for k in range(c.substeps):
+            here = people + people_v * (k * h_s)
+            acc = self.force(xy, vel, obs.goal_xy_m, v0, here, obs.people_present, tree)
+            vel = vel + h_s * acc
+            speed = np.linalg.norm(vel, axis=1, keepdims=True)
+            vel = vel * np.minimum(1.0, v_max / np.maximum(speed, 1e-9))
+            xy = xy + h_s * vel
+        move = xy - start
+        to_goal_m = np.linalg.norm(obs.goal_xy_m - start, axis=1)
+        speed = np.minimum(np.linalg.norm(move, axis=1) / obs.dt_s, to_goal_m / obs.dt_s)
+        return Action(heading_deg=direction_deg(move), speed_mps=speed)
+
+
+def make_baseline(key: str, *, train_speed_mps: float | None = None) -> Policy:
+    """The baseline policy for a results-table ``key`` (one of :data:`BASELINES`).
+
+    ``straight_line`` needs ``train_speed_mps``, the mean speed of the training people.
+    """
+    if key == "sfm":
+        return SocialForcePolicy()
+    if key == "straight_line":
+        if train_speed_mps is None:
+            raise DeepMotionError("straight_line needs the training people's mean speed")
+        return StraightLinePolicy(train_speed_mps)
+    if key == "straight_line_oracle":
+        return StraightLineOraclePolicy()
+    if key == "human_replay":
+        return HumanReplayPolicy()
+    raise DeepMotionError(f"unknown baseline {key!r}; expected one of {', '.join(BASELINES)}")

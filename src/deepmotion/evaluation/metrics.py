@@ -1,0 +1,166 @@
+"""Closed-loop metrics of SPEC section 4, computed from :class:`EpisodeRecord` objects.
+
+Lengths are metres; SPD is in square metres (a sum of squared distances over 0.4 s steps), DTW
+in metres (a sum of Euclidean distances over aligned points).
+
+Conventions decided here (the spec is silent):
+
+- **SPD, index 0.** Both sequences are compared index by index from their first point; in an
+  episode the robot starts exactly on the person's first position, so index 0 contributes 0 and
+  the sum equals the spec's sum from ``i = 1``. For arbitrary paths the first points are included.
+- **Proximity without anyone around.** ``min_gap_m`` is ``inf`` when no other person was
+  present at any step of the episode. Such episodes have no closest approach to report: they are
+  *left out* of the proximity mean (neither zero nor a capped LiDAR range, both of which would
+  bias it), and the number of episodes that do count is reported as ``proximity_n``.
+- **Collisions.** A contact event starts when the robot-person gap becomes <= 0 and lasts while it
+  stays <= 0; it counts once per person (the simulator's convention). Proximity is 0 for an
+  episode with any people collision.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from deepmotion.errors import DeepMotionError
+from deepmotion.simulator.replay import END_GOAL, EpisodeRecord
+
+
+def _path(a: np.ndarray, name: str) -> np.ndarray:
+    arr = np.asarray(a, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 2 or len(arr) == 0:
+        raise DeepMotionError(f"{name}: expected a path of shape (n, 2) with n >= 1, got {arr.shape}")
+    return arr
+
+
+def spd(a: np.ndarray, b: np.ndarray) -> float:
+    """Sum of squared distances (m^2) between two paths (n, 2) and (m, 2), index by index.
+
+    The shorter path is held at its last point, so ``max(n, m)`` terms are summed.
+    """
+    a, b = _path(a, "spd"), _path(b, "spd")
+    length = max(len(a), len(b))
+    pad_a = np.concatenate([a, np.repeat(a[-1:], length - len(a), axis=0)])
+    pad_b = np.concatenate([b, np.repeat(b[-1:], length - len(b), axis=0)])
+    return float(np.sum((pad_a - pad_b) ** 2))
+
+
+def dtw(a: np.ndarray, b: np.ndarray) -> float:
+    """Dynamic time warping distance (m) between paths (n, 2) and (m, 2).
+
+    The minimum over monotone alignments with steps (1, 0), (0, 1), (1, 1) matching both first
+    and both last points of the sum of Euclidean (not squared) point distances; equal to
+    ``fastdtw.dtw(a, b, dist=2)``. Computed exactly, one anti-diagonal at a time (vectorised
+    along each diagonal, ``n + m - 1`` numpy steps).
+    """
+    a, b = _path(a, "dtw"), _path(b, "dtw")
+    n, m = len(a), len(b)
+    cost = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)  # (n, m)
+    # acc[i + 1, j + 1] is the best alignment cost of a[:i+1] and b[:j+1]; border = inf.
+    acc = np.full((n + 1, m + 1), np.inf)
+    acc[0, 0] = 0.0
+    for k in range(n + m - 1):  # anti-diagonal i + j = k
+        i = np.arange(max(0, k - m + 1), min(n, k + 1))
+        j = k - i
+        best = np.minimum(np.minimum(acc[i, j + 1], acc[i + 1, j]), acc[i, j])
+        acc[i + 1, j + 1] = cost[i, j] + best
+    return float(acc[n, m])
+
+
+def proximity_m(record: EpisodeRecord) -> float:
+    """Closest robot-person gap (m) of an episode: 0 after any contact, ``inf`` if nobody came."""
+    if record.contacts > 0:
+        return 0.0
+    return float(record.min_gap_m)
+
+
+def collisions(record: EpisodeRecord) -> int:
+    """Contact events with people (a lasting contact counts once per person)."""
+    return int(record.contacts)
+
+
+def wall_collisions(record: EpisodeRecord) -> int:
+    """Contact events with static obstacles."""
+    return int(record.wall_contacts)
+
+
+def target_reached(record: EpisodeRecord) -> bool:
+    """Whether the robot's centre came within the goal tolerance before the step limit."""
+    return record.end == END_GOAL
+
+
+def count_contact_events(touching: np.ndarray, ids: np.ndarray) -> int:
+    """Contact events in a (T, P) boolean ``touching`` table whose columns hold person ``ids``.
+
+    ``ids`` (T, P) gives who occupies each column at each step (padding < 0 never touches).
+    An event is a (person, step) where the person touches and did not touch at the step before.
+    """
+    touching = np.asarray(touching, dtype=bool)
+    events = 0
+    before: set[int] = set()
+    for row in range(touching.shape[0]):
+        now = {int(p) for p in ids[row][touching[row]] if p >= 0}
+        events += len(now - before)
+        before = now
+    return events
+
+
+def bootstrap_ci(
+    values: Sequence[float] | np.ndarray, *, seed: int = 0, n_resamples: int = 2000
+) -> tuple[float, float]:
+    """Percentile 95 % bootstrap interval of the mean of ``values`` (same units as the values).
+
+    Resamples with replacement ``n_resamples`` times using ``numpy.random.default_rng(seed)``.
+    One value gives a degenerate interval; no value gives ``(nan, nan)``.
+    """
+    x = np.asarray(values, dtype=np.float64).reshape(-1)
+    if len(x) == 0:
+        return (float("nan"), float("nan"))
+    if not np.isfinite(x).all():
+        raise DeepMotionError("bootstrap_ci: values must be finite (filter inf/nan first)")
+    rng = np.random.default_rng(seed)
+    means = x[rng.integers(0, len(x), size=(n_resamples, len(x)))].mean(axis=1)
+    low, high = np.percentile(means, [2.5, 97.5])
+    return (float(low), float(high))
+
+
+def per_episode(records: Sequence[EpisodeRecord]) -> dict[str, np.ndarray]:
+    """Per-episode metric arrays: spd, dtw, proximity (inf kept), collisions, wall, target."""
+    return {
+        "spd": np.array([spd(r.path_xy_m, r.human_xy_m) for r in records]),
+        "dtw": np.array([dtw(r.path_xy_m, r.human_xy_m) for r in records]),
+        "proximity": np.array([proximity_m(r) for r in records]),
+        "collisions": np.array([collisions(r) for r in records], dtype=np.float64),
+        "wall_collisions": np.array([wall_collisions(r) for r in records], dtype=np.float64),
+        "target": np.array([target_reached(r) for r in records], dtype=np.float64),
+    }
+
+
+METRIC_KEYS = ("spd", "dtw", "proximity", "collisions", "wall_collisions", "target")
+
+
+def summarize(
+    records: Sequence[EpisodeRecord], *, seed: int = 0, n_resamples: int = 2000
+) -> dict:
+    """Mean of every metric over the episodes, its 95 % bootstrap interval and the counts.
+
+    Returns ``{"spd", "dtw", "proximity", "collisions", "wall_collisions", "target", "n",
+    "proximity_n", "steps", "ci95": {metric: [low, high]}}``; ``target`` is a fraction in [0, 1].
+    Proximity averages only the episodes in which somebody was present (``proximity_n``).
+    """
+    if not records:
+        raise DeepMotionError("no episodes to summarize (the test set is empty)")
+    values = per_episode(records)
+    values["proximity"] = values["proximity"][np.isfinite(values["proximity"])]
+    out: dict = {}
+    ci: dict[str, list[float]] = {}
+    for offset, key in enumerate(METRIC_KEYS):
+        v = values[key]
+        out[key] = float(v.mean()) if len(v) else float("nan")
+        ci[key] = list(bootstrap_ci(v, seed=seed + offset, n_resamples=n_resamples))
+    out["n"] = len(records)
+    out["proximity_n"] = int(len(values["proximity"]))
+    out["steps"] = float(np.mean([r.steps for r in records]))
+    out["ci95"] = ci
+    return out
