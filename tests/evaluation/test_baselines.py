@@ -30,7 +30,11 @@ def independent_contacts(scene: Scene, pid: int, radius_sum_m: float = 0.4) -> i
     events, before = 0, set()
     for frame, xy in zip(track.frames, track.xy_m, strict=True):
         ids, others = scene.positions_at(int(frame))
-        now = {int(i) for i, o in zip(ids, others, strict=True) if i != pid and np.linalg.norm(o - xy) <= radius_sum_m}
+        now = {
+            int(i)
+            for i, o in zip(ids, others, strict=True)
+            if i != pid and np.linalg.norm(o - xy) <= radius_sum_m
+        }
         events += len(now - before)
         before = now
     return events
@@ -79,7 +83,7 @@ def head_on_scene(tmp_path) -> Scene:
     from PIL import Image
 
     img = np.array(Image.open(folder / "map.png"))
-    h, w = img.shape
+    h = img.shape[0]
     img[h // 4 : 3 * h // 4, :] = 0
     Image.fromarray(img).save(folder / "map.png")
     return load_scene(folder)

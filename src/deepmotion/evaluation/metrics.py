@@ -30,7 +30,9 @@ from deepmotion.simulator.replay import END_GOAL, EpisodeRecord
 def _path(a: np.ndarray, name: str) -> np.ndarray:
     arr = np.asarray(a, dtype=np.float64)
     if arr.ndim != 2 or arr.shape[1] != 2 or len(arr) == 0:
-        raise DeepMotionError(f"{name}: expected a path of shape (n, 2) with n >= 1, got {arr.shape}")
+        raise DeepMotionError(
+            f"{name}: expected a path of shape (n, 2) with n >= 1, got {arr.shape}"
+        )
     return arr
 
 
@@ -140,9 +142,7 @@ def per_episode(records: Sequence[EpisodeRecord]) -> dict[str, np.ndarray]:
 METRIC_KEYS = ("spd", "dtw", "proximity", "collisions", "wall_collisions", "target")
 
 
-def summarize(
-    records: Sequence[EpisodeRecord], *, seed: int = 0, n_resamples: int = 2000
-) -> dict:
+def summarize(records: Sequence[EpisodeRecord], *, seed: int = 0, n_resamples: int = 2000) -> dict:
     """Mean of every metric over the episodes, its 95 % bootstrap interval and the counts.
 
     Returns ``{"spd", "dtw", "proximity", "collisions", "wall_collisions", "target", "n",
