@@ -1,0 +1,330 @@
+"""``CrowdReplayEnv``: the replay simulator as a Gymnasium environment, one robot per episode."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from deepmotion.data.scene import Scene, load_scene
+from deepmotion.errors import DeepMotionError
+from deepmotion.simulator.encoding import N_BINS, STATE_WIDTH, build_state
+from deepmotion.simulator.policy import Action, Observation
+from deepmotion.simulator.replay import END_GOAL, END_TIMEOUT, ReplayBatch, SimConfig
+
+OBSERVATION_MODES = ("dict", "state")
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """The optional shaped reward, per step (dimensionless; progress is counted in metres).
+
+    ``progress_weight * (d_{t-1} - d_t)`` with ``d`` the distance to the goal in metres, minus
+    ``contact_penalty`` per new contact with a person, minus ``wall_penalty`` per new wall
+    contact, plus ``goal_bonus`` on the step that reaches the goal.
+    """
+
+    progress_weight: float = 1.0
+    contact_penalty: float = 1.0
+    wall_penalty: float = 0.5
+    goal_bonus: float = 10.0
+
+
+class CrowdReplayEnv(gym.Env):
+    """A robot replaces one recorded pedestrian of a scene; everyone else replays the data.
+
+    ## Description
+
+    The replay simulator of DeepMoTIon (Hamandi et al. 2019) for one episode at a time. At
+    ``reset`` one person of the scene is chosen and replaced by a holonomic disc robot that
+    starts at that person's first annotated position and frame; its goal is the person's last
+    position. All other people move as recorded and do not react to the robot. Time advances by
+    the dataset's step, ``scene.dt_s`` = 0.4 s (2.5 Hz). The robot carries a 360-beam LiDAR in
+    the world frame (beam ``k`` at ``k`` degrees counter-clockwise from +x) that returns the
+    distance in metres to the first obstacle pixel or person disc, capped at the range. The
+    point of the environment is imitation (compare the robot's path with ``info``'s
+    ``human_xy_m``), not reinforcement learning; the reward is a documented convenience.
+
+    ## Observation Space
+
+    With ``observation="dict"`` (default), a ``Dict``:
+
+    | key | shape | dtype | range | unit | meaning |
+    |---|---|---|---|---|---|
+    | ``scans_m`` | (2, 360) | float32 | [0, lidar_range_m] | m | row 0: previous scan z_{t-1}, row 1: current z_t (at t = 0 both are z_0) |
+    | ``target_direction`` | (360,) | float32 | {0, 1} | - | one-hot of the direction robot -> goal, bin = floor(angle in degrees), world frame |
+    | ``target_distance_m`` | (1,) | float32 | [0, max_distance_m] | m | distance robot -> goal |
+
+    With ``observation="state"``, the network input of the paper as a ``Box`` (2, 721) float32:
+    rows ``[z_{t-1}, tau_t]`` and ``[z_t, tau_t]`` with ``tau_t`` = the 360 one-hot values
+    followed by the distance in metres (columns 0-359 in [0, lidar_range_m] m, 360-719 in {0, 1},
+    720 in [0, max_distance_m] m). ``to_state(dict_obs)`` converts the first form into the
+    second. ``max_distance_m`` bounds the distance: the diagonal of the box holding the map and
+    all tracks plus ``max_steps * max_speed_mps * dt_s`` (the farthest the robot can walk).
+
+    ## Action Space
+
+    ``Box(low=[0, 0], high=[360, max_speed_mps], dtype=float32)``: ``[heading_deg, speed_mps]``.
+    The heading is in degrees, world frame, counter-clockwise from +x, taken modulo 360; the
+    speed in m/s is clipped to [0, max_speed_mps] (2.5 by default). The robot moves
+    ``speed * 0.4 s`` along the heading; a move into a static obstacle stops at contact (a wall
+    contact).
+
+    ## Rewards
+
+    ``reward=RewardConfig()`` (default): ``progress_weight * (d_{t-1} - d_t)`` (metres of
+    progress towards the goal) ``- contact_penalty * new person contacts - wall_penalty * new
+    wall contacts + goal_bonus`` on reaching the goal. With ``reward=None`` every reward is 0.
+
+    ## Starting State
+
+    The chosen person's first annotated position, at their first frame, at rest. The person is
+    ``options["person_id"]`` if given, else drawn uniformly from the usable people (at least two
+    annotated positions and a goal farther than ``goal_tolerance_m`` from the start; restricted
+    to ``people`` if given) with ``self.np_random``.
+
+    ## Episode End
+
+    * ``terminated``: the robot's centre is within ``goal_tolerance_m`` (0.5 m) of the goal.
+    * ``truncated``: ``max_steps`` (400) steps have been taken without reaching the goal.
+    Collisions do not end an episode (the paper counts them). Stepping an ended episode raises.
+
+    ``info`` (after ``reset`` and every ``step``): ``person_id``, ``frame`` (dataset frame
+    number), ``step``, ``robot_xy_m`` (2,), ``goal_xy_m`` (2,), ``distance_to_goal_m``,
+    ``gap_m`` (smallest gap to a present person: centre distance minus both radii, floored at
+    0; ``inf`` when nobody is there), ``contacts`` and ``wall_contacts`` (contact events so far;
+    a lasting contact counts once), ``human_xy_m`` (the person's recorded track, (M, 2) m).
+
+    ## Arguments
+
+    ```python
+    gymnasium.make("deepmotion/CrowdReplay-v0", scene="path/to/seq_eth",
+                   config=SimConfig(), people=None, observation="dict",
+                   reward=RewardConfig(), render_mode=None)
+    ```
+
+    * ``scene``: a loaded ``Scene`` or the path of a folder in the EWAP layout.
+    * ``config``: ``SimConfig`` (LiDAR range, radii, goal tolerance, max steps, max speed).
+    * ``people``: the person ids episodes may replace (e.g. a test split); default all usable.
+    * ``observation``: ``"dict"`` or ``"state"`` (see above).
+    * ``reward``: a ``RewardConfig`` or ``None``.
+    * ``render_mode``: ``None`` or ``"rgb_array"`` (a frame of the map, people, rays and goal).
+
+    ## Version History
+
+    * v0: initial version (deepmotion 0.1.0).
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 2.5}
+
+    def __init__(
+        self,
+        scene: Scene | str | Path,
+        *,
+        config: SimConfig | None = None,
+        people: list[int] | None = None,
+        observation: str = "dict",
+        reward: RewardConfig | None = RewardConfig(),
+        render_mode: str | None = None,
+    ):
+        self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
+        self.config = config or SimConfig()
+        if observation not in OBSERVATION_MODES:
+            raise DeepMotionError(
+                f"observation must be one of {OBSERVATION_MODES}, got {observation!r}"
+            )
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise DeepMotionError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.observation_mode = observation
+        self.reward_config = reward
+        self.render_mode = render_mode
+        self.people = self._usable(people)
+        self.metadata = dict(self.metadata, render_fps=1.0 / self.scene.dt_s)
+
+        range_m = np.float32(self.config.lidar_range_m)
+        self.max_distance_m = self._distance_bound_m()
+        n_beams = self.config.n_beams
+        if observation == "dict":
+            self.observation_space = spaces.Dict(
+                {
+                    "scans_m": spaces.Box(0.0, range_m, (2, n_beams), np.float32),
+                    "target_direction": spaces.Box(0.0, 1.0, (N_BINS,), np.float32),
+                    "target_distance_m": spaces.Box(0.0, self.max_distance_m, (1,), np.float32),
+                }
+            )
+        else:
+            if n_beams != N_BINS:
+                raise DeepMotionError(
+                    f"observation='state' needs the paper's {N_BINS} beams, got n_beams={n_beams}"
+                )
+            high = np.concatenate(
+                [np.full(N_BINS, range_m), np.ones(N_BINS), [self.max_distance_m]]
+            )
+            self.observation_space = spaces.Box(
+                np.zeros((2, STATE_WIDTH), np.float32),
+                np.tile(high.astype(np.float32), (2, 1)),
+                dtype=np.float32,
+            )
+        self.action_space = spaces.Box(
+            np.array([0.0, 0.0], np.float32),
+            np.array([360.0, self.config.max_speed_mps], np.float32),
+            dtype=np.float32,
+        )
+        self._batch: ReplayBatch | None = None
+        self._last: Observation | None = None
+
+    # ------------------------------------------------------------------ people
+    def _usable(self, people: list[int] | None) -> list[int]:
+        pool = self.scene.people if people is None else [int(p) for p in people]
+        usable = [p for p in pool if self._is_usable(p)]
+        if not usable:
+            raise DeepMotionError(
+                f"scene {self.scene.name!r}: no usable person among {len(pool)} (an episode needs "
+                f"two annotated positions and a goal farther than {self.config.goal_tolerance_m} m "
+                "from the start)"
+            )
+        return usable
+
+    def _distance_bound_m(self) -> float:
+        """An upper bound (m) on the robot-goal distance: the diagonal of the box holding the
+        map and every track, plus the farthest the robot can walk in ``max_steps``."""
+        lo, hi = self.scene.obstacle_map.world_bounds_m()
+        xy = np.concatenate([t.xy_m for t in self.scene.tracks.values()])
+        lo, hi = np.minimum(lo, xy.min(axis=0)), np.maximum(hi, xy.max(axis=0))
+        walk_m = self.config.max_steps * self.config.max_speed_mps * self.scene.dt_s
+        return float(np.ceil(np.linalg.norm(hi - lo) + walk_m))
+
+    def _is_usable(self, person_id: int) -> bool:
+        track = self.scene.track(person_id)
+        if len(track) < 2:
+            return False
+        distance_m = float(np.linalg.norm(track.goal_xy_m - track.start_xy_m))
+        return distance_m > self.config.goal_tolerance_m
+
+    # ------------------------------------------------------------------ API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        super().reset(seed=seed)
+        options = options or {}
+        if options.get("person_id") is not None:
+            person_id = int(options["person_id"])
+            if not self._is_usable(person_id):
+                raise DeepMotionError(
+                    f"scene {self.scene.name!r}: person {person_id} cannot start an episode "
+                    f"(fewer than two positions, or the goal within "
+                    f"{self.config.goal_tolerance_m} m of the start)"
+                )
+        else:
+            person_id = int(self.people[int(self.np_random.integers(len(self.people)))])
+        self._batch = ReplayBatch(self.scene, [person_id], self.config)
+        self._last = self._batch.observation()
+        self._contacts = (0, 0)
+        self._distance_m = self._distance_to_goal()
+        self._path_xy_m = [self._last.robot_xy_m[0].copy()]
+        return self._observation(), self._info()
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        if self._batch is None or self._batch.done:
+            raise DeepMotionError("the episode has ended (or never started); call reset() first")
+        action = np.asarray(action, dtype=np.float64).reshape(-1)
+        if action.shape != (2,):
+            raise DeepMotionError(
+                f"an action is [heading_deg, speed_mps], shape (2,); got shape {action.shape}"
+            )
+        self._last = self._batch.step(
+            Action(np.mod(action[:1], 360.0), np.clip(action[1:], 0.0, None))
+        )
+        self._path_xy_m.append(self._last.robot_xy_m[0].copy())
+        end = self._batch.end[0]
+        terminated = bool(end == END_GOAL)
+        truncated = bool(end == END_TIMEOUT)
+        distance_m = self._distance_to_goal()
+        contacts = (int(self._batch.contacts[0]), int(self._batch.wall_contacts[0]))
+        reward = 0.0
+        if self.reward_config is not None:
+            rc = self.reward_config
+            reward = (
+                rc.progress_weight * (self._distance_m - distance_m)
+                - rc.contact_penalty * (contacts[0] - self._contacts[0])
+                - rc.wall_penalty * (contacts[1] - self._contacts[1])
+                + (rc.goal_bonus if terminated else 0.0)
+            )
+        self._distance_m, self._contacts = distance_m, contacts
+        return self._observation(), float(reward), terminated, truncated, self._info()
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array" or self._batch is None:
+            return None
+        from deepmotion.report.render import render_env_frame
+
+        return render_env_frame(self)
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def batch(self) -> ReplayBatch:
+        """The underlying one-episode ``ReplayBatch`` (after ``reset``)."""
+        if self._batch is None:
+            raise DeepMotionError("call reset() first")
+        return self._batch
+
+    @property
+    def last_observation(self) -> Observation:
+        """The simulator's full (privileged) observation of the current step, batch of 1."""
+        if self._last is None:
+            raise DeepMotionError("call reset() first")
+        return self._last
+
+    @property
+    def path_xy_m(self) -> np.ndarray:
+        """The robot's path so far, (steps + 1, 2) metres, start included."""
+        return np.array(self._path_xy_m)
+
+    def _distance_to_goal(self) -> float:
+        return float(np.linalg.norm(self._last.goal_xy_m[0] - self._last.robot_xy_m[0]))
+
+    def _observation(self) -> Any:
+        state = self._last.state[0]
+        if self.observation_mode == "state":
+            return np.clip(state, self.observation_space.low, self.observation_space.high)
+        n_beams = self.config.n_beams
+        return {
+            "scans_m": np.clip(state[:, :n_beams], 0.0, self.config.lidar_range_m).astype(
+                np.float32
+            ),
+            "target_direction": state[1, n_beams : n_beams + N_BINS].copy(),
+            "target_distance_m": state[1, n_beams + N_BINS :].copy(),
+        }
+
+    def _info(self) -> dict[str, Any]:
+        obs, batch = self._last, self._batch
+        present = obs.people_present[0]
+        if present.any():
+            centre_m = np.linalg.norm(obs.people_xy_m[0][present] - obs.robot_xy_m[0], axis=1)
+            radii_m = self.config.robot_radius_m + self.config.person_radius_m
+            gap_m = max(float(centre_m.min()) - radii_m, 0.0)
+        else:
+            gap_m = float("inf")
+        return {
+            "person_id": int(batch.person_ids[0]),
+            "frame": int(batch.frames()[0]),
+            "step": int(batch.steps[0]),
+            "robot_xy_m": obs.robot_xy_m[0].copy(),
+            "goal_xy_m": obs.goal_xy_m[0].copy(),
+            "distance_to_goal_m": self._distance_to_goal(),
+            "gap_m": gap_m,
+            "contacts": int(batch.contacts[0]),
+            "wall_contacts": int(batch.wall_contacts[0]),
+            "human_xy_m": self.scene.track(int(batch.person_ids[0])).xy_m.copy(),
+        }
+
+
+def to_state(observation: dict[str, np.ndarray]) -> np.ndarray:
+    """The (2, 721) float32 network state from a ``"dict"`` observation (see the class doc)."""
+    target = np.concatenate([observation["target_direction"], observation["target_distance_m"]])
+    scans = observation["scans_m"]
+    return build_state(scans[0], scans[1], target)

@@ -1,0 +1,232 @@
+"""Animations of one episode: the map, the people, the robot's LiDAR rays, its goal and the
+replaced person's real path, drawn with matplotlib (Agg) and written as a GIF with Pillow.
+
+A GIF of an episode of ``T`` steps has ``T + 1`` frames: the starting state, then one frame
+after every step. Every frame is shown for ``scene.dt_s`` (0.4 s) unless ``fps`` is given.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from deepmotion.data.scene import Scene
+from deepmotion.errors import DeepMotionError
+from deepmotion.io import write_with
+from deepmotion.simulator.lidar import beam_directions
+from deepmotion.simulator.policy import Observation, Policy
+from deepmotion.simulator.replay import EpisodeRecord, ReplayBatch, SimConfig
+
+if TYPE_CHECKING:  # pragma: no cover
+    from deepmotion.envs.crowd_replay import CrowdReplayEnv
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """What one frame shows (world metres): robot, its scan, the people present, its path."""
+
+    step: int
+    robot_xy_m: np.ndarray  # (2,)
+    scan_m: np.ndarray  # (n_beams,), current scan
+    people_xy_m: np.ndarray  # (P, 2), present people only
+    path_xy_m: np.ndarray  # (t + 1, 2), the robot's path so far
+
+
+def snapshot(obs: Observation, path_xy_m: np.ndarray, n_beams: int, index: int = 0) -> Snapshot:
+    """The ``index``-th robot of a simulator observation as a :class:`Snapshot`."""
+    present = obs.people_present[index]
+    return Snapshot(
+        step=int(obs.step),
+        robot_xy_m=obs.robot_xy_m[index].copy(),
+        scan_m=obs.state[index, 1, :n_beams].astype(np.float64),
+        people_xy_m=obs.people_xy_m[index][present].copy(),
+        path_xy_m=np.asarray(path_xy_m, dtype=np.float64).copy(),
+    )
+
+
+def obstacle_raster(scene: Scene, lo_m: np.ndarray, hi_m: np.ndarray, cell_m: float) -> np.ndarray:
+    """Occupancy (rows, cols) of a world-aligned grid of ``cell_m`` cells; row 0 is ``lo_m[1]``."""
+    xs = np.arange(lo_m[0], hi_m[0], cell_m) + cell_m / 2
+    ys = np.arange(lo_m[1], hi_m[1], cell_m) + cell_m / 2
+    grid = np.stack(np.meshgrid(xs, ys), axis=-1)
+    return scene.obstacle_map.is_occupied(grid)
+
+
+class EpisodeCanvas:
+    """A reusable figure for one episode; :meth:`draw` returns an RGB frame (H, W, 3) uint8.
+
+    ``ray_step`` draws every ``ray_step``-th beam (1 = all 360); beams that hit nothing (at
+    the range) are drawn fainter.
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        *,
+        goal_xy_m: np.ndarray,
+        human_xy_m: np.ndarray,
+        config: SimConfig,
+        title: str = "",
+        size_in: tuple[float, float] = (6.4, 4.8),
+        dpi: int = 80,
+        ray_step: int = 2,
+    ):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.collections import LineCollection
+        from matplotlib.figure import Figure
+
+        self.config = config
+        self.title = title
+        self.dt_s = scene.dt_s
+        self.ray_step = max(int(ray_step), 1)
+        self.directions = beam_directions(config.n_beams)[:: self.ray_step]
+        self.figure = Figure(figsize=size_in, dpi=dpi)
+        self.canvas = FigureCanvasAgg(self.figure)
+        ax = self.figure.add_axes((0.06, 0.06, 0.92, 0.86))
+        self.ax = ax
+        lo, hi = scene.obstacle_map.world_bounds_m()
+        pts = np.vstack([human_xy_m, goal_xy_m[None, :]])
+        lo = np.minimum(lo, pts.min(axis=0) - 1.0)
+        hi = np.maximum(hi, pts.max(axis=0) + 1.0)
+        cell_m = max(float(np.max(hi - lo)) / 400.0, 0.02)
+        occ = obstacle_raster(scene, lo, hi, cell_m)
+        ax.imshow(
+            occ,
+            origin="lower",
+            extent=(lo[0], lo[0] + occ.shape[1] * cell_m, lo[1], lo[1] + occ.shape[0] * cell_m),
+            cmap="Greys",
+            vmin=0,
+            vmax=1.6,
+            interpolation="nearest",
+        )
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_aspect("equal")
+        ax.tick_params(labelsize=7)
+        ax.plot(*human_xy_m.T, "--", color="tab:green", lw=1.2, label="real person")
+        ax.plot(*goal_xy_m, marker="*", color="tab:green", ms=14, ls="none", label="goal")
+        self.rays_hit = LineCollection([], colors="tab:orange", linewidths=0.5, alpha=0.6)
+        self.rays_free = LineCollection([], colors="tab:orange", linewidths=0.3, alpha=0.15)
+        ax.add_collection(self.rays_free)
+        ax.add_collection(self.rays_hit)
+        (self.people,) = ax.plot([], [], "o", color="tab:blue", ms=6, ls="none", label="people")
+        (self.path,) = ax.plot([], [], "-", color="tab:red", lw=1.5, label="robot")
+        (self.robot,) = ax.plot([], [], "o", color="tab:red", ms=8, ls="none")
+        self.text = ax.set_title("", fontsize=9)
+        ax.legend(loc="upper right", fontsize=6, framealpha=0.7)
+
+    def draw(self, snap: Snapshot) -> np.ndarray:
+        scan = snap.scan_m[:: self.ray_step]
+        ends = snap.robot_xy_m + scan[:, None] * self.directions
+        starts = np.broadcast_to(snap.robot_xy_m, ends.shape)
+        segments = np.stack([starts, ends], axis=1)
+        hit = scan < self.config.lidar_range_m - 1e-6
+        self.rays_hit.set_segments(list(segments[hit]))
+        self.rays_free.set_segments(list(segments[~hit]))
+        self.people.set_data(snap.people_xy_m[:, 0], snap.people_xy_m[:, 1])
+        self.path.set_data(snap.path_xy_m[:, 0], snap.path_xy_m[:, 1])
+        self.robot.set_data([snap.robot_xy_m[0]], [snap.robot_xy_m[1]])
+        head = f"{self.title}  " if self.title else ""
+        self.text.set_text(f"{head}step {snap.step}  t = {snap.step * self.dt_s:.1f} s")
+        self.canvas.draw()
+        return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
+
+
+def run_recorded_episode(
+    policy: Policy, scene: Scene, person_id: int, config: SimConfig | None = None
+) -> tuple[EpisodeRecord, list[Snapshot]]:
+    """Run one closed-loop episode and keep a :class:`Snapshot` of every state (steps + 1)."""
+    config = config or SimConfig()
+    batch = ReplayBatch(scene, [int(person_id)], config)
+    policy.reset(1)
+    obs = batch.reset()
+    path = [obs.robot_xy_m[0].copy()]
+    snaps = [snapshot(obs, np.array(path), config.n_beams)]
+    while not batch.done:
+        obs = batch.step(policy.act(obs))
+        path.append(obs.robot_xy_m[0].copy())
+        snaps.append(snapshot(obs, np.array(path), config.n_beams))
+    return batch.records()[0], snaps
+
+
+def write_gif(path: str | Path, frames: list[np.ndarray], *, fps: float) -> Path:
+    """Write RGB frames as a looping GIF at ``fps`` frames per second, atomically."""
+    from PIL import Image
+
+    if not frames:
+        raise DeepMotionError("no frames to write", file=path)
+    images = [Image.fromarray(f).convert("P", palette=Image.Palette.ADAPTIVE) for f in frames]
+    duration_ms = max(int(round(1000.0 / fps)), 20)
+
+    def writer(fh) -> None:
+        images[0].save(
+            fh,
+            format="GIF",
+            save_all=True,
+            append_images=images[1:],
+            duration=duration_ms,
+            loop=0,
+            disposal=1,
+            optimize=False,
+        )
+
+    return write_with(path, writer)
+
+
+def render_episode(
+    policy: Policy,
+    scene: Scene,
+    person_id: int,
+    out_path: str | Path,
+    *,
+    config: SimConfig | None = None,
+    fps: float | None = None,
+    ray_step: int = 2,
+) -> tuple[EpisodeRecord, int]:
+    """Run ``policy`` on one episode and write its animation; returns (record, frame count).
+
+    The frame count is ``record.steps + 1``. ``fps`` defaults to the dataset's rate,
+    ``1 / scene.dt_s`` (2.5 frames per second, real time).
+    """
+    out_path = Path(out_path)
+    if out_path.suffix.lower() != ".gif":
+        raise DeepMotionError(
+            "the animation is written as a GIF; give a path ending in .gif", file=out_path
+        )
+    config = config or SimConfig()
+    record, snaps = run_recorded_episode(policy, scene, person_id, config)
+    canvas = EpisodeCanvas(
+        scene,
+        goal_xy_m=record.human_xy_m[-1],
+        human_xy_m=record.human_xy_m,
+        config=config,
+        title=f"{getattr(policy, 'name', 'policy')} | {scene.name} person {person_id}",
+        ray_step=ray_step,
+    )
+    frames = [canvas.draw(s) for s in snaps]
+    write_gif(out_path, frames, fps=fps or 1.0 / scene.dt_s)
+    return record, len(frames)
+
+
+def render_env_frame(env: CrowdReplayEnv) -> np.ndarray:
+    """The current state of a :class:`~deepmotion.envs.CrowdReplayEnv` as an RGB frame."""
+    batch = env.batch
+    track = env.scene.track(int(batch.person_ids[0]))
+    key = int(batch.person_ids[0])
+    canvas = getattr(env, "_render_canvas", None)
+    if canvas is None or canvas[0] != key:
+        canvas = (
+            key,
+            EpisodeCanvas(
+                env.scene,
+                goal_xy_m=track.goal_xy_m,
+                human_xy_m=track.xy_m,
+                config=env.config,
+                title=f"{env.scene.name} person {key}",
+            ),
+        )
+        env._render_canvas = canvas
+    return canvas[1].draw(snapshot(env.last_observation, env.path_xy_m, env.config.n_beams))
