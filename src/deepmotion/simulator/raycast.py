@@ -8,8 +8,7 @@ the true surface. People are discs of their body radius.
 
 Beams are cast by splatting: for each (robot, disc) pair, the beams inside the disc's angular
 extent are found in closed form and each gets the exact ray-disc entry distance; a scatter-min
-keeps the nearest. There is no Python loop over beams or robots, only over the number of beams
-a single disc spans.
+keeps the nearest. There is no Python loop over beams, robots or discs.
 """
 
 from __future__ import annotations
@@ -17,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from deepmotion.data.scene import ObstacleMap
 
@@ -30,6 +30,13 @@ class Discs:
 
     def __len__(self) -> int:
         return len(self.radii_m)
+
+    @property
+    def tree(self) -> cKDTree:
+        """A k-d tree over the centres, built on first use (for short rays)."""
+        if "_tree" not in self.__dict__:
+            object.__setattr__(self, "_tree", cKDTree(self.centres_m))
+        return self.__dict__["_tree"]
 
 
 def wall_discs(obstacle_map: ObstacleMap) -> Discs:
@@ -93,28 +100,20 @@ def cast_beams(
     half_b = np.arcsin(np.minimum(radii / np.maximum(dist, 1e-9), 1.0)) * beams_per_rad
     first = np.ceil(theta_b - half_b)
     count = np.where(usable, np.floor(theta_b + half_b) - first + 1, 0).astype(np.int32)
-    # Sparse stage: only (robot, disc) pairs that cover at least one beam.
+    # Sparse stage: one row per (robot, disc, covered beam), built without a Python loop.
     robot_idx, disc_idx = np.nonzero(count > 0)
-    d = dist[robot_idx, disc_idx].astype(np.float64)
-    r = radii[robot_idx, disc_idx].astype(np.float64)
-    theta = theta_b[robot_idx, disc_idx].astype(np.float64) / beams_per_rad
-    first = first[robot_idx, disc_idx].astype(np.int64)
-    count = count[robot_idx, disc_idx]
+    count = count[robot_idx, disc_idx].astype(np.int64)
+    pair = np.repeat(np.arange(len(count)), count)
+    beam = first[robot_idx, disc_idx].astype(np.int64)[pair]
+    beam += np.arange(len(pair)) - np.repeat(np.cumsum(count) - count, count)
+    d = dist[robot_idx, disc_idx].astype(np.float64)[pair]
+    r = radii[robot_idx, disc_idx].astype(np.float64)[pair]
+    theta = theta_b[robot_idx, disc_idx].astype(np.float64)[pair] / beams_per_rad
+    delta = beam / beams_per_rad - theta
+    perp = d * np.sin(delta)
+    entry = d * np.cos(delta) - np.sqrt(np.maximum(r**2 - perp**2, 0.0))
     flat = out.reshape(-1)
-    offset = 0
-    while robot_idx.size:
-        beam = first + offset
-        delta = beam / beams_per_rad - theta
-        proj = d * np.cos(delta)
-        perp = d * np.sin(delta)
-        entry = proj - np.sqrt(np.maximum(r**2 - perp**2, 0.0))
-        np.minimum.at(flat, robot_idx * n_beams + beam % n_beams, np.maximum(entry, 0.0))
-        # Only discs that span more beams stay for the next round.
-        offset += 1
-        more = count > offset
-        robot_idx, d, r, theta, first, count = (
-            a[more] for a in (robot_idx, d, r, theta, first, count)
-        )
+    np.minimum.at(flat, robot_idx[pair] * n_beams + beam % n_beams, np.maximum(entry, 0.0))
     out[inside.any(axis=1)] = 0.0
     return out
 
@@ -135,11 +134,21 @@ def cast_rays(
     limit = np.broadcast_to(np.asarray(max_range_m, dtype=np.float64), (n,)).copy()
     if len(discs) == 0 or n == 0:
         return limit
-    rel = discs.centres_m[None] - origin_m[:, None, :]  # (N, M, 2)
-    proj = np.einsum("nmk,nk->nm", rel, direction)
-    dist2 = np.sum(rel**2, axis=-1)
-    r2 = discs.radii_m[None] ** 2
+    # Only discs within reach of each ray can stop it: ask the k-d tree for them.
+    reach = float(limit.max()) + float(discs.radii_m.max())
+    candidates = discs.tree.query_ball_point(origin_m, reach)
+    lengths = np.fromiter((len(c) for c in candidates), dtype=np.int64, count=n)
+    if lengths.sum() == 0:
+        return limit
+    disc = np.concatenate([np.asarray(c, dtype=np.int64) for c in candidates])
+    robot = np.repeat(np.arange(n), lengths)
+    rel = discs.centres_m[disc] - origin_m[robot]
+    proj = np.sum(rel * direction[robot], axis=1)
+    dist2 = np.sum(rel**2, axis=1)
+    r2 = discs.radii_m[disc] ** 2
     perp2 = dist2 - proj**2
     hits = (perp2 <= r2) & (proj > 0) & (dist2 > r2)
     entry = np.where(hits, proj - np.sqrt(np.maximum(r2 - perp2, 0.0)), np.inf)
-    return np.minimum(limit, entry.min(axis=1))
+    result = limit.copy()
+    np.minimum.at(result, robot, entry)
+    return result
