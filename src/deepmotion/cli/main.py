@@ -17,6 +17,10 @@ from deepmotion.errors import DeepMotionError
 COMMAND_MODULES = (
     "deepmotion.cli.data_cmd",
     "deepmotion.cli.bench_cmd",
+    "deepmotion.cli.evaluate_cmd",
+    "deepmotion.cli.reproduce_cmd",
+    "deepmotion.cli.demo_cmd",
+    "deepmotion.cli.render_cmd",
 )
 
 

@@ -1,0 +1,101 @@
+"""``deepmotion render``: a GIF of one closed-loop episode (map, people, rays, goal, real path)."""
+
+from __future__ import annotations
+
+import argparse
+
+from deepmotion.data.paths import resolve_data
+from deepmotion.data.scene import Scene, load_scenes
+from deepmotion.errors import DeepMotionError
+from deepmotion.simulator.policy import Policy
+from deepmotion.simulator.replay import SimConfig
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "render",
+        help="animate one episode as a GIF",
+        description="Run one episode (a robot replacing --person) and write an animated GIF of "
+        "the map, the people, the robot's LiDAR rays, its goal and the person's real path. The "
+        "GIF has one frame per simulator state: the episode's steps + 1.",
+    )
+    who = p.add_mutually_exclusive_group(required=True)
+    who.add_argument("--checkpoint", help="a trained network's checkpoint (.pt)")
+    who.add_argument(
+        "--method",
+        help="a baseline: sfm, straight_line, straight_line_oracle or human_replay",
+    )
+    p.add_argument(
+        "--data", nargs="*", default=None, help="scene folder(s) (default: $DEEPMOTION_DATA)"
+    )
+    p.add_argument("--scene", default=None, help="scene name, when --data holds several")
+    p.add_argument("--person", type=int, required=True, help="id of the person the robot replaces")
+    p.add_argument("--out", required=True, help="the GIF to write (.gif)")
+    p.add_argument("--lidar-range-m", type=float, default=30.0)
+    p.add_argument("--max-steps", type=int, default=400)
+    p.add_argument(
+        "--speed-mps",
+        type=float,
+        default=None,
+        help="straight_line's speed (default: the mean speed of the scene's people)",
+    )
+    p.add_argument(
+        "--fps", type=float, default=None, help="frames per second (default 2.5, real time)"
+    )
+    p.add_argument("--ray-step", type=int, default=2, help="draw every n-th LiDAR beam (default 2)")
+    p.set_defaults(func=run)
+
+
+def pick_scene(scenes: list[Scene], name: str | None) -> Scene:
+    if name is None:
+        if len(scenes) != 1:
+            raise DeepMotionError(
+                f"--data holds {len(scenes)} scenes ({', '.join(s.name for s in scenes)}); "
+                "choose one with --scene"
+            )
+        return scenes[0]
+    for scene in scenes:
+        if scene.name == name:
+            return scene
+    raise DeepMotionError(
+        f"no scene named {name!r}; --data holds {', '.join(s.name for s in scenes)}"
+    )
+
+
+def make_policy(args: argparse.Namespace, scene: Scene) -> Policy:
+    if args.checkpoint:
+        from deepmotion.models.checkpoint import load_policy
+
+        return load_policy(args.checkpoint)
+    from deepmotion.evaluation.baselines import BASELINES, make_baseline
+
+    if args.method not in BASELINES:
+        raise DeepMotionError(
+            f"--method {args.method!r} is not a baseline ({', '.join(BASELINES)}); "
+            "for a network pass its --checkpoint"
+        )
+    speed = args.speed_mps if args.speed_mps is not None else scene.mean_speed_mps()
+    return make_baseline(args.method, train_speed_mps=speed)
+
+
+def run(args: argparse.Namespace) -> int:
+    from deepmotion.report.render import render_episode
+
+    scene = pick_scene(load_scenes(resolve_data(args.data)), args.scene)
+    policy = make_policy(args, scene)
+    config = SimConfig(lidar_range_m=args.lidar_range_m, max_steps=args.max_steps)
+    record, n_frames = render_episode(
+        policy,
+        scene,
+        args.person,
+        args.out,
+        config=config,
+        fps=args.fps,
+        ray_step=args.ray_step,
+    )
+    print(
+        f"wrote {args.out}: {n_frames} frames, {policy.name} on {scene.name} person "
+        f"{args.person}: {record.end} after {record.steps} steps, {record.contacts} contacts, "
+        f"{record.wall_contacts} wall contacts"
+    )
+    return 0
