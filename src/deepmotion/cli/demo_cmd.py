@@ -1,0 +1,58 @@
+"""``deepmotion demo``: the whole pipeline in a minute on the built-in synthetic scene."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from deepmotion.data.scene import load_scene
+from deepmotion.data.synthetic import write_synthetic_scene
+from deepmotion.evaluation.reproduce import ReproduceConfig, check_out_dir, run_reproduce
+from deepmotion.evaluation.results import format_table
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "demo",
+        help="try everything on a small synthetic scene (no download needed, about a minute)",
+        description="Writes a synthetic corridor scene, trains the four networks briefly, "
+        "evaluates every method and prints the table. For the real experiment use "
+        "'deepmotion data download' then 'deepmotion reproduce'.",
+    )
+    p.add_argument(
+        "--out", default="deepmotion-demo", help="output folder (default: ./deepmotion-demo)"
+    )
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--overwrite", action="store_true", help="write into an existing --out folder")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    out = check_out_dir(args.out, overwrite=args.overwrite)
+    scene_dir = Path(out) / "data" / "synthetic"
+    if not (scene_dir / "obsmat.txt").exists():
+        write_synthetic_scene(scene_dir, seed=args.seed)
+    scene = load_scene(scene_dir)
+    print(f"synthetic scene: {len(scene.people)} people in a corridor with a pillar ({scene_dir})")
+    start = time.perf_counter()
+    results = run_reproduce(
+        [scene],
+        out,
+        ReproduceConfig.quick_config(args.seed),
+        data_folders=[scene_dir],
+        progress=not args.no_progress,
+    )
+    print()
+    print(format_table(results))
+    print(
+        f"\nFinished in {time.perf_counter() - start:.0f} s. Outputs in {out}/:\n"
+        f"  results.md, results.json   the table above, with 95 % intervals and the settings\n"
+        f"  figures/paths.png          robot paths next to the people's (start green, goal red)\n"
+        f"  figures/scan.png           one LiDAR scan around the robot\n"
+        f"  runs/METHOD/               each network's checkpoint and training curve\n"
+        f"These are 1-epoch networks on a toy scene; for the paper's experiment run\n"
+        f"  deepmotion data download && deepmotion reproduce --out runs/reproduce"
+    )
+    return 0

@@ -1,0 +1,61 @@
+"""``deepmotion reproduce``: the paper's Table I end to end (train, evaluate, report)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+from deepmotion.data.paths import resolve_data
+from deepmotion.data.scene import load_scenes
+from deepmotion.evaluation.reproduce import ReproduceConfig, check_out_dir, run_reproduce
+from deepmotion.evaluation.results import format_table
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "reproduce",
+        help="train the four networks and evaluate every method (the paper's Table I)",
+        description="Trains deepmotion_lstm, deepmotion_conv, grp and emp on a seeded 2/3 split, "
+        "evaluates them and the baselines (sfm, straight_line, straight_line_oracle, "
+        "human_replay) at 30 m and deepmotion_lstm again at 6 m, and writes results.json, "
+        "results.md and figures into --out.",
+    )
+    p.add_argument(
+        "--data",
+        nargs="*",
+        help="scene folders (default: $DEEPMOTION_DATA, else the "
+        "cache filled by 'deepmotion data download')",
+    )
+    p.add_argument("--out", required=True, help="output folder (new or empty)")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="1 epoch on a subset of people: a smoke run of the whole pipeline",
+    )
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--epochs", type=int, help="training epochs per network (default: training's)")
+    p.add_argument("--overwrite", action="store_true", help="write into an existing --out folder")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    folders = resolve_data(args.data)
+    scenes = load_scenes(folders)
+    out = check_out_dir(args.out, overwrite=args.overwrite)
+    config = (
+        ReproduceConfig.quick_config(args.seed) if args.quick else ReproduceConfig(seed=args.seed)
+    )
+    if args.epochs is not None:
+        config = dataclasses.replace(config, epochs=args.epochs)
+    start = time.perf_counter()
+    results = run_reproduce(
+        scenes, out, config, data_folders=folders, progress=not args.no_progress
+    )
+    print(format_table(results))
+    print(
+        f"\ndone in {time.perf_counter() - start:.0f} s; results in {out}/results.md, "
+        f"{out}/results.json, figures in {out}/figures/"
+    )
+    return 0

@@ -1,0 +1,244 @@
+"""The results file (SPEC section 5): ``results.json`` and the ``results.md`` table.
+
+``results.json`` is ``{"methods": {KEY: {"spd", "dtw", "proximity", "collisions",
+"wall_collisions", "target", "n", "ci95": {metric: [low, high]}, ...}}, "config": {...},
+"split": {...}}`` with ``target`` a fraction in [0, 1]; a method entry may carry extras
+(``proximity_n``, ``steps``, ``seconds``). ``results.md`` is the same table for people, and for
+``reproduce`` the paper's Table I beside it with the ratios between rows.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from pathlib import Path
+
+from deepmotion.errors import DeepMotionError
+from deepmotion.io import write_atomic, write_json
+
+REQUIRED_KEYS = ("spd", "dtw", "proximity", "collisions", "wall_collisions", "target", "n", "ci95")
+CI_KEYS = ("spd", "dtw", "proximity", "collisions", "wall_collisions", "target")
+
+# Table I of the paper (ETH BIWI, 30 m LiDAR) and its 6 m experiment; target as a fraction.
+PAPER_TABLE: dict[str, dict[str, float]] = {
+    "deepmotion_lstm": {
+        "spd": 151,
+        "dtw": 39,
+        "proximity": 0.31,
+        "collisions": 0.67,
+        "target": 1.00,
+    },
+    "deepmotion_conv": {
+        "spd": 732,
+        "dtw": 131,
+        "proximity": 0.25,
+        "collisions": 0.89,
+        "target": 0.69,
+    },
+    "sfm": {"spd": 3817, "dtw": 51, "proximity": 0.29, "collisions": 0.26, "target": 1.00},
+    "emp": {"spd": 15437, "dtw": 1187, "proximity": 0.001, "collisions": 7.69, "target": 0.32},
+    "grp": {"spd": 334, "dtw": 52, "proximity": 0.18, "collisions": 0.78, "target": 0.84},
+    "deepmotion_lstm@6m": {"dtw": 47, "collisions": 0.51, "target": 0.97},
+}
+
+# Row order of the table: learned methods, classical baseline, floors and references.
+ROW_ORDER = (
+    "deepmotion_lstm",
+    "deepmotion_lstm@6m",
+    "deepmotion_conv",
+    "grp",
+    "emp",
+    "sfm",
+    "straight_line",
+    "straight_line_oracle",
+    "human_replay",
+)
+
+
+def validate_results(obj: object, *, source: str = "results.json") -> dict:
+    """Check ``obj`` against the results schema; return it, or raise a clear error."""
+    if not isinstance(obj, dict) or not {"methods", "config", "split"} <= set(obj):
+        raise DeepMotionError("expected an object with methods, config and split", file=source)
+    if not isinstance(obj["methods"], dict) or not obj["methods"]:
+        raise DeepMotionError("'methods' must be a non-empty object", file=source)
+    for key, entry in obj["methods"].items():
+        missing = [k for k in REQUIRED_KEYS if k not in entry]
+        if missing:
+            raise DeepMotionError(f"method {key!r} lacks {', '.join(missing)}", file=source)
+        if not (0.0 <= entry["target"] <= 1.0):
+            raise DeepMotionError(f"method {key!r}: target must be a fraction", file=source)
+        if not isinstance(entry["n"], int) or entry["n"] <= 0:
+            raise DeepMotionError(f"method {key!r}: n must be a positive integer", file=source)
+        for metric in CI_KEYS:
+            ci = entry["ci95"].get(metric)
+            if not (isinstance(ci, list) and len(ci) == 2):
+                raise DeepMotionError(
+                    f"method {key!r}: ci95.{metric} must be [low, high]", file=source
+                )
+    return obj
+
+
+def _clean(value: object) -> object:
+    """JSON-safe values: NaN and inf become null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    return value
+
+
+def build_results(methods: Mapping[str, dict], config: dict, split: dict) -> dict:
+    """The results object, methods in table order."""
+    ordered = {k: dict(methods[k]) for k in sorted(methods, key=_row_rank)}
+    return validate_results(
+        _clean({"methods": ordered, "config": config, "split": split}), source="results"
+    )
+
+
+def _row_rank(key: str) -> tuple[int, str]:
+    return (ROW_ORDER.index(key) if key in ROW_ORDER else len(ROW_ORDER), key)
+
+
+def load_results(path: str | Path) -> dict:
+    try:
+        obj = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise DeepMotionError(f"cannot read results ({err})", file=path) from None
+    return validate_results(obj, source=str(path))
+
+
+def _fmt(value: float | None, digits: int) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "–"
+    return f"{value:.{digits}f}"
+
+
+def _cell(entry: dict, metric: str, digits: int, *, percent: bool = False) -> str:
+    scale = 100.0 if percent else 1.0
+    mean = entry.get(metric)
+    ci = entry.get("ci95", {}).get(metric) or [None, None]
+    if mean is None:
+        return "–"
+    suffix = " %" if percent else ""
+    lo, hi = (None if c is None else c * scale for c in ci)
+    return f"{_fmt(mean * scale, digits)}{suffix} [{_fmt(lo, digits)}, {_fmt(hi, digits)}]"
+
+
+def format_table(results: dict) -> str:
+    """Markdown table of our figures: mean [95 % CI] per metric, and n."""
+    lines = [
+        "| method | SPD (m²) | DTW (m) | Proximity (m) | Collisions | Wall collisions | Target | n | eval time (s) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for key, e in results["methods"].items():
+        lines.append(
+            f"| `{key}` | {_cell(e, 'spd', 1)} | {_cell(e, 'dtw', 1)} | {_cell(e, 'proximity', 2)} "
+            f"| {_cell(e, 'collisions', 2)} | {_cell(e, 'wall_collisions', 2)} "
+            f"| {_cell(e, 'target', 1, percent=True)} | {e['n']} | {_fmt(e.get('seconds'), 1)} |"
+        )
+    return "\n".join(lines)
+
+
+def format_paper_comparison(results: dict, *, reference: str = "deepmotion_lstm") -> str:
+    """Our means next to the paper's Table I, and each row's ratio to ``reference``.
+
+    The paper's absolute figures are on another scale (its simulator is unpublished), so the
+    comparable quantities are the ratios between rows (e.g. GRP / DeepMoTIon LSTM).
+    """
+    ours = results["methods"]
+    lines = [
+        f"| method | SPD ours / paper | DTW ours / paper | Collisions ours / paper | Target ours / paper "
+        f"| SPD ÷ `{reference}` ours / paper | DTW ÷ `{reference}` ours / paper "
+        f"| Collisions ÷ `{reference}` ours / paper |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    ref_ours, ref_paper = ours.get(reference, {}), PAPER_TABLE.get(reference, {})
+
+    def ratio(a: dict, b: dict, metric: str) -> str:
+        x, y = a.get(metric), b.get(metric)
+        if x is None or y is None or y == 0:
+            return "–"
+        return f"{x / y:.2f}"
+
+    for key in sorted(set(ours) | set(PAPER_TABLE), key=_row_rank):
+        o, p = ours.get(key, {}), PAPER_TABLE.get(key, {})
+        if not o:
+            continue
+
+        def pair(metric: str, digits: int, percent: bool = False, o=o, p=p) -> str:
+            s = 100.0 if percent else 1.0
+            a = o.get(metric)
+            b = p.get(metric)
+            left = _fmt(None if a is None else a * s, digits)
+            right = _fmt(None if b is None else b * s, digits)
+            return f"{left} / {right}" + (" %" if percent else "")
+
+        lines.append(
+            f"| `{key}` | {pair('spd', 1)} | {pair('dtw', 1)} | {pair('collisions', 2)} "
+            f"| {pair('target', 0, True)} | {ratio(o, ref_ours, 'spd')} / {ratio(p, ref_paper, 'spd')} "
+            f"| {ratio(o, ref_ours, 'dtw')} / {ratio(p, ref_paper, 'dtw')} "
+            f"| {ratio(o, ref_ours, 'collisions')} / {ratio(p, ref_paper, 'collisions')} |"
+        )
+    return "\n".join(lines)
+
+
+def format_floors(results: dict) -> str:
+    """Each row's SPD and DTW relative to the ``straight_line`` floor (below 1 beats it)."""
+    floor = results["methods"].get("straight_line")
+    if not floor:
+        return ""
+    lines = ["| method | SPD ÷ straight_line | DTW ÷ straight_line |", "|---|---|---|"]
+    for key, e in results["methods"].items():
+        cells = []
+        for metric in ("spd", "dtw"):
+            x, y = e.get(metric), floor.get(metric)
+            cells.append("–" if x is None or not y else f"{x / y:.2f}")
+        lines.append(f"| `{key}` | {cells[0]} | {cells[1]} |")
+    return "\n".join(lines)
+
+
+def format_markdown(results: dict, *, title: str, paper: bool = False) -> str:
+    """The whole ``results.md``: our table, the floors, and (``paper=True``) Table I beside it."""
+    cfg = results.get("config", {})
+    parts = [
+        f"# {title}",
+        "",
+        "Means over the test people with 95 % bootstrap intervals. SPD: sum of squared distances "
+        "to the person's path at the same steps (m²); DTW: dynamic time warping with Euclidean "
+        "costs (m); proximity: closest robot-person gap, 0 after any collision, over the episodes "
+        "in which somebody was present; collisions: people contact events per episode; target: "
+        "goal reached within the step limit.",
+        "",
+        format_table(results),
+        "",
+    ]
+    floors = format_floors(results)
+    if floors:
+        parts += ["## Against the straight-line floor", "", floors, ""]
+    if paper:
+        parts += [
+            "## Next to the paper's Table I (ETH BIWI, 30 m LiDAR)",
+            "",
+            "The paper's simulator is unpublished and its absolute figures are on another scale; "
+            "compare the ratios between rows (right-hand columns).",
+            "",
+            format_paper_comparison(results),
+            "",
+        ]
+    if cfg:
+        parts += ["## Configuration", "", "```json", json.dumps(cfg, indent=2), "```", ""]
+    return "\n".join(parts)
+
+
+def write_results(
+    out_dir: str | Path, results: dict, *, title: str = "Results", paper: bool = False
+) -> tuple[Path, Path]:
+    """Write ``results.json`` and ``results.md`` into ``out_dir`` atomically; return both paths."""
+    out_dir = Path(out_dir)
+    validate_results(results, source=str(out_dir / "results.json"))
+    js = write_json(out_dir / "results.json", results)
+    md = write_atomic(out_dir / "results.md", format_markdown(results, title=title, paper=paper))
+    return js, md
