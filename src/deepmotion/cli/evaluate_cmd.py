@@ -43,6 +43,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=30.0,
         help="LiDAR range in metres (default 30)",
     )
+    p.add_argument(
+        "--max-steps",
+        type=int,
+        default=400,
+        help="episode step limit (default 400, SPEC section 2)",
+    )
     p.add_argument("--seed", type=int, default=0, help="split seed (baselines) and bootstrap seed")
     p.add_argument("--out", required=True, help="output folder (new or empty)")
     p.add_argument("--overwrite", action="store_true", help="write into an existing --out folder")
@@ -51,6 +57,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.max_steps < 1 or args.lidar_range_m <= 0:
+        raise DeepMotionError("--max-steps must be >= 1 and --lidar-range > 0")
     folders = resolve_data(args.data)
     scenes = load_scenes(folders)
     out = check_out_dir(args.out, overwrite=args.overwrite)
@@ -81,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
         assert split is not None
         people = split
         split_json = split.to_json()
-    sim = SimConfig(lidar_range_m=args.lidar_range_m)
+    sim = SimConfig(lidar_range_m=args.lidar_range_m, max_steps=args.max_steps)
     ev = evaluate_policy(policy, scenes, people, sim, key=key, seed=args.seed)
     results = build_results(
         {key: ev.summary},

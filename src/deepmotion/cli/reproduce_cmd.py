@@ -8,6 +8,7 @@ import time
 
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import load_scenes
+from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.reproduce import ReproduceConfig, check_out_dir, run_reproduce
 from deepmotion.evaluation.results import format_table
 
@@ -35,6 +36,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--epochs", type=int, help="training epochs per network (default: training's)")
+    p.add_argument(
+        "--test-people", type=int, help="evaluate a seeded subset of this many test people"
+    )
+    p.add_argument("--max-steps", type=int, help="episode step limit (default 400, SPEC section 2)")
     p.add_argument("--overwrite", action="store_true", help="write into an existing --out folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -42,13 +47,20 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     folders = resolve_data(args.data)
-    scenes = load_scenes(folders)
-    out = check_out_dir(args.out, overwrite=args.overwrite)
     config = (
         ReproduceConfig.quick_config(args.seed) if args.quick else ReproduceConfig(seed=args.seed)
     )
-    if args.epochs is not None:
-        config = dataclasses.replace(config, epochs=args.epochs)
+    for flag, field, value in (
+        ("--epochs", "epochs", args.epochs),
+        ("--test-people", "max_test_people", args.test_people),
+        ("--max-steps", "max_steps", args.max_steps),
+    ):
+        if value is not None:
+            if value < 1:
+                raise DeepMotionError(f"{flag} must be >= 1, got {value}")
+            config = dataclasses.replace(config, **{field: value})
+    scenes = load_scenes(folders)
+    out = check_out_dir(args.out, overwrite=args.overwrite)
     start = time.perf_counter()
     results = run_reproduce(
         scenes, out, config, data_folders=folders, progress=not args.no_progress

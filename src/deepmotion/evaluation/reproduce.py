@@ -53,6 +53,7 @@ class ReproduceConfig:
     max_test_people: int | None = None
     lidar_range_m: float = 30.0
     short_lidar_range_m: float = 6.0
+    max_steps: int = 400  # episode step limit (SPEC section 2); lower only for smoke tests
     n_resamples: int = 2000
     n_figure_people: int = 6
     quick: bool = False
@@ -172,8 +173,8 @@ def run_reproduce(
     split = split_people(scenes, seed=config.seed)
     split.save(out / "split.json")
     test = subset_test(split, config.max_test_people, config.seed)
-    sim30 = SimConfig(lidar_range_m=config.lidar_range_m)
-    sim6 = SimConfig(lidar_range_m=config.short_lidar_range_m)
+    sim30 = SimConfig(lidar_range_m=config.lidar_range_m, max_steps=config.max_steps)
+    sim6 = SimConfig(lidar_range_m=config.short_lidar_range_m, max_steps=config.max_steps)
 
     n_rows = len(LEARNED) + len(BASELINES) + 1
     bar = tqdm(total=len(LEARNED) + n_rows + 1, desc="reproduce", unit="task", disable=not progress)

@@ -1,0 +1,130 @@
+"""``deepmotion reproduce``, ``evaluate`` and ``demo`` end to end on the synthetic scene."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from deepmotion.cli.main import main
+from deepmotion.evaluation.reproduce import ReproduceConfig
+from deepmotion.evaluation.results import load_results
+
+ROWS = {
+    "deepmotion_lstm",
+    "deepmotion_lstm@6m",
+    "deepmotion_conv",
+    "grp",
+    "emp",
+    "sfm",
+    "straight_line",
+    "straight_line_oracle",
+    "human_replay",
+}
+
+
+def test_reproduce_without_data_exits_nonzero_with_the_download_hint(tmp_path: Path) -> None:
+    env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), "XDG_CACHE_HOME": str(tmp_path / "c")}
+    proc = subprocess.run(
+        [sys.executable, "-m", "deepmotion.cli.main", "reproduce", "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
+    assert proc.returncode != 0
+    assert "deepmotion data download" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_evaluate_a_baseline_writes_results(synthetic_dir: Path, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "eval"
+    args = ["evaluate", "--method", "human_replay", "--data", str(synthetic_dir), "--out", str(out)]
+    assert main(args) == 0
+    results = load_results(out / "results.json")
+    assert results["methods"]["human_replay"]["spd"] == 0.0
+    assert (out / "results.md").is_file() and (out / "figures" / "paths.png").is_file()
+    assert "human_replay" in capsys.readouterr().out
+    # An existing, non-empty output folder is never written into without --overwrite.
+    assert main(args) == 1
+    assert "--overwrite" in capsys.readouterr().err
+    assert main([*args, "--overwrite", "--split", "all", "--lidar-range", "6"]) == 0
+    again = load_results(out / "results.json")
+    assert again["methods"]["human_replay"]["n"] > results["methods"]["human_replay"]["n"]
+    assert again["config"]["sim"]["lidar_range_m"] == 6.0
+
+
+def test_evaluate_needs_a_checkpoint_or_a_method(tmp_path: Path) -> None:
+    with pytest.raises(SystemExit):
+        main(["evaluate", "--out", str(tmp_path / "x")])
+
+
+@pytest.fixture(scope="module")
+def quick_run(synthetic_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("reproduce") / "out"
+    # The smallest settings: --quick (1 epoch, few people), 4 test people, 20-step episodes.
+    args = ["reproduce", "--data", str(synthetic_dir), "--out", str(out), "--quick"]
+    code = main([*args, "--no-progress", "--test-people", "4", "--max-steps", "20"])
+    assert code == 0
+    return out
+
+
+def test_reproduce_quick_writes_results_and_figures(quick_run: Path) -> None:
+    results = load_results(quick_run / "results.json")
+    assert set(results["methods"]) == ROWS
+    assert results["methods"]["deepmotion_lstm@6m"]["lidar_range_m"] == 6.0
+    assert results["methods"]["human_replay"]["dtw"] == 0.0
+    n = {e["n"] for e in results["methods"].values()}
+    assert len(n) == 1  # every row on the same test people
+    md = (quick_run / "results.md").read_text()
+    assert "Table I" in md and "| `deepmotion_lstm@6m` |" in md
+    for name in ("paths.png", "scan.png"):
+        assert (quick_run / "figures" / name).stat().st_size > 10_000
+    split = json.loads((quick_run / "split.json").read_text())
+    assert split["test"] == results["split"]["test"]
+    for method in ("deepmotion_lstm", "deepmotion_conv", "grp", "emp"):
+        assert (quick_run / "runs" / method / "metrics.json").is_file()
+
+
+def test_evaluate_a_checkpoint_uses_its_saved_split(
+    quick_run: Path, synthetic_dir: Path, tmp_path: Path
+) -> None:
+    ckpts = sorted((quick_run / "runs" / "emp").glob("best.pt"))
+    assert ckpts
+    out = tmp_path / "ev"
+    assert (
+        main(
+            [
+                "evaluate",
+                "--checkpoint",
+                str(ckpts[0]),
+                "--data",
+                str(synthetic_dir),
+                "--out",
+                str(out),
+                "--no-figures",
+                "--max-steps",
+                "20",
+            ]
+        )
+        == 0
+    )
+    results = load_results(out / "results.json")
+    split = json.loads((quick_run / "split.json").read_text())
+    assert results["methods"]["emp"]["n"] == len(split["test"])
+
+
+def test_demo_runs(tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch) -> None:
+    small = dataclasses.replace(
+        ReproduceConfig.quick_config(0), max_test_people=3, max_steps=30, n_resamples=100
+    )
+    monkeypatch.setattr(ReproduceConfig, "quick_config", classmethod(lambda cls, seed=0: small))
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert "results.md" in text and "| `deepmotion_lstm` |" in text
+    assert load_results(out / "results.json")["methods"]["sfm"]["n"] > 0
