@@ -1,0 +1,136 @@
+"""The interface shared by every network: per-step encoder, then a (possibly recurrent) head.
+
+``forward(state, hidden=None, *, lengths=None) -> (direction_logits, speed_mps, hidden)``
+
+* ``state`` is ``(B, 2, 721)`` (one step) or ``(B, T, 2, 721)`` (sequences), float32, raw metres
+  (SPEC section 2: rows ``[z_{t-1}, tau_t]`` and ``[z_t, tau_t]``).
+* ``direction_logits`` is ``(B, 360)`` or ``(B, T, 360)``: unnormalised log-probabilities of the
+  1-degree direction bins (world frame, bin ``k`` covers ``[k, k + 1)`` degrees).
+* ``speed_mps`` is ``(B,)`` or ``(B, T)`` in m/s (not clipped; the policy clips it at 0).
+* ``hidden`` is the recurrent state, one tensor ``(B, *hidden_shape)`` for recurrent networks
+  and ``None`` for the others; pass it back in at the next step.
+* ``lengths`` (``(B,)`` int, sequences only) marks the valid prefix of each padded sequence: the
+  per-step encoder, and so batch norm, sees only valid steps; outputs past a sequence's length are
+  defined but meaningless (mask them out of the loss).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from deepmotion.simulator.encoding import N_BINS, STATE_WIDTH
+
+SCAN_WIDTH = N_BINS  # the first 360 columns of a state row are a scan, in metres
+DISTANCE_COLUMN = STATE_WIDTH - 1  # the last column is the distance to the goal, in metres
+
+
+def input_scale(scale_per_m: float) -> torch.Tensor:
+    """Per-column factors (721,) applied to the raw state: metres (scan, goal distance) times
+    ``scale_per_m``, the one-hot target direction unchanged.
+
+    A fixed constant, not a learned or data-derived normalisation, so a network trained with a
+    30 m LiDAR still sees a 6 m LiDAR's empty beams as nearby walls (SPEC section 2).
+    """
+    scale = torch.ones(STATE_WIDTH)
+    scale[:SCAN_WIDTH] = scale_per_m
+    scale[DISTANCE_COLUMN] = scale_per_m
+    return scale
+
+
+class SeededDropout(nn.Module):
+    """Dropout whose mask is drawn from an explicit ``torch.Generator`` (set by the trainer).
+
+    With no generator set it draws from torch's default generator, like ``nn.Dropout``.
+    """
+
+    def __init__(self, p: float):
+        super().__init__()
+        if not 0.0 <= p < 1.0:
+            raise ValueError(f"dropout probability must be in [0, 1), got {p}")
+        self.p = p
+        self.generator: torch.Generator | None = None
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.training or self.p == 0.0:
+            return x
+        keep = torch.empty_like(x).bernoulli_(1.0 - self.p, generator=self.generator)
+        return x * keep / (1.0 - self.p)
+
+    def extra_repr(self) -> str:
+        return f"p={self.p}"
+
+
+class StateNetwork(nn.Module):
+    """Base class: subclasses define ``encode`` (per step) and ``decode`` (over time)."""
+
+    recurrent: bool = False
+
+    def encode(self, state: torch.Tensor) -> torch.Tensor:
+        """Per-step features (N, F) of states (N, 2, 721)."""
+        raise NotImplementedError
+
+    def decode(
+        self, features: torch.Tensor, hidden: torch.Tensor | None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        """Logits (B, T, 360), speed (B, T) and the new hidden state from features (B, T, F)."""
+        raise NotImplementedError
+
+    def hidden_shape(self) -> tuple[int, ...] | None:
+        """Shape of one episode's recurrent state, or None for non-recurrent networks."""
+        return None
+
+    def initial_hidden(self, batch: int) -> torch.Tensor | None:
+        """The recurrent state at the start of ``batch`` episodes (zeros), or None."""
+        shape = self.hidden_shape()
+        if shape is None:
+            return None
+        param = next(self.parameters())
+        return torch.zeros((batch, *shape), dtype=param.dtype, device=param.device)
+
+    def set_speed_bias(self, speed_mps: float) -> None:
+        """Start the speed output at ``speed_mps`` (the trainer uses the mean training speed)."""
+        layer, index = self.speed_output()
+        with torch.no_grad():
+            layer.bias[index] = speed_mps
+
+    def speed_output(self) -> tuple[nn.Linear, int]:
+        """The linear layer whose output ``index`` is the speed."""
+        raise NotImplementedError
+
+    def set_dropout_generator(self, generator: torch.Generator | None) -> None:
+        """Draw every dropout mask of this network from ``generator``."""
+        for module in self.modules():
+            if isinstance(module, SeededDropout):
+                module.generator = generator
+
+    def forward(
+        self,
+        state: torch.Tensor,
+        hidden: torch.Tensor | None = None,
+        *,
+        lengths: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        if state.dim() == 3:
+            if lengths is not None:
+                raise ValueError("lengths is for sequences (B, T, 2, 721), not single steps")
+            logits, speed, hidden = self.decode(self.encode(state)[:, None], hidden)
+            return logits[:, 0], speed[:, 0], hidden
+        if state.dim() != 4:
+            raise ValueError(
+                f"expected a state (B, 2, 721) or (B, T, 2, 721), got {tuple(state.shape)}"
+            )
+        batch, steps = state.shape[:2]
+        if lengths is None:
+            features = self.encode(state.reshape(batch * steps, *state.shape[2:]))
+            features = features.reshape(batch, steps, -1)
+        else:
+            valid = torch.arange(steps, device=state.device)[None, :] < lengths[:, None]
+            encoded = self.encode(state[valid])
+            features = encoded.new_zeros((batch, steps, encoded.shape[-1]))
+            features[valid] = encoded
+        return self.decode(features, hidden)
+
+
+def count_parameters(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters())

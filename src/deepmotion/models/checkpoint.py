@@ -1,0 +1,169 @@
+"""Checkpoints that rebuild their own model: weights + model config + run config + split.
+
+A checkpoint is a ``torch.save``'d dict of plain values only (dicts, lists, numbers, strings and
+tensors), so it loads with ``torch.load(..., weights_only=True)``::
+
+    {"format": "deepmotion-checkpoint", "version": 1, "method": KEY,
+     "model_config": {...}, "run_config": {...}, "split": {...} | None,
+     "extra": {...}, "state_dict": {...}}
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from deepmotion.errors import DeepMotionError
+from deepmotion.io import write_with
+from deepmotion.models.base import StateNetwork
+from deepmotion.models.deepmotion_net import DeepMotionConfig
+from deepmotion.models.emp import EMPConfig
+from deepmotion.models.grp import GRPConfig
+from deepmotion.models.policy import NetworkPolicy
+from deepmotion.models.registry import ModelConfig, build_model, config_from_dict, config_to_dict
+from deepmotion.training.split import Split
+
+FORMAT = "deepmotion-checkpoint"
+VERSION = 1
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """What a checkpoint says about itself, besides the weights."""
+
+    path: Path
+    method: str
+    model_config: ModelConfig
+    run_config: dict[str, Any]
+    split: Split | None
+    extra: dict[str, Any]
+
+
+def method_of(model_config: ModelConfig) -> str:
+    """The method key a config builds."""
+    if isinstance(model_config, DeepMotionConfig):
+        return "deepmotion_lstm" if model_config.recurrent else "deepmotion_conv"
+    if isinstance(model_config, GRPConfig):
+        return "grp"
+    if isinstance(model_config, EMPConfig):
+        return "emp"
+    raise DeepMotionError(f"not a model config: {type(model_config).__name__}")
+
+
+def _plain(obj: Any) -> Any:
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        obj = dataclasses.asdict(obj)
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    if obj is None or isinstance(obj, bool | int | float | str):
+        return obj
+    if hasattr(obj, "item"):  # numpy scalars
+        return obj.item()
+    raise TypeError(f"cannot store {type(obj).__name__} in a checkpoint")
+
+
+def checkpoint_payload(
+    model: StateNetwork,
+    model_config: ModelConfig,
+    run_config: Any = None,
+    split: Split | None = None,
+    extra: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """The dict :func:`save_checkpoint` writes (also embedded in the trainer's ``last.pt``)."""
+    return {
+        "format": FORMAT,
+        "version": VERSION,
+        "method": method_of(model_config),
+        "model_config": config_to_dict(model_config),
+        "run_config": _plain(run_config or {}),
+        "split": None if split is None else split.to_json(),
+        "extra": _plain(extra or {}),
+        "state_dict": {k: v.detach().clone() for k, v in model.state_dict().items()},
+    }
+
+
+def save_checkpoint(
+    path: str | Path,
+    model: StateNetwork,
+    model_config: ModelConfig,
+    run_config: Any = None,
+    split: Split | None = None,
+    extra: dict[str, Any] | None = None,
+) -> Path:
+    """Write a checkpoint atomically (temporary file, then rename)."""
+    payload = checkpoint_payload(model, model_config, run_config, split, extra)
+    return write_with(path, lambda fh: torch.save(payload, fh))
+
+
+def read_payload(path: str | Path) -> dict[str, Any]:
+    """The raw dict of a checkpoint-like file, or a DeepMotionError naming the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise DeepMotionError("no such checkpoint file", file=path)
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # a damaged file raises anything from the unpickler
+        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise DeepMotionError(f"not a readable checkpoint ({reason})", file=path) from None
+    if not isinstance(payload, dict):
+        raise DeepMotionError("not a deepmotion checkpoint (expected a dict)", file=path)
+    return payload
+
+
+def model_from_payload(
+    payload: dict[str, Any], path: str | Path
+) -> tuple[StateNetwork, Checkpoint]:
+    """Rebuild the model (eval mode) and the metadata from a checkpoint dict."""
+    if payload.get("format") != FORMAT:
+        raise DeepMotionError(
+            f"not a deepmotion checkpoint (format {payload.get('format')!r})", file=path
+        )
+    if payload.get("version") != VERSION:
+        raise DeepMotionError(
+            f"checkpoint version {payload.get('version')!r}; this deepmotion reads version {VERSION}",
+            file=path,
+        )
+    try:
+        method = payload["method"]
+        config = config_from_dict(method, dict(payload["model_config"]))
+        model = build_model(method, config)
+        model.load_state_dict(payload["state_dict"])
+        split = (
+            None
+            if payload.get("split") is None
+            else Split.from_json(payload["split"], source=str(path))
+        )
+    except DeepMotionError as err:
+        raise DeepMotionError(f"incompatible checkpoint: {err.reason}", file=path) from None
+    except (KeyError, TypeError, ValueError, RuntimeError) as err:
+        reason = str(err).splitlines()[0]
+        raise DeepMotionError(f"incompatible checkpoint ({reason})", file=path) from None
+    model.eval()
+    meta = Checkpoint(
+        path=Path(path),
+        method=method,
+        model_config=config,
+        run_config=dict(payload.get("run_config") or {}),
+        split=split,
+        extra=dict(payload.get("extra") or {}),
+    )
+    return model, meta
+
+
+def load_checkpoint(path: str | Path) -> tuple[StateNetwork, Checkpoint]:
+    """The model (in eval mode, on the CPU) and the metadata of a checkpoint."""
+    return model_from_payload(read_payload(path), path)
+
+
+def load_policy(path: str | Path, *, name: str | None = None, device: str = "cpu") -> NetworkPolicy:
+    """A :class:`NetworkPolicy` driving the checkpoint's model; named by its method by default."""
+    model, meta = load_checkpoint(path)
+    return NetworkPolicy(model, name or meta.method, device=device)

@@ -1,0 +1,151 @@
+"""Export a trained network to ONNX, for running it without PyTorch (e.g. with ONNX Runtime).
+
+The ONNX graph of every network has
+
+* input ``state``: (B, 2, 721) float32, the simulator state in raw metres (SPEC section 2);
+* output ``direction_logits``: (B, 360) float32, unnormalised log-probabilities of the
+  1-degree direction bins (world frame; bin ``k`` covers ``[k, k + 1)`` degrees, so head for
+  ``argmax + 0.5`` degrees, as :class:`deepmotion.models.policy.NetworkPolicy` does);
+* output ``speed_mps``: (B,) float32 in m/s (clip at 0 before use);
+
+and, for recurrent networks (``deepmotion_lstm``), the recurrent state made explicit:
+
+* input ``hidden``: (B, *hidden_shape) float32, zeros at the start of an episode;
+* output ``hidden_out``: the same shape; feed it back as ``hidden`` at the next step.
+
+The batch axis is dynamic. The model's metadata (``metadata_props``) records ``method``,
+``recurrent``, ``hidden_shape`` (JSON) and the heading convention. Exporting uses PyTorch's
+TorchScript-based exporter (``torch.onnx.export(..., dynamo=False)``), which needs no extra
+package; the dynamo exporter would need ``onnxscript``.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import warnings
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from deepmotion.errors import DeepMotionError
+from deepmotion.io import write_atomic
+
+if TYPE_CHECKING:  # pragma: no cover
+    from deepmotion.models.base import StateNetwork
+
+OPSET = 17
+STATE_INPUT, HIDDEN_INPUT = "state", "hidden"
+LOGITS_OUTPUT, SPEED_OUTPUT, HIDDEN_OUTPUT = "direction_logits", "speed_mps", "hidden_out"
+HEADING_CONVENTION = "heading_deg = argmax(direction_logits) + 0.5; speed_mps clipped at 0"
+
+
+def _wrappers():
+    import torch
+
+    class Recurrent(torch.nn.Module):
+        def __init__(self, net: torch.nn.Module):
+            super().__init__()
+            self.net = net
+
+        def forward(self, state: torch.Tensor, hidden: torch.Tensor):
+            return self.net(state, hidden)
+
+    class Feedforward(torch.nn.Module):
+        def __init__(self, net: torch.nn.Module):
+            super().__init__()
+            self.net = net
+
+        def forward(self, state: torch.Tensor):
+            logits, speed, _ = self.net(state)
+            return logits, speed
+
+    return Recurrent, Feedforward
+
+
+def onnx_bytes(model: StateNetwork, *, method: str, opset: int = OPSET) -> bytes:
+    """The serialised ONNX model of ``model`` (in eval mode), with deepmotion's metadata."""
+    import onnx
+    import torch
+
+    from deepmotion.simulator.encoding import STATE_WIDTH
+
+    recurrent_cls, feedforward_cls = _wrappers()
+    model = model.eval()
+    example_state = torch.zeros((2, 2, STATE_WIDTH), dtype=torch.float32)
+    batch = {0: "batch"}
+    if model.recurrent:
+        wrapper = recurrent_cls(model).eval()
+        args = (example_state, model.initial_hidden(2))
+        inputs = [STATE_INPUT, HIDDEN_INPUT]
+        outputs = [LOGITS_OUTPUT, SPEED_OUTPUT, HIDDEN_OUTPUT]
+    else:
+        wrapper = feedforward_cls(model).eval()
+        args = (example_state,)
+        inputs = [STATE_INPUT]
+        outputs = [LOGITS_OUTPUT, SPEED_OUTPUT]
+    buffer = io.BytesIO()
+    with warnings.catch_warnings(), torch.no_grad():
+        # The TorchScript exporter is deprecated in favour of dynamo (which needs onnxscript).
+        warnings.simplefilter("ignore")
+        torch.onnx.export(
+            wrapper,
+            args,
+            buffer,
+            dynamo=False,
+            input_names=inputs,
+            output_names=outputs,
+            dynamic_axes={name: batch for name in inputs + outputs},
+            opset_version=opset,
+            do_constant_folding=True,
+        )
+    proto = onnx.load_from_string(buffer.getvalue())
+    hidden_shape = model.hidden_shape()
+    meta = {
+        "method": method,
+        "recurrent": json.dumps(bool(model.recurrent)),
+        "hidden_shape": json.dumps(None if hidden_shape is None else list(hidden_shape)),
+        "heading_convention": HEADING_CONVENTION,
+        "producer": "deepmotion",
+    }
+    for key, value in meta.items():
+        entry = proto.metadata_props.add()
+        entry.key, entry.value = key, value
+    onnx.checker.check_model(proto)
+    return proto.SerializeToString()
+
+
+def export_model(
+    model: StateNetwork, out_path: str | Path, *, method: str, opset: int = OPSET
+) -> Path:
+    """Write ``model`` as ONNX to ``out_path`` (atomically); see the module doc for the graph."""
+    out_path = Path(out_path)
+    if out_path.suffix.lower() != ".onnx":
+        raise DeepMotionError("give an output path ending in .onnx", file=out_path)
+    return write_atomic(out_path, onnx_bytes(model, method=method, opset=opset))
+
+
+def export_checkpoint(checkpoint: str | Path, out_path: str | Path, *, opset: int = OPSET) -> Path:
+    """Rebuild the network of a deepmotion checkpoint and write it as ONNX."""
+    from deepmotion.models.checkpoint import load_checkpoint
+
+    model, meta = load_checkpoint(checkpoint)
+    return export_model(model, out_path, method=meta.method, opset=opset)
+
+
+def read_metadata(onnx_path: str | Path) -> dict[str, object]:
+    """deepmotion's metadata of an exported model: method, recurrent, hidden_shape, ..."""
+    import onnx
+
+    try:
+        proto = onnx.load(str(onnx_path), load_external_data=False)
+    except Exception as err:  # onnx raises several unrelated types for unreadable files
+        raise DeepMotionError(f"not a readable ONNX model ({err})", file=onnx_path) from None
+    props = {p.key: p.value for p in proto.metadata_props}
+    if props.get("producer") != "deepmotion":
+        raise DeepMotionError("not an ONNX model exported by deepmotion", file=onnx_path)
+    return {
+        "method": props["method"],
+        "recurrent": json.loads(props["recurrent"]),
+        "hidden_shape": json.loads(props["hidden_shape"]),
+        "heading_convention": props.get("heading_convention", ""),
+    }

@@ -1,0 +1,68 @@
+"""A trained network as a simulator :class:`~deepmotion.simulator.policy.Policy`.
+
+Heading convention: the argmax bin ``k`` covers ``[k, k + 1)`` degrees (labels and the target
+one-hot use ``floor`` of the angle), so the policy heads for the bin centre, ``k + 0.5`` degrees;
+heading for ``k`` would bias every move by half a degree clockwise.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from deepmotion.errors import DeepMotionError
+from deepmotion.models.base import StateNetwork
+from deepmotion.models.fast import fast_inference, small_batch_context
+from deepmotion.simulator.policy import Action, Observation
+
+
+class NetworkPolicy:
+    """Drives a batch of robots with ``model``; carries the recurrent state across steps.
+
+    ``reset(n)`` starts ``n`` episodes with zero recurrent state. ``act`` runs the network (eval
+    mode, no autograd) on the active episodes only; an episode that has ended keeps its state,
+    gets heading 0 and speed 0, and its (possibly stale) observation is never read. Speeds are
+    clipped at 0 m/s (the simulator clips the top). With ``fast=True`` the network runs through
+    :func:`deepmotion.models.fast.fast_inference` (same outputs, folded batch norm).
+    """
+
+    def __init__(self, model: StateNetwork, name: str, device: str = "cpu", *, fast: bool = True):
+        self.name = name
+        self.device = torch.device(device)
+        self.model = model.to(self.device).eval()
+        self.net = fast_inference(self.model) if fast else self.model
+        self.hidden: torch.Tensor | None = None
+        self.n_episodes = 0
+
+    def reset(self, n_episodes: int) -> None:
+        if n_episodes < 0:
+            raise DeepMotionError(f"reset needs n_episodes >= 0, got {n_episodes}")
+        self.n_episodes = n_episodes
+        self.hidden = self.model.initial_hidden(n_episodes)
+        if self.hidden is not None:
+            self.hidden = self.hidden.to(self.device)
+
+    def act(self, observation: Observation) -> Action:
+        state = np.asarray(observation.state, dtype=np.float32)
+        n = state.shape[0]
+        if n != self.n_episodes:
+            raise DeepMotionError(
+                f"{self.name}: observation has {n} episodes but reset() was called for "
+                f"{self.n_episodes}; call reset(n_episodes) at the start of each batch"
+            )
+        active = np.asarray(observation.active, dtype=bool)
+        heading_deg = np.zeros(n)
+        speed_mps = np.zeros(n)
+        rows = np.nonzero(active)[0]
+        if len(rows) == 0:
+            return Action(heading_deg=heading_deg, speed_mps=speed_mps)
+        x = torch.from_numpy(state[rows]).to(self.device)
+        index = torch.from_numpy(rows).to(self.device)
+        with torch.inference_mode(), small_batch_context(len(rows)):
+            hidden = None if self.hidden is None else self.hidden[index]
+            logits, speed, hidden = self.net(x, hidden)
+            if self.hidden is not None and hidden is not None:
+                self.hidden = self.hidden.index_copy(0, index, hidden)
+        heading_deg[rows] = logits.argmax(dim=-1).cpu().numpy() + 0.5
+        speed_mps[rows] = np.maximum(speed.cpu().numpy(), 0.0)
+        return Action(heading_deg=heading_deg, speed_mps=speed_mps)

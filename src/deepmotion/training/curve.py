@@ -1,0 +1,45 @@
+"""The training curve figure: losses per epoch and the test direction accuracy."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import Any
+
+from deepmotion.io import write_atomic
+
+
+def plot_training_curve(
+    history: list[dict[str, Any]], path: str | Path, *, title: str = ""
+) -> Path:
+    """Train / validation / test loss (left axis) and test accuracy within +/-10 deg (right)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    epochs = [row["epoch"] for row in history]
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.plot(epochs, [r["train_loss"] for r in history], label="train loss")
+    if any(r["val_loss"] is not None for r in history):
+        ax.plot(epochs, [r["val_loss"] for r in history], label="validation loss")
+    ax.plot(epochs, [r["test_loss"] for r in history], label="test loss")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("loss")
+    acc = ax.twinx()
+    acc.plot(
+        epochs,
+        [100 * r["test_direction_acc_10deg"] for r in history],
+        "k--",
+        label="test acc. (+/-10 deg)",
+    )
+    acc.set_ylabel("test direction accuracy within +/-10 deg (%)")
+    lines = ax.get_legend_handles_labels()
+    more = acc.get_legend_handles_labels()
+    ax.legend(lines[0] + more[0], lines[1] + more[1], loc="center right", fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110)
+    plt.close(fig)
+    return write_atomic(path, buffer.getvalue())
