@@ -17,6 +17,7 @@ from deepmotion.errors import DeepMotionError
 COMMAND_MODULES = (
     "deepmotion.cli.data_cmd",
     "deepmotion.cli.bench_cmd",
+    "deepmotion.cli.train_cmd",
     "deepmotion.cli.evaluate_cmd",
     "deepmotion.cli.reproduce_cmd",
     "deepmotion.cli.demo_cmd",
