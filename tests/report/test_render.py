@@ -72,3 +72,20 @@ def test_render_errors(synthetic_dir, tmp_path, capsys):
     assert main([*base, "--method", "straight_line", "--scene", "nope"]) == 1
     assert "no scene named 'nope'" in capsys.readouterr().err
     assert not (tmp_path / "a.gif").exists()
+
+
+def test_cli_render_checkpoint(synthetic_dir, synthetic_scene, tmp_path, capsys):
+    pytest.importorskip("torch")
+    from deepmotion.models.checkpoint import save_checkpoint
+    from tests.export.test_onnx import SMALL, small_model
+
+    ckpt = save_checkpoint(
+        tmp_path / "lstm.pt", small_model("deepmotion_lstm"), SMALL["deepmotion_lstm"]
+    )
+    out = tmp_path / "lstm.gif"
+    argv = ["render", "--checkpoint", str(ckpt), "--data", str(synthetic_dir), "--max-steps", "5"]
+    assert main([*argv, "--person", str(synthetic_scene.people[2]), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    steps = int(printed.split(" after ")[1].split(" steps")[0])
+    assert "deepmotion_lstm" in printed and 1 <= steps <= 5
+    assert len(_frames(out)) == steps + 1

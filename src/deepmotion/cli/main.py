@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     "deepmotion.cli.reproduce_cmd",
     "deepmotion.cli.demo_cmd",
     "deepmotion.cli.render_cmd",
+    "deepmotion.cli.export_cmd",
 )
 
 

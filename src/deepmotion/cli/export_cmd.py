@@ -1,0 +1,38 @@
+"""``deepmotion export``: a checkpoint's network as an ONNX model (recurrent state explicit)."""
+
+from __future__ import annotations
+
+import argparse
+
+from deepmotion.errors import DeepMotionError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "export",
+        help="export a trained network to ONNX",
+        description="Write a checkpoint's network as ONNX: input 'state' (B, 2, 721) float32 "
+        "metres; outputs 'direction_logits' (B, 360) and 'speed_mps' (B,); the LSTM network "
+        "also takes 'hidden' and returns 'hidden_out' (feed it back each step, zeros at the "
+        "start). Needs the onnx extra: pip install 'deepmotion[onnx]'.",
+    )
+    p.add_argument("--checkpoint", required=True, help="a deepmotion checkpoint (.pt)")
+    p.add_argument("--onnx", required=True, help="the ONNX file to write (.onnx)")
+    p.add_argument("--opset", type=int, default=None, help="ONNX opset (default 17)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        import onnx  # noqa: F401
+    except ImportError:
+        raise DeepMotionError(
+            "exporting needs the onnx package: pip install 'deepmotion[onnx]'"
+        ) from None
+    from deepmotion.models.onnx_export import OPSET, export_checkpoint, read_metadata
+
+    out = export_checkpoint(args.checkpoint, args.onnx, opset=args.opset or OPSET)
+    meta = read_metadata(out)
+    state = f", recurrent state {meta['hidden_shape']}" if meta["recurrent"] else ""
+    print(f"wrote {out} ({meta['method']}{state})")
+    return 0
