@@ -10,7 +10,7 @@ from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import load_scenes
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.baselines import BASELINES, make_baseline, mean_speed_of_people
-from deepmotion.evaluation.reproduce import check_out_dir
+from deepmotion.evaluation.reproduce import check_out_dir, torch_threads
 from deepmotion.evaluation.results import build_results, format_table, write_results
 from deepmotion.evaluation.runner import evaluate_policy
 from deepmotion.simulator.replay import SimConfig
@@ -90,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
         people = split
         split_json = split.to_json()
     sim = SimConfig(lidar_range_m=args.lidar_range_m, max_steps=args.max_steps)
-    ev = evaluate_policy(policy, scenes, people, sim, key=key, seed=args.seed)
+    with torch_threads(1):
+        ev = evaluate_policy(policy, scenes, people, sim, key=key, seed=args.seed)
     results = build_results(
         {key: ev.summary},
         config={

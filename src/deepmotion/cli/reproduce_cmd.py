@@ -37,6 +37,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--epochs", type=int, help="training epochs per network (default: training's)")
     p.add_argument(
+        "--train-minutes",
+        type=float,
+        help="wall-clock budget for the four trainings together (default 20; 0 = no limit)",
+    )
+    p.add_argument(
         "--test-people", type=int, help="evaluate a seeded subset of this many test people"
     )
     p.add_argument("--max-steps", type=int, help="episode step limit (default 400, SPEC section 2)")
@@ -59,6 +64,10 @@ def run(args: argparse.Namespace) -> int:
             if value < 1:
                 raise DeepMotionError(f"{flag} must be >= 1, got {value}")
             config = dataclasses.replace(config, **{field: value})
+    if args.train_minutes is not None:
+        if args.train_minutes < 0:
+            raise DeepMotionError(f"--train-minutes must be >= 0, got {args.train_minutes}")
+        config = dataclasses.replace(config, train_minutes=args.train_minutes or None)
     scenes = load_scenes(folders)
     out = check_out_dir(args.out, overwrite=args.overwrite)
     start = time.perf_counter()

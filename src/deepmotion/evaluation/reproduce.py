@@ -16,8 +16,10 @@ Output folder layout::
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,6 +37,14 @@ from deepmotion.simulator.replay import SimConfig
 from deepmotion.training.split import Split, split_people
 
 LEARNED = ("deepmotion_lstm", "deepmotion_conv", "grp", "emp")
+# Share of the training time budget each network gets: the paper's network gets the most.
+BUDGET_SHARE = {"deepmotion_lstm": 0.5, "deepmotion_conv": 1 / 6, "grp": 1 / 6, "emp": 1 / 6}
+
+
+class _BudgetReached(Exception):
+    """Raised from the end of an epoch when the next one would exceed the time budget."""
+
+
 SHORT_RANGE_KEY = "deepmotion_lstm@6m"
 
 
@@ -44,7 +54,12 @@ class ReproduceConfig:
 
     ``epochs`` None keeps the training defaults (``TrainConfig``); ``max_people`` limits the
     people trained on per run and ``max_test_people`` the test people evaluated (None: all).
-    ``quick()`` gives the few-epochs, few-people settings the tests and the demo use.
+    ``train_minutes`` is a wall-clock budget for all four trainings together (None: none), shared
+    out by :data:`BUDGET_SHARE`; a run stops after the epoch at which its next epoch (estimated
+    as long as its last) would overrun its share, and keeps its best checkpoint so far. With a
+    budget the number of epochs depends on the machine's speed (results.json records it); for
+    an exactly repeatable run pass ``--epochs N --train-minutes 0``.
+    ``quick_config()`` gives the few-epochs, few-people settings the tests and the demo use.
     """
 
     seed: int = 0
@@ -54,6 +69,11 @@ class ReproduceConfig:
     lidar_range_m: float = 30.0
     short_lidar_range_m: float = 6.0
     max_steps: int = 400  # episode step limit (SPEC section 2); lower only for smoke tests
+    # Default sized so that the whole reproduction (with evaluation) fits 45 min on a shared CPU.
+    train_minutes: float | None = 20.0
+    # torch threads while evaluating: 1, since small per-step batches gain nothing from more and
+    # a second thread on a shared CPU makes every forward pass many times slower.
+    eval_threads: int = 1
     n_resamples: int = 2000
     n_figure_people: int = 6
     quick: bool = False
@@ -90,6 +110,40 @@ def subset_test(split: Split, max_people: int | None, seed: int) -> dict[str, li
     for scene, pid in keys:
         out.setdefault(scene, []).append(pid)
     return out
+
+
+@contextmanager
+def torch_threads(n: int) -> Iterator[None]:
+    """Run the block with ``torch.set_num_threads(n)``, restoring the previous count."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def network_policy(checkpoint: Path, name: str, notes: dict | None = None) -> Policy:
+    """The checkpoint's network as a policy (``load_policy``).
+
+    If the fast inference path (folded batch norm) cannot be built for this model, the network
+    runs as trained instead (same outputs, slower); ``notes["inference"]`` records which.
+    """
+    from deepmotion.models.checkpoint import load_checkpoint, load_policy
+    from deepmotion.models.policy import NetworkPolicy
+
+    try:
+        policy = load_policy(checkpoint, name=name)
+        mode = "fast"
+    except (RuntimeError, ValueError) as err:
+        model, _ = load_checkpoint(checkpoint)
+        policy = NetworkPolicy(model, name, fast=False)
+        mode = f"plain (fast inference failed: {err})"
+    if notes is not None:
+        notes["inference"] = mode
+    return policy
 
 
 def evaluate_rows(
@@ -164,7 +218,6 @@ def run_reproduce(
 
     ``out_dir`` must have been checked with :func:`check_out_dir` by the caller.
     """
-    from deepmotion.models.checkpoint import load_policy
     from deepmotion.training.train import TrainConfig, train_run
 
     config = config or ReproduceConfig()
@@ -186,6 +239,7 @@ def run_reproduce(
     runs: dict[str, Path] = {}
     checkpoints: dict[str, Path] = {}
     train_seconds: dict[str, float] = {}
+    training: dict[str, dict] = {}
     for method in LEARNED:
         bar.set_postfix_str(f"training {method}")
         fields: dict = {"method": method, "seed": config.seed}
@@ -195,26 +249,61 @@ def run_reproduce(
             fields["max_people"] = config.max_people
         run_dir = out / "runs" / method
         t0 = time.perf_counter()
-        checkpoints[method] = Path(
-            train_run(TrainConfig(**fields), scenes, run_dir, split=split, progress=False)
-        )
+        budget_s = None
+        if config.train_minutes:
+            budget_s = 60.0 * config.train_minutes * BUDGET_SHARE[method]
+
+        def stop_if_over(epoch: int, row: dict, t0: float = t0, budget_s=budget_s) -> None:
+            used = time.perf_counter() - t0
+            if budget_s is not None and used + float(row.get("time_s", 0.0)) > budget_s:
+                raise _BudgetReached(epoch)
+
+        try:
+            checkpoints[method] = Path(
+                train_run(
+                    TrainConfig(**fields),
+                    scenes,
+                    run_dir,
+                    split=split,
+                    progress=False,
+                    on_epoch_end=stop_if_over,
+                )
+            )
+            stopped = "training finished"
+        except _BudgetReached as stop:
+            checkpoints[method] = run_dir / "best.pt"
+            stopped = f"time budget ({budget_s:.0f} s) reached after epoch {stop.args[0]}"
         train_seconds[method] = round(time.perf_counter() - t0, 1)
+        training[method] = {"stopped": stopped, "train_seconds": train_seconds[method]}
+        network_policy(checkpoints[method], method, training[method])  # fail early, not later
+        metrics_file = run_dir / "metrics.json"
+        if metrics_file.is_file():
+            trained = json.loads(metrics_file.read_text())
+            training[method].update(
+                epochs=len(trained.get("epochs", [])), best_epoch=trained.get("best_epoch")
+            )
         runs[method] = run_dir
         advance(f"trained {method}")
 
     speed = mean_speed_of_people(scenes, list(split.train))
     policies: list[tuple[str, Policy, SimConfig]] = [
-        (m, load_policy(checkpoints[m], name=m), sim30) for m in LEARNED
+        (m, network_policy(checkpoints[m], m), sim30) for m in LEARNED
     ]
     policies += [(k, make_baseline(k, train_speed_mps=speed), sim30) for k in BASELINES]
     # The same trained LSTM, reloaded (fresh recurrent state), with a short-range LiDAR.
     policies.append(
-        (SHORT_RANGE_KEY, load_policy(checkpoints["deepmotion_lstm"], name=SHORT_RANGE_KEY), sim6)
+        (SHORT_RANGE_KEY, network_policy(checkpoints["deepmotion_lstm"], SHORT_RANGE_KEY), sim6)
     )
 
-    evaluations = evaluate_rows(
-        policies, scenes, test, seed=config.seed, n_resamples=config.n_resamples, advance=advance
-    )
+    with torch_threads(config.eval_threads):
+        evaluations = evaluate_rows(
+            policies,
+            scenes,
+            test,
+            seed=config.seed,
+            n_resamples=config.n_resamples,
+            advance=advance,
+        )
     methods = {k: e.summary for k, e in evaluations.items()}
     for method, seconds in train_seconds.items():
         methods[method]["train_seconds"] = seconds
@@ -231,7 +320,7 @@ def run_reproduce(
             "data": [str(f) for f in data_folders],
             "scenes": [s.name for s in scenes],
             "test_people": test,
-            "train_seconds": train_seconds,
+            "training": training,
         },
         split=split.to_json(),
     )
