@@ -53,11 +53,13 @@ def draw_map(ax: plt.Axes, scene: Scene) -> None:
     ax.set_aspect("equal")
 
 
-def _zoom(ax: plt.Axes, paths: Sequence[np.ndarray], margin_m: float = 2.0) -> None:
-    pts = np.concatenate([p for p in paths if len(p)])
-    lo, hi = pts.min(axis=0) - margin_m, pts.max(axis=0) + margin_m
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
+def _zoom(ax: plt.Axes, human_xy_m: np.ndarray, margin_m: float = 2.0) -> None:
+    """Frame the person's path with a margin (m) of 2 m plus 15 % of its extent; methods that
+    wander farther leave the frame (their dashed line shows the goal was missed)."""
+    lo, hi = human_xy_m.min(axis=0), human_xy_m.max(axis=0)
+    pad = margin_m + 0.15 * (hi - lo).max()
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
 
 
 def plot_paths(
@@ -83,7 +85,6 @@ def plot_paths(
         scene = scenes[scene_name]
         human = scene.track(pid).xy_m
         draw_map(ax, scene)
-        drawn = [human]
         ax.plot(human[:, 0], human[:, 1], "k-", lw=2.2, label="person", zorder=3)
         for colour, (key, by_person) in zip(COLOURS, index.items(), strict=False):
             rec = by_person.get((scene_name, pid))
@@ -92,10 +93,9 @@ def plot_paths(
             p = rec.path_xy_m
             style = "-" if rec.end == "goal" else "--"
             ax.plot(p[:, 0], p[:, 1], style, color=colour, lw=1.4, label=key, zorder=4)
-            drawn.append(p)
         ax.scatter(*human[0], s=80, c="tab:green", zorder=5, label="start")
         ax.scatter(*human[-1], s=80, c="tab:red", zorder=5, label="goal")
-        _zoom(ax, drawn)
+        _zoom(ax, human)
         ax.set_title(f"{scene_name} person {pid}", fontsize=9)
         ax.tick_params(labelsize=7)
     for ax in list(axes.flat)[len(people) :]:
