@@ -9,6 +9,7 @@ from deepmotion.benchmarks.lidar import bench_lidar
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import load_scenes
 from deepmotion.io import write_json
+from deepmotion.models.registry import METHODS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,6 +22,31 @@ def register(sub: argparse._SubParsersAction) -> None:
     lidar.add_argument("--repeats", type=int, default=7)
     lidar.add_argument("--out", help="write the results to this JSON file")
     lidar.set_defaults(func=run_lidar)
+    nets = bench_sub.add_parser(
+        "networks", help="policy-step latency (batch 1) and throughput (batch 256) of each network"
+    )
+    nets.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
+    nets.add_argument("--repeats", type=int, default=7)
+    nets.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    nets.add_argument("--out", help="write the results to this JSON file")
+    nets.set_defaults(func=run_networks)
+
+
+def run_networks(args: argparse.Namespace) -> int:
+    from deepmotion.benchmarks.networks import bench_networks
+
+    results = bench_networks(tuple(args.methods), repeats=args.repeats, threads=args.threads)
+    for r in results:
+        print(
+            f"{r['method']:<16} {r['parameters']:>10,} params  {r['multiply_adds_per_step'] / 1e6:6.2f} M MACs  "
+            f"policy step {1e3 * r['policy_latency_s']:6.3f} ms (plain PyTorch {1e3 * r['plain_latency_s']:6.3f} ms) "
+            f"at batch {r['small_batch']}  {r['throughput_steps_per_s']:>8.0f} steps/s at batch "
+            f"{r['large_batch']}  ({r['threads']} thread(s), median of {r['repeats']})"
+        )
+    if args.out:
+        write_json(args.out, {"networks": results})
+    print(json.dumps({r["method"]: round(1e3 * r["policy_latency_s"], 3) for r in results}))
+    return 0
 
 
 def run_lidar(args: argparse.Namespace) -> int:

@@ -211,6 +211,36 @@ def train_epoch(
     return total / max(count, 1)
 
 
+@torch.no_grad()
+def recompute_batch_norm(model: StateNetwork, samples: Samples, chunk_steps: int = 1024) -> None:
+    """Set every batch norm's running statistics to those of ``samples`` ("precise BN").
+
+    Training updates the running statistics by an exponential average of per-batch statistics;
+    a batch of a few whole tracks is far from the population (a track keeps one direction and
+    one neighbourhood), and evaluating with those averages cost the LSTM network most of its
+    accuracy (29.7 % -> 2.8 % between two epochs on ETH; 10 % vs 42 % with the statistics
+    recomputed over the training steps). Runs the per-step encoder over ``samples`` in chunks of
+    ``chunk_steps`` steps, in the stored order (deterministic), accumulating a plain average.
+    """
+    norms = [m for m in model.modules() if isinstance(m, torch.nn.modules.batchnorm._BatchNorm)]
+    if not norms or len(samples) < 2:
+        return
+    was_training = model.training
+    model.eval()
+    momenta = [m.momentum for m in norms]
+    for m in norms:
+        m.reset_running_stats()
+        m.momentum = None  # cumulative average
+        m.train()
+    for start in range(0, len(samples), chunk_steps):
+        rows = np.arange(start, min(start + chunk_steps, len(samples)))
+        if len(rows) >= 2:
+            model.encode(torch.from_numpy(samples.states(rows)))
+    for m, momentum in zip(norms, momenta, strict=True):
+        m.momentum = momentum
+    model.train(was_training)
+
+
 def _new_run(config: TrainConfig, model_config: ModelConfig) -> tuple[StateNetwork, dict[str, Any]]:
     streams = _streams(config.seed)
     with torch.random.fork_rng(devices=[]):
@@ -387,6 +417,7 @@ def _train(
         )
         train_loss = train_epoch(model, optimizer, data.train, config, rng, bar)
         bar.close()
+        recompute_batch_norm(model, data.train)
         val = evaluate_samples(model, data.validation, **eval_kw) if data.validation else None
         test = evaluate_samples(model, data.test, **eval_kw)
         elapsed = time.perf_counter() - start

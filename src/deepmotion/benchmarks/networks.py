@@ -1,0 +1,103 @@
+"""Network speed: policy-step latency at batch 1 and throughput at batch 256, on one thread.
+
+A "policy step" is :meth:`NetworkPolicy.act` on an observation: numpy -> torch, the network
+(fast inference path), argmax and clipping. The plain PyTorch forward of the training module is
+timed beside it, and for each network the operators where the plain forward spends its time
+(torch profiler, self CPU time per step).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from deepmotion.benchmarks.timing import median_seconds
+from deepmotion.models.cost import model_cost
+from deepmotion.models.policy import NetworkPolicy
+from deepmotion.models.registry import METHODS, build_model
+from deepmotion.simulator.policy import Observation
+
+
+def _observation(n: int, rng: np.random.Generator) -> Observation:
+    state = rng.uniform(0.5, 30.0, (n, 2, 721)).astype(np.float32)
+    state[:, :, 360:720] = 0.0
+    state[np.arange(n), :, 360 + rng.integers(0, 360, n)] = 1.0
+    nan = np.full((n, 1, 2), np.nan)
+    return Observation(
+        state=state,
+        robot_xy_m=np.zeros((n, 2)),
+        robot_velocity_mps=np.zeros((n, 2)),
+        goal_xy_m=np.zeros((n, 2)),
+        people_xy_m=nan,
+        people_velocity_mps=nan,
+        people_present=np.zeros((n, 1), bool),
+        active=np.ones(n, bool),
+        step=0,
+        dt_s=0.4,
+        scene=None,  # type: ignore[arg-type]
+        person_ids=np.arange(n),
+    )
+
+
+def _top_ops(
+    model: torch.nn.Module, x: torch.Tensor, hidden: torch.Tensor | None, steps: int = 50
+) -> list[dict]:
+    from torch.profiler import profile
+
+    with torch.inference_mode():
+        for _ in range(5):
+            model(x, hidden)
+        with profile() as prof:
+            for _ in range(steps):
+                model(x, hidden)
+    rows = sorted(prof.key_averages(), key=lambda e: e.self_cpu_time_total, reverse=True)[:6]
+    return [{"op": e.key, "self_us_per_step": e.self_cpu_time_total / steps} for e in rows]
+
+
+def bench_network(
+    method: str, *, repeats: int = 7, small_batch: int = 1, large_batch: int = 256, seed: int = 0
+) -> dict:
+    """Median latency (s) of one policy step at ``small_batch`` and steps/s at ``large_batch``."""
+    rng = np.random.default_rng(seed)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        model = build_model(method).eval()
+    policy = NetworkPolicy(model, method)
+    plain = NetworkPolicy(model, method, fast=False)
+    inner = 200  # policy steps per timed run at batch 1 (sub-ms steps need a longer window)
+    obs1 = _observation(small_batch, rng)
+    results: dict = {"benchmark": "networks", "method": method, **model_cost(model)}
+    for name, pol in (("policy", policy), ("plain", plain)):
+        pol.reset(small_batch)
+
+        def run(pol: NetworkPolicy = pol) -> None:
+            for _ in range(inner):
+                pol.act(obs1)
+
+        median, _ = median_seconds(run, repeats=repeats)
+        results[f"{name}_latency_s"] = median / inner
+    obs_large = _observation(large_batch, rng)
+    policy.reset(large_batch)
+    median, _ = median_seconds(lambda: policy.act(obs_large), repeats=repeats)
+    results.update(
+        small_batch=small_batch,
+        large_batch=large_batch,
+        large_batch_step_s=median,
+        throughput_steps_per_s=large_batch / median,
+        repeats=repeats,
+    )
+    x = torch.from_numpy(obs1.state)
+    results["plain_forward_top_ops"] = _top_ops(model, x, model.initial_hidden(small_batch))
+    return results
+
+
+def bench_networks(
+    methods: tuple[str, ...] = METHODS, *, repeats: int = 7, threads: int = 1
+) -> list[dict]:
+    """:func:`bench_network` for each method with ``threads`` torch threads (restored after)."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        return [dict(bench_network(m, repeats=repeats), threads=threads) for m in methods]
+    finally:
+        torch.set_num_threads(previous)
