@@ -47,6 +47,10 @@ def test_evaluate_a_baseline_writes_results(synthetic_dir: Path, tmp_path: Path,
     assert main(args) == 0
     results = load_results(out / "results.json")
     assert results["methods"]["human_replay"]["spd"] == 0.0
+    episodes = json.loads((out / "episodes.json").read_text())["human_replay"]
+    assert len(episodes) == results["methods"]["human_replay"]["n"]
+    mean_contacts = sum(e["collisions"] for e in episodes) / len(episodes)
+    assert mean_contacts == results["methods"]["human_replay"]["collisions"]
     assert (out / "results.md").is_file() and (out / "figures" / "paths.png").is_file()
     assert "human_replay" in capsys.readouterr().out
     # An existing, non-empty output folder is never written into without --overwrite.

@@ -11,7 +11,12 @@ from deepmotion.data.scene import load_scenes
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.baselines import BASELINES, make_baseline, mean_speed_of_people
 from deepmotion.evaluation.reproduce import check_out_dir, torch_threads
-from deepmotion.evaluation.results import build_results, format_table, write_results
+from deepmotion.evaluation.results import (
+    build_results,
+    format_table,
+    write_episodes,
+    write_results,
+)
 from deepmotion.evaluation.runner import evaluate_policy
 from deepmotion.simulator.replay import SimConfig
 from deepmotion.training.split import Split, split_people, usable_people
@@ -107,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
         split=split_json,
     )
     js, md = write_results(out, results, title=f"deepmotion evaluate: {key}")
+    write_episodes(out, {key: ev.records})
     if not args.no_figures:
         from deepmotion.evaluation.reproduce import figure_people
         from deepmotion.report.figures import plot_paths

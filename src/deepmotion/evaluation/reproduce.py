@@ -8,7 +8,7 @@ writes ``results.json``, ``results.md``, ``split.json`` and ``figures/`` into th
 
 Output folder layout::
 
-    OUT/results.json  results.md  split.json
+    OUT/results.json  results.md  split.json  episodes.json (per-episode figures)
     OUT/runs/METHOD/  (each training run: best checkpoint, split.json, metrics.json, curve)
     OUT/figures/paths.png  scan.png  training_curves.png
 """
@@ -30,7 +30,7 @@ from deepmotion import __version__
 from deepmotion.data.scene import Scene
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.baselines import BASELINES, make_baseline, mean_speed_of_people
-from deepmotion.evaluation.results import build_results, write_results
+from deepmotion.evaluation.results import build_results, write_episodes, write_results
 from deepmotion.evaluation.runner import Evaluation, evaluate_policy
 from deepmotion.simulator.policy import Policy
 from deepmotion.simulator.replay import SimConfig
@@ -325,6 +325,7 @@ def run_reproduce(
         split=split.to_json(),
     )
     write_results(out, results, title="deepmotion reproduce: Table I", paper=True)
+    write_episodes(out, {k: e.records for k, e in evaluations.items()})
     write_figures(out, scenes, evaluations, runs, config)
     advance("figures")
     bar.close()

@@ -242,3 +242,34 @@ def write_results(
     js = write_json(out_dir / "results.json", results)
     md = write_atomic(out_dir / "results.md", format_markdown(results, title=title, paper=paper))
     return js, md
+
+
+def episode_rows(records: list) -> list[dict]:
+    """Per-episode figures of a method (for ``episodes.json``): who, how it ended, the metrics."""
+    from deepmotion.evaluation.metrics import dtw, proximity_m, spd
+
+    rows = []
+    for r in records:
+        prox = proximity_m(r)
+        rows.append(
+            {
+                "scene": r.scene,
+                "person_id": r.person_id,
+                "end": r.end,
+                "steps": r.steps,
+                "spd": spd(r.path_xy_m, r.human_xy_m),
+                "dtw": dtw(r.path_xy_m, r.human_xy_m),
+                "proximity": prox if math.isfinite(prox) else None,
+                "collisions": r.contacts,
+                "wall_collisions": r.wall_contacts,
+            }
+        )
+    return rows
+
+
+def write_episodes(out_dir: str | Path, records_by_method: Mapping[str, list]) -> Path:
+    """``episodes.json``: ``{method: [per-episode row, ...]}`` next to results.json."""
+    return write_json(
+        Path(out_dir) / "episodes.json",
+        {key: episode_rows(list(recs)) for key, recs in records_by_method.items()},
+    )
