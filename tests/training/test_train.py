@@ -124,6 +124,18 @@ def test_interrupted_then_resumed_equals_uninterrupted(
         a, b = _weights(tmp_path / "full" / name), _weights(tmp_path / "cut" / name)
         for k in a:
             assert torch.equal(a[k], b[k]), (name, k)
+    # a finished run resumed with more epochs goes on from where it stopped
+    longer = TrainConfig(method="deepmotion_lstm", epochs=4, patience=5, batch_tracks=8, seed=7)
+    train_run(
+        longer,
+        [synthetic_scene],
+        tmp_path / "cut",
+        model_config=TINY["deepmotion_lstm"],
+        progress=False,
+        resume=True,
+    )
+    extended = json.loads((tmp_path / "cut" / "metrics.json").read_text())
+    assert len(extended["epochs"]) == 4 and extended["epochs"][:3] == resumed["epochs"]
     with pytest.raises(DeepMotionError, match="different configuration"):
         config = TrainConfig(method="deepmotion_lstm", epochs=3, patience=5, batch_tracks=8, seed=9)
         train_run(config, [synthetic_scene], tmp_path / "cut", resume=True, progress=False)

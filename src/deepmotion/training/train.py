@@ -54,7 +54,7 @@ from deepmotion.training.split import Split, split_people
 STATE_FORMAT = "deepmotion-train-state"
 STATE_VERSION = 1
 # Fields that may differ between an interrupted run and its resumption.
-RESUMABLE_CHANGES = ("threads",)
+RESUMABLE_CHANGES = ("threads", "epochs")
 
 
 @dataclass(frozen=True)
@@ -367,6 +367,12 @@ def _train(
         model, meta = model_from_payload(saved["model"], last_path)
         model_config = meta.model_config
         state = saved
+        if (
+            state["finished"]
+            and state["bad_epochs"] < config.patience
+            and state["epoch"] < config.epochs
+        ):
+            state["finished"] = False  # resumed with more epochs than the run had
     if state["finished"]:
         if progress:
             print(f"the run in {out_dir} has already finished ({state['stopped']})")
