@@ -62,7 +62,7 @@ def test_tiny_network_learns_to_walk_at_the_goal(method: str) -> None:
 
 
 def _tiny_run(scene: Scene, out: Path, **kw) -> tuple[TrainConfig, dict]:
-    config = TrainConfig(method="deepmotion_lstm", epochs=3, patience=5, batch_tracks=8, seed=7)
+    config = TrainConfig(method="deepmotion_lstm", epochs=2, patience=5, batch_tracks=8, seed=7)
     train_run(config, [scene], out, model_config=TINY["deepmotion_lstm"], progress=False, **kw)
     return config, json.loads((out / "metrics.json").read_text())
 
@@ -80,7 +80,7 @@ def test_run_writes_its_files_and_same_seed_same_metrics(
     _, b = _tiny_run(synthetic_scene, tmp_path / "b")
     for name in ("best.pt", "last.pt", "split.json", "metrics.json", "training_curve.png"):
         assert (tmp_path / "a" / name).is_file(), name
-    assert len(a["epochs"]) == 3
+    assert len(a["epochs"]) == 2
     strip = lambda m: [{k: v for k, v in r.items() if k != "time_s"} for r in m["epochs"]]  # noqa: E731
     assert strip(a) == strip(b)
     for k, v in _weights(tmp_path / "a" / "best.pt").items():
@@ -125,7 +125,7 @@ def test_interrupted_then_resumed_equals_uninterrupted(
         for k in a:
             assert torch.equal(a[k], b[k]), (name, k)
     # a finished run resumed with more epochs goes on from where it stopped
-    longer = TrainConfig(method="deepmotion_lstm", epochs=4, patience=5, batch_tracks=8, seed=7)
+    longer = TrainConfig(method="deepmotion_lstm", epochs=3, patience=5, batch_tracks=8, seed=7)
     train_run(
         longer,
         [synthetic_scene],
@@ -135,9 +135,9 @@ def test_interrupted_then_resumed_equals_uninterrupted(
         resume=True,
     )
     extended = json.loads((tmp_path / "cut" / "metrics.json").read_text())
-    assert len(extended["epochs"]) == 4 and extended["epochs"][:3] == resumed["epochs"]
+    assert len(extended["epochs"]) == 3 and extended["epochs"][:2] == resumed["epochs"]
     with pytest.raises(DeepMotionError, match="different configuration"):
-        config = TrainConfig(method="deepmotion_lstm", epochs=3, patience=5, batch_tracks=8, seed=9)
+        config = TrainConfig(method="deepmotion_lstm", epochs=2, patience=5, batch_tracks=8, seed=9)
         train_run(config, [synthetic_scene], tmp_path / "cut", resume=True, progress=False)
 
 

@@ -55,7 +55,13 @@ def _top_ops(
 
 
 def bench_network(
-    method: str, *, repeats: int = 7, small_batch: int = 1, large_batch: int = 256, seed: int = 0
+    method: str,
+    *,
+    repeats: int = 7,
+    small_batch: int = 1,
+    large_batch: int = 256,
+    steps_per_run: int = 200,
+    seed: int = 0,
 ) -> dict:
     """Median latency (s) of one policy step at ``small_batch`` and steps/s at ``large_batch``."""
     rng = np.random.default_rng(seed)
@@ -64,7 +70,7 @@ def bench_network(
         model = build_model(method).eval()
     policy = NetworkPolicy(model, method)
     plain = NetworkPolicy(model, method, fast=False)
-    inner = 200  # policy steps per timed run at batch 1 (sub-ms steps need a longer window)
+    inner = steps_per_run  # policy steps per timed run at batch 1 (sub-ms steps need a window)
     obs1 = _observation(small_batch, rng)
     results: dict = {"benchmark": "networks", "method": method, **model_cost(model)}
     for name, pol in (("policy", policy), ("plain", plain)):
@@ -92,12 +98,19 @@ def bench_network(
 
 
 def bench_networks(
-    methods: tuple[str, ...] = METHODS, *, repeats: int = 7, threads: int = 1
+    methods: tuple[str, ...] = METHODS,
+    *,
+    repeats: int = 7,
+    threads: int = 1,
+    steps_per_run: int = 200,
 ) -> list[dict]:
     """:func:`bench_network` for each method with ``threads`` torch threads (restored after)."""
     previous = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
-        return [dict(bench_network(m, repeats=repeats), threads=threads) for m in methods]
+        return [
+            dict(bench_network(m, repeats=repeats, steps_per_run=steps_per_run), threads=threads)
+            for m in methods
+        ]
     finally:
         torch.set_num_threads(previous)

@@ -28,6 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     nets.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
     nets.add_argument("--repeats", type=int, default=7)
     nets.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    nets.add_argument(
+        "--steps", type=int, default=200, help="policy steps per timed run at batch 1"
+    )
     nets.add_argument("--out", help="write the results to this JSON file")
     nets.set_defaults(func=run_networks)
 
@@ -35,7 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_networks(args: argparse.Namespace) -> int:
     from deepmotion.benchmarks.networks import bench_networks
 
-    results = bench_networks(tuple(args.methods), repeats=args.repeats, threads=args.threads)
+    results = bench_networks(
+        tuple(args.methods), repeats=args.repeats, threads=args.threads, steps_per_run=args.steps
+    )
     for r in results:
         print(
             f"{r['method']:<16} {r['parameters']:>10,} params  {r['multiply_adds_per_step'] / 1e6:6.2f} M MACs  "
