@@ -56,13 +56,14 @@ class NetworkPolicy:
         rows = np.nonzero(active)[0]
         if len(rows) == 0:
             return Action(heading_deg=heading_deg, speed_mps=speed_mps)
-        x = torch.from_numpy(state[rows]).to(self.device)
-        index = torch.from_numpy(rows).to(self.device)
+        everyone = len(rows) == n
+        x = torch.from_numpy(state if everyone else state[rows]).to(self.device)
+        index = None if everyone else torch.from_numpy(rows).to(self.device)
         with torch.inference_mode(), small_batch_context(len(rows)):
-            hidden = None if self.hidden is None else self.hidden[index]
+            hidden = self.hidden if index is None or self.hidden is None else self.hidden[index]
             logits, speed, hidden = self.net(x, hidden)
             if self.hidden is not None and hidden is not None:
-                self.hidden = self.hidden.index_copy(0, index, hidden)
+                self.hidden = hidden if index is None else self.hidden.index_copy(0, index, hidden)
         heading_deg[rows] = logits.argmax(dim=-1).cpu().numpy() + 0.5
         speed_mps[rows] = np.maximum(speed.cpu().numpy(), 0.0)
         return Action(heading_deg=heading_deg, speed_mps=speed_mps)
