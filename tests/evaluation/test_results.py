@@ -57,9 +57,9 @@ def test_markdown_has_the_table_and_the_paper_ratios(results: dict) -> None:
     text = format_markdown(results, title="T", paper=True)
     assert "| `sfm` |" in text and "Table I" in text
     # Paper's SFM / LSTM SPD ratio 3817 / 151 appears in the comparison table.
-    assert f"{PAPER_TABLE['sfm']['spd'] / PAPER_TABLE['deepmotion_lstm']['spd']:.2f}" in text
+    assert f"{PAPER_TABLE['sfm']['spd'] / PAPER_TABLE['deepmotion_lstm']['spd']:.3g}" in text
     # Our straight_line row relative to itself is 1.00 in the floors table.
-    assert "| `straight_line` | 1.00 | 1.00 |" in text
+    assert "| `straight_line` | 1 | 1 |" in text
 
 
 def test_invalid_results_are_clear_errors(results: dict) -> None:

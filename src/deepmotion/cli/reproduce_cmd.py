@@ -39,7 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--train-minutes",
         type=float,
-        help="wall-clock budget for the four trainings together (default 20; 0 = no limit)",
+        help="wall-clock budget for the four trainings together (default 30; 0 = no limit)",
     )
     p.add_argument(
         "--test-people", type=int, help="evaluate a seeded subset of this many test people"

@@ -70,7 +70,7 @@ class ReproduceConfig:
     short_lidar_range_m: float = 6.0
     max_steps: int = 400  # episode step limit (SPEC section 2); lower only for smoke tests
     # Default sized so that the whole reproduction (with evaluation) fits 45 min on a shared CPU.
-    train_minutes: float | None = 20.0
+    train_minutes: float | None = 30.0
     # torch threads while evaluating: 1, since small per-step batches gain nothing from more and
     # a second thread on a shared CPU makes every forward pass many times slower.
     eval_threads: int = 1

@@ -161,7 +161,7 @@ def format_paper_comparison(results: dict, *, reference: str = "deepmotion_lstm"
         x, y = a.get(metric), b.get(metric)
         if x is None or y is None or y == 0:
             return "–"
-        return f"{x / y:.2f}"
+        return f"{x / y:.3g}"
 
     for key in sorted(set(ours) | set(PAPER_TABLE), key=_row_rank):
         o, p = ours.get(key, {}), PAPER_TABLE.get(key, {})
@@ -195,7 +195,7 @@ def format_floors(results: dict) -> str:
         cells = []
         for metric in ("spd", "dtw"):
             x, y = e.get(metric), floor.get(metric)
-            cells.append("–" if x is None or not y else f"{x / y:.2f}")
+            cells.append("–" if x is None or not y else f"{x / y:.3g}")
         lines.append(f"| `{key}` | {cells[0]} | {cells[1]} |")
     return "\n".join(lines)
 
