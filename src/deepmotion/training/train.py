@@ -62,7 +62,7 @@ class TrainConfig:
     """How to train one method. Learning rate and weight decay as in the paper (Adadelta)."""
 
     method: str = "deepmotion_lstm"
-    epochs: int = 15
+    epochs: int = 12
     seed: int = 0
     sigma_bins: float = 5.0
     batch_steps: int = 64  # non-recurrent networks: states per batch
