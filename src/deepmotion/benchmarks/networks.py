@@ -8,6 +8,9 @@ timed beside it, and for each network the operators where the plain forward spen
 
 from __future__ import annotations
 
+import statistics
+import time
+
 import numpy as np
 import torch
 
@@ -63,7 +66,13 @@ def bench_network(
     steps_per_run: int = 200,
     seed: int = 0,
 ) -> dict:
-    """Median latency (s) of one policy step at ``small_batch`` and steps/s at ``large_batch``."""
+    """Latency (s) of one policy step at ``small_batch`` and steps/s at ``large_batch``.
+
+    Latency: the median (and 10th percentile) of ``repeats * steps_per_run`` individually timed
+    steps, and the process CPU time per step; on a shared machine the wall-clock median of
+    whole loops also counts the time the process waits for a core, which per-step medians and
+    CPU time do not.
+    """
     rng = np.random.default_rng(seed)
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
@@ -75,13 +84,17 @@ def bench_network(
     results: dict = {"benchmark": "networks", "method": method, **model_cost(model)}
     for name, pol in (("policy", policy), ("plain", plain)):
         pol.reset(small_batch)
-
-        def run(pol: NetworkPolicy = pol) -> None:
-            for _ in range(inner):
-                pol.act(obs1)
-
-        median, _ = median_seconds(run, repeats=repeats)
-        results[f"{name}_latency_s"] = median / inner
+        for _ in range(20):  # warm-up (the traced step optimises itself on its first calls)
+            pol.act(obs1)
+        times = []
+        cpu_start = time.process_time()
+        for _ in range(repeats * inner):
+            start = time.perf_counter()
+            pol.act(obs1)
+            times.append(time.perf_counter() - start)
+        results[f"{name}_cpu_s_per_step"] = (time.process_time() - cpu_start) / (repeats * inner)
+        results[f"{name}_latency_s"] = statistics.median(times)
+        results[f"{name}_latency_p10_s"] = float(np.percentile(times, 10))
     obs_large = _observation(large_batch, rng)
     policy.reset(large_batch)
     median, _ = median_seconds(lambda: policy.act(obs_large), repeats=repeats)

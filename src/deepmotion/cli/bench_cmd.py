@@ -44,7 +44,8 @@ def run_networks(args: argparse.Namespace) -> int:
     for r in results:
         print(
             f"{r['method']:<16} {r['parameters']:>10,} params  {r['multiply_adds_per_step'] / 1e6:6.2f} M MACs  "
-            f"policy step {1e3 * r['policy_latency_s']:6.3f} ms (plain PyTorch {1e3 * r['plain_latency_s']:6.3f} ms) "
+            f"policy step {1e3 * r['policy_latency_s']:6.3f} ms median, {1e3 * r['policy_cpu_s_per_step']:6.3f} ms CPU "
+            f"(plain PyTorch {1e3 * r['plain_latency_s']:6.3f} ms) "
             f"at batch {r['small_batch']}  {r['throughput_steps_per_s']:>8.0f} steps/s at batch "
             f"{r['large_batch']}  ({r['threads']} thread(s), median of {r['repeats']})"
         )
