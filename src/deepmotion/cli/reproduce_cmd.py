@@ -39,7 +39,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--train-minutes",
         type=float,
-        help="wall-clock budget for the four trainings together (default 30; 0 = no limit)",
+        help="optional wall-clock cap for the four trainings together, for slow machines "
+        "(default: none, so that the same seed gives the same numbers)",
     )
     p.add_argument(
         "--test-people", type=int, help="evaluate a seeded subset of this many test people"

@@ -54,11 +54,12 @@ class ReproduceConfig:
 
     ``epochs`` None keeps the training defaults (``TrainConfig``); ``max_people`` limits the
     people trained on per run and ``max_test_people`` the test people evaluated (None: all).
-    ``train_minutes`` is a wall-clock budget for all four trainings together (None: none), shared
-    out by :data:`BUDGET_SHARE`; a run stops after the epoch at which its next epoch (estimated
-    as long as its last) would overrun its share, and keeps its best checkpoint so far. With a
-    budget the number of epochs depends on the machine's speed (results.json records it); for
-    an exactly repeatable run pass ``--epochs N --train-minutes 0``.
+    ``train_minutes`` is an optional wall-clock budget for all four trainings together (None, the
+    default: none), shared out by :data:`BUDGET_SHARE`; a run stops after the epoch at which its
+    next epoch (estimated as long as its last) would overrun its share, and keeps its best
+    checkpoint so far. With a budget the number of epochs depends on the machine's speed
+    (results.json records it), so the default has none: the same command and seed give the same
+    numbers; the default epochs and early stopping fit 45 minutes on a 2-core machine.
     ``quick_config()`` gives the few-epochs, few-people settings the tests and the demo use.
     """
 
@@ -69,8 +70,8 @@ class ReproduceConfig:
     lidar_range_m: float = 30.0
     short_lidar_range_m: float = 6.0
     max_steps: int = 400  # episode step limit (SPEC section 2); lower only for smoke tests
-    # Default sized so that the whole reproduction (with evaluation) fits 45 min on a shared CPU.
-    train_minutes: float | None = 30.0
+    # Optional wall-clock cap (minutes) for slow machines; None keeps runs exactly repeatable.
+    train_minutes: float | None = None
     # torch threads while evaluating: 1, since small per-step batches gain nothing from more and
     # a second thread on a shared CPU makes every forward pass many times slower.
     eval_threads: int = 1
