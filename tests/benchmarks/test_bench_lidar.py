@@ -21,6 +21,10 @@ def test_lidar_batch_256_benchmark(benchmark, synthetic_scene) -> None:
 
     rows = np.arange(256) % len(track)
     xy = track.xy_m[rows]
-    people_xy, present = people_around(synthetic_scene, track.frames[rows], np.full(256, track.person_id))
-    scans = benchmark(scan_batch, scene_walls(synthetic_scene), xy, people_xy, present, LidarConfig())
+    people_xy, present = people_around(
+        synthetic_scene, track.frames[rows], np.full(256, track.person_id)
+    )
+    scans = benchmark(
+        scan_batch, scene_walls(synthetic_scene), xy, people_xy, present, LidarConfig()
+    )
     assert scans.shape == (256, 360)
