@@ -16,6 +16,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 from torch import nn
 
@@ -36,6 +38,26 @@ def input_scale(scale_per_m: float) -> torch.Tensor:
     scale[:SCAN_WIDTH] = scale_per_m
     scale[DISTANCE_COLUMN] = scale_per_m
     return scale
+
+
+def input_skip_convs(n_layers: int, filters: int, kernel_size: int) -> nn.ModuleList:
+    """Conv layers of ``filters`` (kernel x 1) filters, "same" padding, where every layer after
+    the first also sees the raw input as one extra channel (the skip from the input of
+    GRP and DeepMoTIon)."""
+    return nn.ModuleList(
+        nn.Conv1d(1 if i == 0 else filters + 1, filters, kernel_size, padding=kernel_size // 2)
+        for i in range(n_layers)
+    )
+
+
+def run_input_skip_convs(
+    convs: nn.ModuleList, raw: torch.Tensor, activation: Callable[[torch.Tensor], torch.Tensor]
+) -> torch.Tensor:
+    """Apply :func:`input_skip_convs` layers to ``raw`` (B, 1, W): (B, filters, W)."""
+    h = activation(convs[0](raw))
+    for conv in convs[1:]:
+        h = activation(conv(torch.cat([h, raw], dim=1)))
+    return h
 
 
 class SeededDropout(nn.Module):

@@ -43,7 +43,14 @@ import torch
 from torch import nn
 
 from deepmotion.errors import DeepMotionError
-from deepmotion.models.base import SCAN_WIDTH, SeededDropout, StateNetwork, input_scale
+from deepmotion.models.base import (
+    SCAN_WIDTH,
+    SeededDropout,
+    StateNetwork,
+    input_scale,
+    input_skip_convs,
+    run_input_skip_convs,
+)
 from deepmotion.simulator.encoding import N_BINS, STATE_WIDTH, TARGET_SIZE
 
 
@@ -82,16 +89,7 @@ class DeepMotionNet(StateNetwork):
         self.config = config = config or DeepMotionConfig()
         self.recurrent = config.recurrent
         self.register_buffer("scale", input_scale(config.input_scale_per_m), persistent=False)
-        pad = config.kernel_size // 2
-        self.convs = nn.ModuleList(
-            nn.Conv1d(
-                1 if i == 0 else config.conv_filters + 1,
-                config.conv_filters,
-                config.kernel_size,
-                padding=pad,
-            )
-            for i in range(config.n_conv_layers)
-        )
+        self.convs = input_skip_convs(config.n_conv_layers, config.conv_filters, config.kernel_size)
         n_conv = 2 * config.conv_filters * STATE_WIDTH
         self.norm = nn.BatchNorm1d(n_conv)
         n_features = n_conv + TARGET_SIZE
@@ -125,9 +123,7 @@ class DeepMotionNet(StateNetwork):
         x = state * self.scale
         n = x.shape[0]
         raw = x.reshape(n * 2, 1, STATE_WIDTH)
-        h = torch.tanh(self.convs[0](raw))
-        for conv in self.convs[1:]:
-            h = torch.tanh(conv(torch.cat([h, raw], dim=1)))
+        h = run_input_skip_convs(self.convs, raw, torch.tanh)
         target = x[:, 1, SCAN_WIDTH:]
         z = torch.cat([self.dropout(self.norm(h.reshape(n, -1))), target], dim=1)
         z = self.projection(z)

@@ -16,7 +16,7 @@ import torch
 from torch import nn
 
 from deepmotion.errors import DeepMotionError
-from deepmotion.models.base import StateNetwork, input_scale
+from deepmotion.models.base import StateNetwork, input_scale, input_skip_convs, run_input_skip_convs
 from deepmotion.simulator.encoding import N_BINS, STATE_WIDTH
 
 
@@ -69,16 +69,7 @@ class GRPNet(StateNetwork):
         super().__init__()
         self.config = config = config or GRPConfig()
         self.register_buffer("scale", input_scale(config.input_scale_per_m), persistent=False)
-        pad = config.kernel_size // 2
-        self.convs = nn.ModuleList(
-            nn.Conv1d(
-                1 if i == 0 else config.conv_filters + 1,
-                config.conv_filters,
-                config.kernel_size,
-                padding=pad,
-            )
-            for i in range(config.n_conv_layers)
-        )
+        self.convs = input_skip_convs(config.n_conv_layers, config.conv_filters, config.kernel_size)
         self.direction_branch = _Branch(config)
         self.speed_branch = _Branch(config)
         self.direction_head = nn.Sequential(
@@ -94,9 +85,7 @@ class GRPNet(StateNetwork):
         x = state * self.scale
         n = x.shape[0]
         raw = x.reshape(n * 2, 1, STATE_WIDTH)
-        h = torch.relu(self.convs[0](raw))
-        for conv in self.convs[1:]:
-            h = torch.relu(conv(torch.cat([h, raw], dim=1)))
+        h = run_input_skip_convs(self.convs, raw, torch.relu)
         return torch.cat([self.direction_branch(h, raw, n), self.speed_branch(h, raw, n)], dim=1)
 
     def speed_output(self) -> tuple[nn.Linear, int]:
