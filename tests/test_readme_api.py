@@ -59,3 +59,12 @@ def test_readme_custom_policy_is_scored_like_ours(synthetic_scene) -> None:
         summary["dtw"] > 0
         and summary["ci95"]["dtw"][0] <= summary["dtw"] <= summary["ci95"]["dtw"][1]
     )
+
+
+def test_public_metrics_module() -> None:
+    from deepmotion import metrics
+
+    a = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    b = a + [0.0, 0.5]
+    assert metrics.spd(a, b) == 3 * 0.25
+    assert metrics.dtw(a, b) == 3 * 0.5
