@@ -11,38 +11,15 @@ pytest.importorskip("onnx")
 
 from deepmotion.cli.main import main  # noqa: E402
 from deepmotion.models.checkpoint import save_checkpoint  # noqa: E402
-from deepmotion.models.deepmotion_net import DeepMotionConfig  # noqa: E402
-from deepmotion.models.emp import EMPConfig  # noqa: E402
-from deepmotion.models.grp import GRPConfig  # noqa: E402
 from deepmotion.models.onnx_export import read_metadata  # noqa: E402
 from deepmotion.models.registry import METHODS, build_model  # noqa: E402
-
-SMALL = {
-    "deepmotion_lstm": DeepMotionConfig(
-        recurrent=True,
-        n_conv_layers=3,
-        conv_filters=2,
-        projection_rank=16,
-        lstm_size=8,
-        dense_size=8,
-    ),
-    "deepmotion_conv": DeepMotionConfig(
-        recurrent=False,
-        n_conv_layers=3,
-        conv_filters=2,
-        projection_rank=16,
-        lstm_size=8,
-        dense_size=8,
-    ),
-    "grp": GRPConfig(n_conv_layers=2, conv_filters=4, branch_filters=2, fc_size=16, dense_size=8),
-    "emp": EMPConfig(filters=8, fc_sizes=(32, 16)),
-}
+from tests.models.tiny import TINY  # noqa: E402
 
 
 def small_model(method: str, seed: int = 0):
     """A small network with random weights and random batch-norm statistics, in eval mode."""
     torch.manual_seed(seed)
-    model = build_model(method, SMALL[method])
+    model = build_model(method, TINY[method])
     gen = torch.Generator().manual_seed(seed + 1)
     for module in model.modules():
         if isinstance(module, torch.nn.modules.batchnorm._BatchNorm):
@@ -63,9 +40,9 @@ def random_states(rng: np.random.Generator, batch: int) -> np.ndarray:
 
 @pytest.mark.parametrize("method", METHODS)
 def test_onnx_runtime_matches_pytorch(method, tmp_path, capsys):
-    assert set(SMALL) == set(METHODS)
+    assert set(TINY) == set(METHODS)
     model = small_model(method)
-    ckpt = save_checkpoint(tmp_path / f"{method}.pt", model, SMALL[method])
+    ckpt = save_checkpoint(tmp_path / f"{method}.pt", model, TINY[method])
     out = tmp_path / "onnx" / f"{method}.onnx"
     assert main(["export", "--checkpoint", str(ckpt), "--onnx", str(out)]) == 0
     assert str(out) in capsys.readouterr().out
@@ -117,7 +94,7 @@ def test_export_errors(tmp_path, capsys):
         == 1
     )
     assert "junk.pt" in capsys.readouterr().err
-    ckpt = save_checkpoint(tmp_path / "g.pt", small_model("grp"), SMALL["grp"])
+    ckpt = save_checkpoint(tmp_path / "g.pt", small_model("grp"), TINY["grp"])
     assert main(["export", "--checkpoint", str(ckpt), "--onnx", str(tmp_path / "x.txt")]) == 1
     assert ".onnx" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["g.pt", "junk.pt"]
