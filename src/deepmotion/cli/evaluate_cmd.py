@@ -32,6 +32,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     which = p.add_mutually_exclusive_group(required=True)
     which.add_argument("--checkpoint", help="a checkpoint written by 'deepmotion train'")
     which.add_argument("--method", choices=BASELINES, help="a non-learned method")
+    which.add_argument(
+        "--onnx",
+        help="a network exported by 'deepmotion export', run with ONNX Runtime (its test split "
+        "is the one --seed makes, as for baselines: reproduce's with the same seed)",
+    )
     p.add_argument("--data", nargs="*", help="scene folders (default: $DEEPMOTION_DATA)")
     p.add_argument(
         "--split",
@@ -79,6 +84,13 @@ def run(args: argparse.Namespace) -> int:
             )
         policy = load_policy(args.checkpoint)
         key = meta.method
+    elif args.onnx:
+        from deepmotion.models.onnx_policy import OnnxPolicy
+
+        policy = OnnxPolicy(args.onnx)
+        key = policy.name
+        if args.split == "test":
+            split = split_people(scenes, seed=args.seed)
     else:
         key = args.method
         if args.split == "test":
@@ -103,6 +115,7 @@ def run(args: argparse.Namespace) -> int:
             "command": "evaluate",
             "version": __version__,
             "checkpoint": args.checkpoint,
+            "onnx": args.onnx,
             "method": key,
             "split_side": args.split,
             "seed": args.seed,
