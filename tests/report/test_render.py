@@ -77,10 +77,11 @@ def test_render_errors(synthetic_dir, tmp_path, capsys):
 def test_cli_render_checkpoint(synthetic_dir, synthetic_scene, tmp_path, capsys):
     pytest.importorskip("torch")
     from deepmotion.models.checkpoint import save_checkpoint
-    from tests.export.test_onnx import SMALL, small_model
+    from tests.export.test_onnx import small_model
+    from tests.models.tiny import TINY
 
     ckpt = save_checkpoint(
-        tmp_path / "lstm.pt", small_model("deepmotion_lstm"), SMALL["deepmotion_lstm"]
+        tmp_path / "lstm.pt", small_model("deepmotion_lstm"), TINY["deepmotion_lstm"]
     )
     out = tmp_path / "lstm.gif"
     argv = ["render", "--checkpoint", str(ckpt), "--data", str(synthetic_dir), "--max-steps", "5"]
