@@ -302,13 +302,6 @@ class CrowdReplayEnv(gym.Env):
 
     def _info(self) -> dict[str, Any]:
         obs, batch = self._last, self._batch
-        present = obs.people_present[0]
-        if present.any():
-            centre_m = np.linalg.norm(obs.people_xy_m[0][present] - obs.robot_xy_m[0], axis=1)
-            radii_m = self.config.robot_radius_m + self.config.person_radius_m
-            gap_m = max(float(centre_m.min()) - radii_m, 0.0)
-        else:
-            gap_m = float("inf")
         return {
             "person_id": int(batch.person_ids[0]),
             "frame": int(batch.frames()[0]),
@@ -316,7 +309,7 @@ class CrowdReplayEnv(gym.Env):
             "robot_xy_m": obs.robot_xy_m[0].copy(),
             "goal_xy_m": obs.goal_xy_m[0].copy(),
             "distance_to_goal_m": self._distance_to_goal(),
-            "gap_m": gap_m,
+            "gap_m": float(batch.nearest_gap_m[0]),
             "contacts": int(batch.contacts[0]),
             "wall_contacts": int(batch.wall_contacts[0]),
             "human_xy_m": self.scene.track(int(batch.person_ids[0])).xy_m.copy(),

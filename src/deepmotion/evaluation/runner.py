@@ -18,7 +18,14 @@ from deepmotion.data.scene import Scene
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.metrics import count_contact_events, summarize
 from deepmotion.simulator.policy import Policy
-from deepmotion.simulator.replay import END_GOAL, END_TIMEOUT, EpisodeRecord, ReplayBatch, SimConfig
+from deepmotion.simulator.replay import (
+    END_GOAL,
+    END_TIMEOUT,
+    EpisodeRecord,
+    ReplayBatch,
+    SimConfig,
+    people_gaps_m,
+)
 from deepmotion.training.split import Split
 
 
@@ -69,12 +76,9 @@ def replay_recorded(
     out = []
     for pid in person_ids:
         track = scene.track(pid)
-        ids, people_xy = scene.frame_table.lookup(track.frames)
-        present = (ids >= 0) & (ids != pid)
-        centre = np.linalg.norm(people_xy - track.xy_m[:, None, :], axis=-1)
-        gap = np.where(present, centre - config.robot_radius_m - config.person_radius_m, np.inf)
+        ids, gap = people_gaps_m(scene, track.frames, track.xy_m, np.full(len(track), pid), config)
         nearest = gap.min(axis=1) if gap.shape[1] else np.full(len(track), np.inf)
-        contacts = count_contact_events(gap <= 0, np.where(present, ids, -1))
+        contacts = count_contact_events(gap <= 0, ids)
         move = np.diff(track.xy_m, axis=0)
         length = np.linalg.norm(move, axis=1)
         direction = move / np.maximum(length, 1e-12)[:, None]

@@ -52,6 +52,21 @@ class SimConfig:
 END_RUNNING, END_GOAL, END_TIMEOUT = "running", "goal", "timeout"
 
 
+def people_gaps_m(
+    scene: Scene, frames: np.ndarray, xy_m: np.ndarray, exclude: np.ndarray, config: SimConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Who is near robots at ``xy_m`` (N, 2) at ``frames`` (N,), leaving out ``exclude`` (N,).
+
+    Returns ids (N, P) with -1 where nobody is, and gaps (N, P) in metres: centre distance minus
+    both radii (<= 0 is a contact), ``inf`` where nobody is. Not floored at 0.
+    """
+    ids, people_xy = scene.frame_table.lookup(frames)
+    present = (ids >= 0) & (ids != np.asarray(exclude)[:, None])
+    centre = np.linalg.norm(people_xy - xy_m[:, None, :], axis=-1)
+    gap = np.where(present, centre - config.robot_radius_m - config.person_radius_m, np.inf)
+    return np.where(present, ids, -1), gap
+
+
 @dataclass
 class EpisodeRecord:
     """What happened in one episode: the robot's path, contacts, and how it ended."""
@@ -206,12 +221,8 @@ class ReplayBatch:
         return moved, blocked
 
     def _record_contacts(self, idx: np.ndarray) -> None:
-        frames = self.frames()[idx]
-        ids, people_xy = self.scene.frame_table.lookup(frames)
-        present = (ids >= 0) & (ids != self.person_ids[idx, None])
-        centre = np.linalg.norm(people_xy - self.xy_m[idx, None, :], axis=-1)
-        gap = np.where(
-            present, centre - self.config.robot_radius_m - self.config.person_radius_m, np.inf
+        ids, gap = people_gaps_m(
+            self.scene, self.frames()[idx], self.xy_m[idx], self.person_ids[idx], self.config
         )
         nearest = gap.min(axis=1) if gap.shape[1] else np.full(len(idx), np.inf)
         touching = gap <= 0
@@ -222,6 +233,11 @@ class ReplayBatch:
         self._in_contact = {p for p in self._in_contact if p[0] not in stepped} | now
         for row, i in enumerate(idx):
             self._gaps[i].append(max(float(nearest[row]), 0.0))
+
+    @property
+    def nearest_gap_m(self) -> np.ndarray:
+        """(N,) each episode's latest gap to the nearest person (floored at 0; inf: nobody)."""
+        return np.array([gaps[-1] for gaps in self._gaps])
 
     def _check_goal(self, idx: np.ndarray) -> None:
         reached = (

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from deepmotion.data.scene import Scene
-from deepmotion.simulator.encoding import N_BINS, direction_bin, encode_target
+from deepmotion.simulator.encoding import N_BINS, build_state, direction_bin, encode_target
 from deepmotion.simulator.lidar import LidarConfig, people_around, scan_batch, scene_walls
 
 STILL_SPEED_MPS = 1e-3
@@ -45,10 +45,7 @@ class Samples:
 
     def states(self, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
         """The (R, 2, 721) float32 states of the selected rows."""
-        target = self.target[rows]
-        top = np.concatenate([self.scan_prev_m[rows], target], axis=-1)
-        bottom = np.concatenate([self.scan_m[rows], target], axis=-1)
-        return np.stack([top, bottom], axis=-2)
+        return build_state(self.scan_prev_m[rows], self.scan_m[rows], self.target[rows])
 
     def select_tracks(self, tracks: np.ndarray) -> Samples:
         """The samples of the given track indices, in that order."""
@@ -64,7 +61,7 @@ class Samples:
             target=self.target[rows],
             direction_bin=self.direction_bin[rows],
             speed_mps=self.speed_mps[rows],
-            offsets=np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
+            offsets=_offsets(lengths),
             scene=self.scene[tracks],
             person_id=self.person_id[tracks],
         )
@@ -92,6 +89,11 @@ class Samples:
         )
 
 
+def _offsets(lengths: np.ndarray) -> np.ndarray:
+    """Track boundaries (K + 1,) from track lengths (K,)."""
+    return np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+
+
 def concatenate(parts: list[Samples]) -> Samples:
     """Join sample sets track-wise."""
     parts = [p for p in parts if p.n_tracks]
@@ -104,7 +106,7 @@ def concatenate(parts: list[Samples]) -> Samples:
         target=np.concatenate([p.target for p in parts]),
         direction_bin=np.concatenate([p.direction_bin for p in parts]),
         speed_mps=np.concatenate([p.speed_mps for p in parts]),
-        offsets=np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
+        offsets=_offsets(lengths),
         scene=np.concatenate([p.scene for p in parts]),
         person_id=np.concatenate([p.person_id for p in parts]),
     )
@@ -151,7 +153,7 @@ def build_samples(
         target=encode_target(xy[idx], np.concatenate(goals)),
         direction_bin=np.concatenate(bins).astype(np.int64),
         speed_mps=np.concatenate(speeds).astype(np.float32),
-        offsets=np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
+        offsets=_offsets(lengths),
         scene=np.array([scene.name] * len(tracks)),
         person_id=np.array([t.person_id for t in tracks], dtype=np.int64),
     )
