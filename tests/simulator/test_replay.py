@@ -145,3 +145,24 @@ def test_bad_actions_and_people_are_refused(synthetic_scene, tmp_path: Path) -> 
         batch.step(Action(np.array([np.nan, 0.0]), np.array([1.0, 1.0])))
     with pytest.raises(DeepMotionError, match="no person"):
         ReplayBatch(synthetic_scene, [99999])
+
+
+def test_people_gaps_are_centre_distance_minus_both_radii(tmp_path: Path) -> None:
+    from deepmotion.simulator.replay import people_gaps_m
+
+    scene = _corridor(tmp_path)
+    config = SimConfig(robot_radius_m=0.25, person_radius_m=0.2)
+    # Robot replacing person 1 at (6, 5) at frame 0: person 2 at (6, 5.3), person 3 at (10, 9).
+    ids, gaps = people_gaps_m(
+        scene, np.array([0, 0]), np.array([[6.0, 5.0], [6.0, 5.0]]), np.array([1, 2]), config
+    )
+    by_id = {int(i): g for i, g in zip(ids[0], gaps[0], strict=True) if i >= 0}
+    assert set(by_id) == {2, 3}
+    assert by_id[2] == pytest.approx(0.3 - 0.45)  # overlapping: negative, not floored
+    assert by_id[3] == pytest.approx(np.hypot(4.0, 4.0) - 0.45)
+    # The excluded person is absent (id -1, gap inf) for the second robot.
+    row = {int(i) for i in ids[1] if i >= 0}
+    assert row == {1, 3} and np.isinf(gaps[1][ids[1] < 0]).all()
+    # At a frame nobody is annotated: nobody.
+    ids, gaps = people_gaps_m(scene, np.array([1]), np.array([[6.0, 5.0]]), np.array([1]), config)
+    assert (ids < 0).all() and np.isinf(gaps).all()
