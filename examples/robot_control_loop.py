@@ -25,7 +25,7 @@ import onnxruntime
 
 import deepmotion.envs  # noqa: F401  (registers deepmotion/CrowdReplay-v0)
 from deepmotion.data.synthetic import write_synthetic_scene
-from deepmotion.simulator.replay import SimConfig
+from deepmotion.simulator.config import SimConfig
 
 
 class OnnxController:

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from deepmotion.cli.main import main
-from deepmotion.evaluation.reproduce import ReproduceConfig
 from deepmotion.evaluation.results import load_results
+from deepmotion.pipeline.reproduce import ReproduceConfig
 
 ROWS = {
     "deepmotion_lstm",

@@ -14,7 +14,7 @@ from gymnasium.utils.env_checker import check_env  # noqa: E402
 from deepmotion.data.scene import load_scene  # noqa: E402
 from deepmotion.envs import ENV_ID, CrowdReplayEnv, RewardConfig, to_state  # noqa: E402
 from deepmotion.errors import DeepMotionError  # noqa: E402
-from deepmotion.simulator.replay import SimConfig  # noqa: E402
+from deepmotion.simulator.config import SimConfig  # noqa: E402
 from tests.helpers import metric_homography, write_scene  # noqa: E402
 
 

@@ -6,22 +6,24 @@ import numpy as np
 import pytest
 
 from deepmotion.data.scene import Scene, load_scene
+from deepmotion.data.split import split_people
 from deepmotion.data.synthetic import write_synthetic_scene
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.baselines import (
-    HumanReplayPolicy,
+    HumanReplay,
     SocialForcePolicy,
+    TrackFollowerPolicy,
     make_baseline,
-    mean_speed_mps,
 )
 from deepmotion.evaluation.metrics import dtw, spd
-from deepmotion.evaluation.runner import evaluate_policy, replay_recorded, run_episodes
-from deepmotion.simulator.replay import ReplayBatch, SimConfig
-from deepmotion.training.split import split_people
+from deepmotion.evaluation.runner import evaluate_policy, run_episodes
+from deepmotion.simulator.config import SimConfig
+from deepmotion.simulator.recorded import recorded_episodes
+from deepmotion.simulator.replay import ReplayBatch
 
 
 def people(scene: Scene) -> list[int]:
-    return [p for p in scene.people if len(scene.track(p)) >= 2]
+    return scene.usable_people
 
 
 def independent_contacts(scene: Scene, pid: int, radius_sum_m: float = 0.4) -> int:
@@ -42,7 +44,7 @@ def independent_contacts(scene: Scene, pid: int, radius_sum_m: float = 0.4) -> i
 
 def test_human_replay_is_exact_and_has_the_recorded_contacts(synthetic_scene: Scene) -> None:
     ids = people(synthetic_scene)
-    records = run_episodes(HumanReplayPolicy(), synthetic_scene, ids)
+    records = HumanReplay().episodes(synthetic_scene, ids, SimConfig())
     assert len(records) == len(ids)
     for r in records:
         assert spd(r.path_xy_m, r.human_xy_m) == 0.0
@@ -57,14 +59,14 @@ def test_human_replay_agrees_with_the_simulator_driven_by_the_track(synthetic_sc
     ids = people(synthetic_scene)
     config = SimConfig(goal_tolerance_m=0.0)
     batch = ReplayBatch(synthetic_scene, ids, config)
-    policy = HumanReplayPolicy()
+    policy = TrackFollowerPolicy()
     obs = batch.reset()
     for _ in range(max(len(synthetic_scene.track(p)) for p in ids) - 1):
         obs = batch.step(policy.act(obs))
         if batch.done:
             break
     simulated = {r.person_id: r.contacts for r in batch.records()}
-    replayed = {r.person_id: r.contacts for r in replay_recorded(synthetic_scene, ids, config)}
+    replayed = {r.person_id: r.contacts for r in recorded_episodes(synthetic_scene, ids, config)}
     assert simulated == replayed
 
 
@@ -91,7 +93,7 @@ def head_on_scene(tmp_path) -> Scene:
 
 def test_head_on_pass_is_one_collision_not_one_per_step(tmp_path) -> None:
     scene = head_on_scene(tmp_path)
-    (r,) = replay_recorded(scene, [1])
+    (r,) = recorded_episodes(scene, [1])
     touching_steps = int(np.sum(np.array(r.gaps_m) <= 0))
     assert touching_steps >= 2  # the overlap lasts several steps...
     assert r.contacts == 1  # ...and counts once
@@ -105,7 +107,7 @@ def test_straight_line_reaches_goal_on_a_straight_track(tmp_path) -> None:
     scene = head_on_scene(tmp_path)
     (r,) = run_episodes(make_baseline("straight_line_oracle"), scene, [1])
     assert r.end == "goal"
-    assert mean_speed_mps(scene, 1) == pytest.approx(0.25)
+    assert scene.person_speed_mps(1) == pytest.approx(0.25)
     # Same speed, same line: the robot follows the person exactly until the goal tolerance.
     assert np.allclose(r.path_xy_m, scene.track(1).xy_m[: len(r.path_xy_m)])
 

@@ -9,13 +9,12 @@ from fastdtw import dtw as reference_dtw
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.metrics import (
     bootstrap_ci,
-    count_contact_events,
     dtw,
     proximity_m,
     spd,
     summarize,
 )
-from deepmotion.simulator.replay import EpisodeRecord
+from deepmotion.simulator.accounting import EpisodeRecord
 
 
 def line(n: int, *, y: float = 0.0, step: float = 0.5) -> np.ndarray:
@@ -67,16 +66,6 @@ def test_bad_path_shape_is_a_clear_error() -> None:
         spd(np.zeros((3, 3)), np.zeros((3, 2)))
     with pytest.raises(DeepMotionError):
         dtw(np.zeros((0, 2)), np.zeros((3, 2)))
-
-
-def test_a_lasting_contact_counts_once_per_person() -> None:
-    # Head-on pass: person 7 touches for 3 consecutive steps, then leaves; person 9 touches twice.
-    touching = np.array([[0, 0], [1, 0], [1, 1], [1, 0], [0, 1], [0, 0]], dtype=bool)
-    ids = np.array([[7, 9]] * 6)
-    assert count_contact_events(touching, ids) == 3
-    # The same person moving to another column does not start a new contact.
-    moved = np.array([[7, -1], [-1, 7]])
-    assert count_contact_events(np.array([[1, 0], [0, 1]], bool), moved) == 1
 
 
 def test_bootstrap_ci_contains_the_mean_and_is_seeded() -> None:

@@ -8,8 +8,9 @@ from pathlib import Path
 import pytest
 
 from deepmotion.data.scene import Scene
+from deepmotion.data.split import split_people
 from deepmotion.errors import DeepMotionError
-from deepmotion.evaluation.baselines import make_baseline
+from deepmotion.evaluation.baselines import baseline_method
 from deepmotion.evaluation.results import (
     PAPER_TABLE,
     build_results,
@@ -18,8 +19,7 @@ from deepmotion.evaluation.results import (
     validate_results,
     write_results,
 )
-from deepmotion.evaluation.runner import evaluate_policy
-from deepmotion.training.split import split_people
+from deepmotion.evaluation.runner import evaluate
 
 
 @pytest.fixture(scope="module")
@@ -27,8 +27,8 @@ def results(synthetic_scene: Scene) -> dict:
     split = split_people([synthetic_scene], seed=0)
     methods = {}
     for key in ("human_replay", "straight_line", "sfm"):
-        ev = evaluate_policy(
-            make_baseline(key, train_speed_mps=1.3), [synthetic_scene], split, n_resamples=200
+        ev = evaluate(
+            baseline_method(key, train_speed_mps=1.3), [synthetic_scene], split, n_resamples=200
         )
         methods[key] = ev.summary
     return build_results(methods, config={"seed": 0}, split=split.to_json())

@@ -7,11 +7,11 @@ from pathlib import Path
 import pytest
 import torch
 
+from deepmotion.data.split import Split
 from deepmotion.errors import DeepMotionError
 from deepmotion.models.checkpoint import load_checkpoint, load_policy, save_checkpoint
 from deepmotion.models.policy import NetworkPolicy
 from deepmotion.models.registry import METHODS, build_model
-from deepmotion.training.split import Split
 from tests.models.tiny import TINY
 
 SPLIT = Split(seed=3, train_fraction=2 / 3, train=(("a", 1), ("a", 2)), test=(("b", 7),))

@@ -9,8 +9,8 @@ from PIL import Image, ImageSequence
 from deepmotion.cli.main import main
 from deepmotion.errors import DeepMotionError
 from deepmotion.report.render import render_episode
+from deepmotion.simulator.config import SimConfig
 from deepmotion.simulator.policy import Action, Observation
-from deepmotion.simulator.replay import SimConfig
 
 
 class _Still:

@@ -148,7 +148,7 @@ def test_bad_actions_and_people_are_refused(synthetic_scene, tmp_path: Path) -> 
 
 
 def test_people_gaps_are_centre_distance_minus_both_radii(tmp_path: Path) -> None:
-    from deepmotion.simulator.replay import people_gaps_m
+    from deepmotion.simulator.accounting import people_gaps_m
 
     scene = _corridor(tmp_path)
     config = SimConfig(robot_radius_m=0.25, person_radius_m=0.2)

@@ -7,11 +7,11 @@ import pytest
 import torch
 
 from deepmotion.data.scene import Scene
+from deepmotion.data.split import Split, split_people
 from deepmotion.errors import DeepMotionError
 from deepmotion.models.registry import build_model
 from deepmotion.simulator.samples import build_samples
 from deepmotion.training.batches import ordered_batches, step_batch, track_batch
-from deepmotion.training.split import Split, split_people
 from deepmotion.training.train import recompute_batch_norm
 from tests.models.tiny import TINY
 

@@ -8,8 +8,9 @@ from pathlib import Path
 
 from deepmotion.data.scene import load_scene
 from deepmotion.data.synthetic import write_synthetic_scene
-from deepmotion.evaluation.reproduce import ReproduceConfig, check_out_dir, run_reproduce
 from deepmotion.evaluation.results import format_table
+from deepmotion.pipeline.outputs import check_out_dir
+from deepmotion.pipeline.reproduce import ReproduceConfig, run_reproduce
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -23,7 +24,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--out", default="deepmotion-demo", help="output folder (default: ./deepmotion-demo)"
     )
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--seed", type=int, default=ReproduceConfig.seed, help="scene, split and training seed"
+    )
     p.add_argument("--overwrite", action="store_true", help="write into an existing --out folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)

@@ -7,8 +7,8 @@ import argparse
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import Scene, load_scenes
 from deepmotion.errors import DeepMotionError
+from deepmotion.simulator.config import SimConfig
 from deepmotion.simulator.policy import Policy
-from deepmotion.simulator.replay import SimConfig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -31,13 +31,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scene", default=None, help="scene name, when --data holds several")
     p.add_argument("--person", type=int, required=True, help="id of the person the robot replaces")
     p.add_argument("--out", required=True, help="the GIF to write (.gif)")
-    p.add_argument("--lidar-range-m", type=float, default=30.0)
-    p.add_argument("--max-steps", type=int, default=400)
+    p.add_argument(
+        "--lidar-range-m",
+        type=float,
+        default=SimConfig.lidar_range_m,
+        help=f"LiDAR range in metres (default {SimConfig.lidar_range_m:g})",
+    )
+    p.add_argument(
+        "--max-steps",
+        type=int,
+        default=SimConfig.max_steps,
+        help=f"episode step limit (default {SimConfig.max_steps})",
+    )
     p.add_argument(
         "--speed-mps",
         type=float,
         default=None,
-        help="straight_line's speed (default: the mean speed of the scene's people)",
+        help="straight_line's speed in m/s (default: the mean speed of the scene's people)",
     )
     p.add_argument(
         "--fps", type=float, default=None, help="frames per second (default 2.5, real time)"

@@ -9,8 +9,9 @@ import time
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import load_scenes
 from deepmotion.errors import DeepMotionError
-from deepmotion.evaluation.reproduce import ReproduceConfig, check_out_dir, run_reproduce
 from deepmotion.evaluation.results import format_table
+from deepmotion.pipeline.outputs import check_out_dir
+from deepmotion.pipeline.reproduce import ReproduceConfig, run_reproduce
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,7 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="1 epoch on a subset of people: a smoke run of the whole pipeline",
     )
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--seed", type=int, default=ReproduceConfig.seed, help="split, training and bootstrap seed"
+    )
     p.add_argument("--epochs", type=int, help="training epochs per network (default: training's)")
     p.add_argument(
         "--train-minutes",
@@ -45,7 +48,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--test-people", type=int, help="evaluate a seeded subset of this many test people"
     )
-    p.add_argument("--max-steps", type=int, help="episode step limit (default 400, SPEC section 2)")
+    p.add_argument(
+        "--max-steps",
+        type=int,
+        help=f"episode step limit (default {ReproduceConfig.max_steps})",
+    )
     p.add_argument("--overwrite", action="store_true", help="write into an existing --out folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)

@@ -7,8 +7,8 @@ from pathlib import Path
 
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import load_scenes
-from deepmotion.models.registry import METHODS
-from deepmotion.training.split import Split
+from deepmotion.data.split import Split
+from deepmotion.models.registry import METHODS, is_recurrent
 from deepmotion.training.train import TrainConfig, train_run
 
 
@@ -20,21 +20,25 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Train one network on a seeded 2/3 of the people (pooled over the scenes) "
         "and report open-loop test figures every epoch.",
     )
-    p.add_argument("--method", required=True, choices=METHODS)
+    p.add_argument("--method", required=True, choices=METHODS, help="the network to train")
     p.add_argument(
         "--data", nargs="+", help="scene folders (default: $DEEPMOTION_DATA or the cache)"
     )
     p.add_argument(
         "--out", required=True, help="run folder (must not hold another run unless --resume)"
     )
-    p.add_argument("--epochs", type=int, default=defaults.epochs)
+    p.add_argument(
+        "--epochs", type=int, default=defaults.epochs, help=f"at most (default {defaults.epochs})"
+    )
     p.add_argument(
         "--patience",
         type=int,
         default=defaults.patience,
         help="stop after this many epochs without a better validation loss",
     )
-    p.add_argument("--seed", type=int, default=defaults.seed)
+    p.add_argument(
+        "--seed", type=int, default=defaults.seed, help="split, initialisation and order seed"
+    )
     p.add_argument(
         "--sigma",
         type=float,
@@ -65,7 +69,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     batch = {}
     if args.batch is not None:
-        batch = {"batch_tracks" if args.method == "deepmotion_lstm" else "batch_steps": args.batch}
+        batch = {"batch_tracks" if is_recurrent(args.method) else "batch_steps": args.batch}
     config = TrainConfig(
         method=args.method,
         epochs=args.epochs,

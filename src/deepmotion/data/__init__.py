@@ -1,5 +1,6 @@
 """Scenes in the EWAP layout: loading, checking, synthetic generation, download."""
 
-from deepmotion.data.scene import ObstacleMap, Scene, Track, load_scene, load_scenes
+from deepmotion.data.obstacles import ObstacleMap
+from deepmotion.data.scene import Scene, Track, load_scene, load_scenes
 
 __all__ = ["ObstacleMap", "Scene", "Track", "load_scene", "load_scenes"]

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
+from deepmotion.data.obstacles import ObstacleMap
 from deepmotion.errors import DeepMotionError
 
 OBSMAT_COLUMNS = "frame id pos_x pos_z pos_y v_x v_z v_y"
@@ -49,65 +50,6 @@ class Track:
     @property
     def goal_xy_m(self) -> np.ndarray:
         return self.xy_m[-1]
-
-
-@dataclass(frozen=True)
-class ObstacleMap:
-    """The static obstacle map: ``occupied[row, col]`` and the pixel -> world homography."""
-
-    occupied: np.ndarray
-    homography: np.ndarray
-    source: str = ""
-
-    @property
-    def shape_px(self) -> tuple[int, int]:
-        return (int(self.occupied.shape[0]), int(self.occupied.shape[1]))
-
-    def pixel_to_world(self, rc: np.ndarray) -> np.ndarray:
-        """Map (..., 2) pixel coordinates ``(row, col)`` to world ``(x, y)`` metres."""
-        rc = np.asarray(rc, dtype=np.float64)
-        homog = np.concatenate([rc, np.ones(rc.shape[:-1] + (1,))], axis=-1) @ self.homography.T
-        return homog[..., :2] / homog[..., 2:3]
-
-    def world_to_pixel(self, xy_m: np.ndarray) -> np.ndarray:
-        """Map (..., 2) world ``(x, y)`` metres to pixel coordinates ``(row, col)`` (float)."""
-        xy_m = np.asarray(xy_m, dtype=np.float64)
-        inverse = np.linalg.inv(self.homography)
-        homog = np.concatenate([xy_m, np.ones(xy_m.shape[:-1] + (1,))], axis=-1) @ inverse.T
-        return homog[..., :2] / homog[..., 2:3]
-
-    def is_occupied(self, xy_m: np.ndarray) -> np.ndarray:
-        """True where the world point falls on an obstacle pixel (outside the image: free)."""
-        rc = np.rint(self.world_to_pixel(xy_m)).astype(np.int64)
-        rows, cols = self.shape_px
-        inside = (rc[..., 0] >= 0) & (rc[..., 0] < rows) & (rc[..., 1] >= 0) & (rc[..., 1] < cols)
-        out = np.zeros(rc.shape[:-1], dtype=bool)
-        out[inside] = self.occupied[rc[..., 0][inside], rc[..., 1][inside]]
-        return out
-
-    def pixel_size_m(self) -> float:
-        """The smallest side of a map pixel in metres, over the image's corners and centre."""
-        rows, cols = self.shape_px
-        probes = np.array(
-            [[0, 0], [0, cols - 1], [rows - 1, 0], [rows - 1, cols - 1], [rows / 2, cols / 2]],
-            dtype=np.float64,
-        )
-        here = self.pixel_to_world(probes)
-        down = self.pixel_to_world(probes + [1.0, 0.0])
-        right = self.pixel_to_world(probes + [0.0, 1.0])
-        sides = np.concatenate(
-            [np.linalg.norm(down - here, axis=1), np.linalg.norm(right - here, axis=1)]
-        )
-        return float(sides.min())
-
-    def world_bounds_m(self) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper world corners of the axis-aligned box around the map's footprint."""
-        rows, cols = self.shape_px
-        corners = np.array(
-            [[-0.5, -0.5], [-0.5, cols - 0.5], [rows - 0.5, -0.5], [rows - 0.5, cols - 0.5]]
-        )
-        world = self.pixel_to_world(corners)
-        return world.min(axis=0), world.max(axis=0)
 
 
 @dataclass(frozen=True)
@@ -144,7 +86,7 @@ class FrameTable:
         return np.where(found[:, None, None], self.velocity_mps[pos], np.nan)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Scene:
     """A loaded EWAP scene. ``people`` lists the person ids in ascending order."""
 
@@ -157,8 +99,6 @@ class Scene:
     destinations_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     groups: tuple[tuple[int, ...], ...] = ()
     frame_table: FrameTable = field(init=False, repr=False)
-    # Derived structures built on first use (the simulator's obstacle field), keyed by name.
-    cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "frame_table", _build_frame_table(self.tracks))
@@ -198,15 +138,39 @@ class Scene:
         xy = np.concatenate([t.xy_m for t in self.tracks.values()])
         return float(self.obstacle_map.is_occupied(xy).mean())
 
-    def mean_speed_mps(self) -> float:
-        """Mean speed over every annotated step of every person."""
-        speeds = [
-            np.linalg.norm(np.diff(t.xy_m, axis=0), axis=1)
-            / (np.diff(t.frames) / self.frame_step * self.dt_s)
-            for t in self.tracks.values()
-            if len(t) > 1
-        ]
-        return float(np.concatenate(speeds).mean()) if speeds else 0.0
+    @property
+    def usable_people(self) -> list[int]:
+        """The people with at least two annotated positions: a step to learn from and an
+        episode to run (a start and a later goal). Everyone else is left out of splits,
+        samples and episodes."""
+        return [p for p in self.people if len(self.tracks[p]) >= 2]
+
+    def person_speed_mps(self, person_id: int) -> float:
+        """A person's mean speed (m/s): recorded path length over recorded duration (the
+        frame span, so missing annotations do not count as standing still); 0 for a person
+        with a single position."""
+        track = self.track(person_id)
+        if len(track) < 2:
+            return 0.0
+        length_m = float(np.linalg.norm(np.diff(track.xy_m, axis=0), axis=1).sum())
+        duration_s = float(track.frames[-1] - track.frames[0]) / self.frame_step * self.dt_s
+        return length_m / duration_s
+
+    def mean_speed_mps(self, people: list[int] | None = None) -> float:
+        """The average over ``people`` (default: the usable people) of each one's
+        :meth:`person_speed_mps`; 0 if there is nobody."""
+        ids = self.usable_people if people is None else [int(p) for p in people]
+        return pooled_mean_speed_mps([self], [(self.name, p) for p in ids]) if ids else 0.0
+
+
+def pooled_mean_speed_mps(scenes: list[Scene], people: list[tuple[str, int]]) -> float:
+    """The average over ``people`` ((scene name, id) pairs, pooled over ``scenes``) of each
+    one's mean speed (:meth:`Scene.person_speed_mps`), in m/s."""
+    by_name = {s.name: s for s in scenes}
+    speeds = [by_name[name].person_speed_mps(pid) for name, pid in people if name in by_name]
+    if not speeds:
+        raise DeepMotionError("no people to take a mean speed from (is the training set empty?)")
+    return float(np.mean(speeds))
 
 
 def _build_frame_table(tracks: dict[int, Track]) -> FrameTable:

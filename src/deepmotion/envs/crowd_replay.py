@@ -12,9 +12,11 @@ from gymnasium import spaces
 
 from deepmotion.data.scene import Scene, load_scene
 from deepmotion.errors import DeepMotionError
+from deepmotion.simulator.accounting import END_GOAL, END_TIMEOUT
+from deepmotion.simulator.config import SimConfig
 from deepmotion.simulator.encoding import N_BINS, STATE_WIDTH, build_state
 from deepmotion.simulator.policy import Action, Observation
-from deepmotion.simulator.replay import END_GOAL, END_TIMEOUT, ReplayBatch, SimConfig
+from deepmotion.simulator.replay import ReplayBatch, starts_at_goal
 
 OBSERVATION_MODES = ("dict", "state")
 
@@ -142,6 +144,7 @@ class CrowdReplayEnv(gym.Env):
         self.observation_mode = observation
         self.reward_config = reward
         self.render_mode = render_mode
+        self._usable_set = set(self.scene.usable_people)
         self.people = self._usable(people)
         self.metadata = dict(self.metadata, render_fps=1.0 / self.scene.dt_s)
 
@@ -176,11 +179,12 @@ class CrowdReplayEnv(gym.Env):
         )
         self._batch: ReplayBatch | None = None
         self._last: Observation | None = None
+        self._canvas: tuple[int, Any] | None = None  # (person id, its EpisodeCanvas)
 
     # ------------------------------------------------------------------ people
     def _usable(self, people: list[int] | None) -> list[int]:
         pool = self.scene.people if people is None else [int(p) for p in people]
-        usable = [p for p in pool if self._is_usable(p)]
+        usable = [p for p in pool if self._can_start(p)]
         if not usable:
             raise DeepMotionError(
                 f"scene {self.scene.name!r}: no usable person among {len(pool)} (an episode needs "
@@ -198,12 +202,10 @@ class CrowdReplayEnv(gym.Env):
         walk_m = self.config.max_steps * self.config.max_speed_mps * self.scene.dt_s
         return float(np.ceil(np.linalg.norm(hi - lo) + walk_m))
 
-    def _is_usable(self, person_id: int) -> bool:
-        track = self.scene.track(person_id)
-        if len(track) < 2:
-            return False
-        distance_m = float(np.linalg.norm(track.goal_xy_m - track.start_xy_m))
-        return distance_m > self.config.goal_tolerance_m
+    def _can_start(self, person_id: int) -> bool:
+        """A usable person (``Scene.usable_people``) whose episode is not over at reset."""
+        track = self.scene.track(person_id)  # an unknown id is an error naming the ids
+        return person_id in self._usable_set and not starts_at_goal(track, self.config)
 
     # ------------------------------------------------------------------ API
     def reset(
@@ -213,7 +215,7 @@ class CrowdReplayEnv(gym.Env):
         options = options or {}
         if options.get("person_id") is not None:
             person_id = int(options["person_id"])
-            if not self._is_usable(person_id):
+            if not self._can_start(person_id):
                 raise DeepMotionError(
                     f"scene {self.scene.name!r}: person {person_id} cannot start an episode "
                     f"(fewer than two positions, or the goal within "
@@ -260,9 +262,21 @@ class CrowdReplayEnv(gym.Env):
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array" or self._batch is None:
             return None
-        from deepmotion.report.render import render_env_frame
+        from deepmotion.report.render import EpisodeCanvas, snapshot
 
-        return render_env_frame(self)
+        person_id = int(self._batch.person_ids[0])
+        if self._canvas is None or self._canvas[0] != person_id:
+            track = self.scene.track(person_id)
+            canvas = EpisodeCanvas(
+                self.scene,
+                goal_xy_m=track.goal_xy_m,
+                human_xy_m=track.xy_m,
+                config=self.config,
+                title=f"{self.scene.name} person {person_id}",
+            )
+            self._canvas = (person_id, canvas)
+        frame = snapshot(self.last_observation, self.path_xy_m, self.config.n_beams)
+        return self._canvas[1].draw(frame)
 
     # ------------------------------------------------------------------ helpers
     @property

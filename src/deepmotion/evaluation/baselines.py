@@ -3,10 +3,13 @@
 All are :class:`~deepmotion.simulator.policy.Policy` objects acting on a whole batch at once.
 ``sfm``, ``straight_line_oracle`` and ``human_replay`` are privileged: they read the true
 positions and velocities of the people, the static map, or the replaced person's own track.
+``human_replay`` is not simulated at all (:class:`HumanReplay`); :func:`baseline_method` gives
+each key's results-table row.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,29 +17,15 @@ from scipy.spatial import cKDTree
 
 from deepmotion.data.scene import Scene
 from deepmotion.errors import DeepMotionError
+from deepmotion.evaluation.runner import ClosedLoop, EpisodeSource, StepCallback
+from deepmotion.simulator.accounting import EpisodeRecord
+from deepmotion.simulator.config import SimConfig
 from deepmotion.simulator.encoding import direction_deg
 from deepmotion.simulator.lidar import scene_walls
 from deepmotion.simulator.policy import Action, Observation, Policy
+from deepmotion.simulator.recorded import recorded_episodes
 
 BASELINES = ("sfm", "straight_line", "straight_line_oracle", "human_replay")
-
-
-def mean_speed_mps(scene: Scene, person_id: int) -> float:
-    """A person's mean speed (m/s): recorded path length over recorded duration."""
-    track = scene.track(person_id)
-    if len(track) < 2:
-        return 0.0
-    step_m = np.linalg.norm(np.diff(track.xy_m, axis=0), axis=1)
-    return float(step_m.sum() / ((len(track) - 1) * scene.dt_s))
-
-
-def mean_speed_of_people(scenes: list[Scene], people: list[tuple[str, int]]) -> float:
-    """The average over ``people`` ((scene name, id) pairs) of each one's mean speed (m/s)."""
-    by_name = {s.name: s for s in scenes}
-    speeds = [mean_speed_mps(by_name[name], pid) for name, pid in people if name in by_name]
-    if not speeds:
-        raise DeepMotionError("no people to take a mean speed from (is the training set empty?)")
-    return float(np.mean(speeds))
 
 
 def _toward_goal(obs: Observation, speed_mps: np.ndarray) -> Action:
@@ -57,7 +46,7 @@ class _PerPersonSpeed:
     def __call__(self, obs: Observation) -> np.ndarray:
         key = (obs.scene.name, tuple(int(p) for p in obs.person_ids))
         if key != self._key:
-            self._speed = np.array([mean_speed_mps(obs.scene, int(p)) for p in obs.person_ids])
+            self._speed = np.array([obs.scene.person_speed_mps(int(p)) for p in obs.person_ids])
             self._key = key
         return self._speed
 
@@ -92,17 +81,34 @@ class StraightLineOraclePolicy:
         return _toward_goal(observation, self._speeds(observation))
 
 
-class HumanReplayPolicy:
-    """The replaced person's own recorded track.
+class HumanReplay:
+    """The ``human_replay`` row: the replaced people's own recorded tracks, scored with the
+    simulator's rules (:func:`deepmotion.simulator.recorded.recorded_episodes`), so SPD = DTW = 0
+    and the contacts are those the people really had. A method (``episodes``), not a policy:
+    nothing is simulated."""
 
-    The evaluation runner recognises this policy and replays the recorded positions exactly
-    (``deepmotion.evaluation.runner.replay_recorded``), so SPD = DTW = 0 and the contacts are
-    those the person really had. ``act`` is the closed-loop approximation (step towards the next
-    recorded position), used only if a caller drives it through ``ReplayBatch`` directly.
+    name = "human_replay"
+
+    def episodes(
+        self,
+        scene: Scene,
+        person_ids: Sequence[int],
+        config: SimConfig,
+        *,
+        on_step: StepCallback | None = None,
+    ) -> list[EpisodeRecord]:
+        return recorded_episodes(scene, person_ids, config)
+
+
+class TrackFollowerPolicy:
+    """Step towards the replaced person's next recorded position (privileged), in closed loop.
+
+    The closed-loop counterpart of :class:`HumanReplay` (``render --method human_replay`` uses
+    it): the same path as the recording wherever the simulator does not intervene (no move
+    faster than the speed limit, none stopped by a wall).
     """
 
     name = "human_replay"
-    replays_recording = True
 
     def reset(self, n_episodes: int) -> None:
         pass
@@ -170,10 +176,8 @@ class SocialForcePolicy:
 
     @staticmethod
     def _wall_tree(scene: Scene) -> cKDTree | None:
-        if "sfm_wall_tree" not in scene.cache:
-            centres = scene_walls(scene).centres_m
-            scene.cache["sfm_wall_tree"] = cKDTree(centres) if len(centres) else None
-        return scene.cache["sfm_wall_tree"]
+        walls = scene_walls(scene)
+        return walls.tree if len(walls) else None
 
     def _anisotropy(self, heading: np.ndarray, to_other: np.ndarray) -> np.ndarray:
         """w(phi) for unit headings (N, 2) and unit directions to the others (N, ..., 2)."""
@@ -244,9 +248,11 @@ class SocialForcePolicy:
 
 
 def make_baseline(key: str, *, train_speed_mps: float | None = None) -> Policy:
-    """The baseline policy for a results-table ``key`` (one of :data:`BASELINES`).
+    """The closed-loop policy of a non-learned ``key`` (one of :data:`BASELINES`).
 
-    ``straight_line`` needs ``train_speed_mps``, the mean speed of the training people.
+    ``straight_line`` needs ``train_speed_mps``, the mean speed of the training people;
+    ``human_replay`` gives the :class:`TrackFollowerPolicy` (for animations; its results-table
+    row is :class:`HumanReplay`, see :func:`baseline_method`).
     """
     if key == "sfm":
         return SocialForcePolicy()
@@ -257,5 +263,13 @@ def make_baseline(key: str, *, train_speed_mps: float | None = None) -> Policy:
     if key == "straight_line_oracle":
         return StraightLineOraclePolicy()
     if key == "human_replay":
-        return HumanReplayPolicy()
+        return TrackFollowerPolicy()
     raise DeepMotionError(f"unknown baseline {key!r}; expected one of {', '.join(BASELINES)}")
+
+
+def baseline_method(key: str, *, train_speed_mps: float | None = None) -> EpisodeSource:
+    """The results-table row of a non-learned ``key``: the recorded tracks for
+    ``human_replay``, the closed-loop policy of :func:`make_baseline` otherwise."""
+    if key == "human_replay":
+        return HumanReplay()
+    return ClosedLoop(make_baseline(key, train_speed_mps=train_speed_mps))

@@ -24,7 +24,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from deepmotion.errors import DeepMotionError
-from deepmotion.simulator.replay import END_GOAL, EpisodeRecord
+from deepmotion.simulator.accounting import END_GOAL, EpisodeRecord
 
 
 def _path(a: np.ndarray, name: str) -> np.ndarray:
@@ -90,22 +90,6 @@ def wall_collisions(record: EpisodeRecord) -> int:
 def target_reached(record: EpisodeRecord) -> bool:
     """Whether the robot's centre came within the goal tolerance before the step limit."""
     return record.end == END_GOAL
-
-
-def count_contact_events(touching: np.ndarray, ids: np.ndarray) -> int:
-    """Contact events in a (T, P) boolean ``touching`` table whose columns hold person ``ids``.
-
-    ``ids`` (T, P) gives who occupies each column at each step (padding < 0 never touches).
-    An event is a (person, step) where the person touches and did not touch at the step before.
-    """
-    touching = np.asarray(touching, dtype=bool)
-    events = 0
-    before: set[int] = set()
-    for row in range(touching.shape[0]):
-        now = {int(p) for p in ids[row][touching[row]] if p >= 0}
-        events += len(now - before)
-        before = now
-    return events
 
 
 def bootstrap_ci(

@@ -1,32 +1,50 @@
-"""Drive a policy through every test episode of the replay simulator and score the records.
+"""Run a method on every test episode and score the records.
 
-``run_episodes`` steps all episodes of a scene together (one ``policy.act`` per step for the
-whole batch). ``evaluate_policy`` does it for every scene of a split and summarises the metrics.
-A policy with ``replays_recording = True`` (:class:`HumanReplayPolicy`) is not simulated: its
-records are the people's recorded tracks scored with the simulator's contact conventions.
+A *method* is anything with a ``name`` and ``episodes(scene, person_ids, config, on_step=None)
+-> list[EpisodeRecord]`` (:class:`EpisodeSource`): one record per person, whatever produced
+it. :class:`ClosedLoop` drives a :class:`~deepmotion.simulator.policy.Policy` through the
+replay simulator (``run_episodes``: all episodes of a scene stepped together, one
+``policy.act`` per step for the whole batch); the ``human_replay`` row is a method that scores
+the people's recorded tracks (:class:`deepmotion.evaluation.baselines.HumanReplay`).
+``evaluate`` runs a method on every scene of a split and summarises the metrics; the runner
+treats every method alike.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from deepmotion.data.scene import Scene
+from deepmotion.data.split import Split
 from deepmotion.errors import DeepMotionError
-from deepmotion.evaluation.metrics import count_contact_events, summarize
+from deepmotion.evaluation.metrics import summarize
+from deepmotion.simulator.accounting import EpisodeRecord
+from deepmotion.simulator.config import SimConfig
 from deepmotion.simulator.policy import Policy
-from deepmotion.simulator.replay import (
-    END_GOAL,
-    END_TIMEOUT,
-    EpisodeRecord,
-    ReplayBatch,
-    SimConfig,
-    people_gaps_m,
-)
-from deepmotion.training.split import Split
+from deepmotion.simulator.replay import ReplayBatch
+
+StepCallback = Callable[[int], None]
+
+
+@runtime_checkable
+class EpisodeSource(Protocol):
+    """Produces one :class:`EpisodeRecord` per person of ``person_ids`` in ``scene``."""
+
+    name: str
+
+    def episodes(
+        self,
+        scene: Scene,
+        person_ids: Sequence[int],
+        config: SimConfig,
+        *,
+        on_step: StepCallback | None = None,
+    ) -> list[EpisodeRecord]: ...
 
 
 def run_episodes(
@@ -35,9 +53,9 @@ def run_episodes(
     person_ids: Sequence[int] | np.ndarray,
     sim_config: SimConfig | None = None,
     *,
-    on_step: Callable[[int], None] | None = None,
+    on_step: StepCallback | None = None,
 ) -> list[EpisodeRecord]:
-    """One episode per person of ``person_ids`` in ``scene``, all stepped together.
+    """One closed-loop episode per person of ``person_ids`` in ``scene``, stepped together.
 
     ``on_step(n_active)`` is called after every simulator step (for progress bars).
     """
@@ -45,8 +63,6 @@ def run_episodes(
     ids = [int(p) for p in person_ids]
     if not ids:
         return []
-    if getattr(policy, "replays_recording", False):
-        return replay_recorded(scene, ids, config)
     batch = ReplayBatch(scene, ids, config)
     policy.reset(batch.n)
     obs = batch.reset()
@@ -57,54 +73,30 @@ def run_episodes(
     return batch.records()
 
 
-def replay_recorded(
-    scene: Scene, person_ids: Sequence[int], config: SimConfig | None = None
-) -> list[EpisodeRecord]:
-    """Records of the people's own recorded tracks, scored like simulated episodes.
+class ClosedLoop:
+    """A :class:`Policy` as a method: its episodes are run in the replay simulator."""
 
-    The path is the track itself (so SPD = DTW = 0 exactly). Gaps and people contacts use the
-    simulator's conventions (centre distance minus both radii; a contact lasting several steps
-    counts once per person), at the track's own frames. Wall contacts are the recorded moves the
-    simulator's wall stop would have blocked (``ReplayBatch.wall_stop``), counted once per
-    uninterrupted stretch. The episode ends at ``"goal"`` unless the track is longer than the
-    step limit (``"timeout"``; the whole track is still kept as the path).
-    """
-    config = config or SimConfig()
-    if not person_ids:
-        return []
-    batch = ReplayBatch(scene, list(person_ids), config)  # validates ids, builds the walls
-    out = []
-    for pid in person_ids:
-        track = scene.track(pid)
-        ids, gap = people_gaps_m(scene, track.frames, track.xy_m, np.full(len(track), pid), config)
-        nearest = gap.min(axis=1) if gap.shape[1] else np.full(len(track), np.inf)
-        contacts = count_contact_events(gap <= 0, ids)
-        move = np.diff(track.xy_m, axis=0)
-        length = np.linalg.norm(move, axis=1)
-        direction = move / np.maximum(length, 1e-12)[:, None]
-        _, blocked = batch.wall_stop(track.xy_m[:-1], direction, length)
-        blocked &= length > 0
-        wall = int(np.sum(blocked & ~np.concatenate([[False], blocked[:-1]])))
-        steps = len(track) - 1
-        gaps = np.maximum(nearest, 0.0)
-        out.append(
-            EpisodeRecord(
-                scene=scene.name,
-                person_id=int(pid),
-                path_xy_m=track.xy_m.copy(),
-                human_xy_m=track.xy_m.copy(),
-                contacts=contacts,
-                wall_contacts=wall,
-                min_gap_m=float(gaps.min()) if np.isfinite(gaps.min()) else float("inf"),
-                end=END_GOAL if steps <= config.max_steps else END_TIMEOUT,
-                steps=steps,
-                gaps_m=gaps,
+    def __init__(self, policy: Policy):
+        if not isinstance(policy, Policy):
+            raise DeepMotionError(
+                f"{policy!r} is not a Policy: it needs a name, reset(n_episodes) and "
+                "act(observation) -> Action"
             )
-        )
-    return out
+        self.policy = policy
+        self.name = policy.name
+
+    def episodes(
+        self,
+        scene: Scene,
+        person_ids: Sequence[int],
+        config: SimConfig,
+        *,
+        on_step: StepCallback | None = None,
+    ) -> list[EpisodeRecord]:
+        return run_episodes(self.policy, scene, person_ids, config, on_step=on_step)
 
 
-def test_people(
+def people_per_scene(
     scenes: Sequence[Scene], people: Split | Mapping[str, Sequence[int]]
 ) -> dict[str, list[int]]:
     """Person ids per scene name: a split's test side, or a mapping given directly."""
@@ -131,11 +123,10 @@ class Evaluation:
     records: list[EpisodeRecord]
     summary: dict
     seconds: float
-    extra: dict = field(default_factory=dict)
 
 
-def evaluate_policy(
-    policy: Policy,
+def evaluate(
+    method: EpisodeSource,
     scenes: Sequence[Scene],
     people: Split | Mapping[str, Sequence[int]],
     sim_config: SimConfig | None = None,
@@ -143,19 +134,32 @@ def evaluate_policy(
     key: str | None = None,
     seed: int = 0,
     n_resamples: int = 2000,
-    on_step: Callable[[int], None] | None = None,
+    on_step: StepCallback | None = None,
 ) -> Evaluation:
-    """Run ``policy`` on every test person of ``scenes`` and summarise (SPEC section 4).
+    """Run ``method`` on every test person of ``scenes`` and summarise the metrics.
 
     ``people`` is a :class:`Split` (its test side is used) or ``{scene name: [ids]}``.
     The bootstrap intervals are seeded with ``seed``. ``seconds`` is the wall time taken.
     """
-    chosen = test_people(scenes, people)
+    config = sim_config or SimConfig()
+    chosen = people_per_scene(scenes, people)
     start = time.perf_counter()
     records: list[EpisodeRecord] = []
     for scene in sorted(scenes, key=lambda s: s.name):
-        records += run_episodes(policy, scene, chosen[scene.name], sim_config, on_step=on_step)
+        if chosen[scene.name]:
+            records += method.episodes(scene, chosen[scene.name], config, on_step=on_step)
     seconds = time.perf_counter() - start
     summary = summarize(records, seed=seed, n_resamples=n_resamples)
     summary["seconds"] = round(seconds, 3)
-    return Evaluation(key=key or policy.name, records=records, summary=summary, seconds=seconds)
+    return Evaluation(key=key or method.name, records=records, summary=summary, seconds=seconds)
+
+
+def evaluate_policy(
+    policy: Policy,
+    scenes: Sequence[Scene],
+    people: Split | Mapping[str, Sequence[int]],
+    sim_config: SimConfig | None = None,
+    **kwargs,
+) -> Evaluation:
+    """:func:`evaluate` of a policy in closed loop (``ClosedLoop(policy)``)."""
+    return evaluate(ClosedLoop(policy), scenes, people, sim_config, **kwargs)

@@ -17,6 +17,7 @@ from typing import Any
 
 import torch
 
+from deepmotion.data.split import Split
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import write_with
 from deepmotion.models.base import StateNetwork
@@ -25,7 +26,6 @@ from deepmotion.models.emp import EMPConfig
 from deepmotion.models.grp import GRPConfig
 from deepmotion.models.policy import NetworkPolicy
 from deepmotion.models.registry import ModelConfig, build_model, config_from_dict, config_to_dict
-from deepmotion.training.split import Split
 
 FORMAT = "deepmotion-checkpoint"
 VERSION = 1

@@ -1,4 +1,4 @@
-"""DeepMoTIon (Hamandi et al. 2019), SPEC section 3: the LSTM network and its Conv variant.
+"""DeepMoTIon (Hamandi et al. 2019): the LSTM network and its Conv variant.
 
 Per step (the encoder, shared by both outputs):
 
@@ -24,15 +24,9 @@ correlation to the velocity direction", and this direct path is what lets the di
 learn "walk at the goal" early (without it, the networks stay far below the 70 % that walking
 straight at the goal scores on ETH after several epochs; see ``docs/models.md``).
 
-Then two branches (direction: 360 logits; speed: 1 value in m/s), each
-``LSTM(lstm_size) -> dense(dense_size), ReLU -> linear``. With ``target_to_dense`` (default) the
-raw target is re-fed once more, into each branch's first dense layer beside the LSTM output:
-the paper re-feeds it "after the convolutional layers ... due to its direct correlation to the
-velocity direction", and this direct path is what lets the direction branch learn "walk at the
-goal" in a few epochs (without it, a tiny LSTM network stays below 30 % on that trivial case
-after 25 epochs, see ``docs/models.md``). The Conv variant (``recurrent=False``)
-replaces each LSTM by a dense layer of the same width (ReLU) and, by default, has two more conv
-layers (11) to make up the depth, as the paper's DeepMoTIon_Conv does.
+The Conv variant (``recurrent=False``) replaces each LSTM by a dense layer of the same width
+(ReLU) and, by default, has two more conv layers (11) to make up the depth, as the paper's
+DeepMoTIon_Conv does.
 """
 
 from __future__ import annotations

@@ -36,6 +36,12 @@ def default_config(method: str) -> ModelConfig:
     return _CONFIG_TYPES[method]()
 
 
+def is_recurrent(method: str) -> bool:
+    """Whether ``method``'s network carries a state across steps (learns from whole tracks)."""
+    config = default_config(method)
+    return bool(getattr(config, "recurrent", False))
+
+
 def config_from_dict(method: str, values: dict[str, Any]) -> ModelConfig:
     """Rebuild ``method``'s config from plain values (as stored in a checkpoint)."""
     _check_method(method)

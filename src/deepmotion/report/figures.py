@@ -21,8 +21,8 @@ import numpy as np
 from deepmotion.data.scene import Scene
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import write_atomic
+from deepmotion.simulator.accounting import EpisodeRecord
 from deepmotion.simulator.lidar import beam_directions, scene_walls, simulate_scan
-from deepmotion.simulator.replay import EpisodeRecord
 
 COLOURS = (
     "tab:blue",
@@ -60,6 +60,17 @@ def _zoom(ax: plt.Axes, human_xy_m: np.ndarray, margin_m: float = 2.0) -> None:
     pad = margin_m + 0.15 * (hi - lo).max()
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
     ax.set_ylim(lo[1] - pad, hi[1] + pad)
+
+
+def pick_figure_people(
+    records: Sequence[EpisodeRecord], n: int, seed: int
+) -> list[tuple[str, int]]:
+    """A seeded pick of ``n`` of the records' people with tracks of at least 10 steps (else
+    any), as sorted ``(scene, person id)`` pairs."""
+    long = [(r.scene, r.person_id) for r in records if len(r.human_xy_m) >= 10]
+    pool = long if len(long) >= n else [(r.scene, r.person_id) for r in records]
+    order = np.random.default_rng(seed).permutation(len(pool))[:n]
+    return sorted(pool[i] for i in order)
 
 
 def plot_paths(

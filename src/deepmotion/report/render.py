@@ -9,19 +9,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from deepmotion.data.scene import Scene
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import write_with
+from deepmotion.simulator.accounting import EpisodeRecord
+from deepmotion.simulator.config import SimConfig
 from deepmotion.simulator.lidar import beam_directions
 from deepmotion.simulator.policy import Observation, Policy
-from deepmotion.simulator.replay import EpisodeRecord, ReplayBatch, SimConfig
-
-if TYPE_CHECKING:  # pragma: no cover
-    from deepmotion.envs.crowd_replay import CrowdReplayEnv
+from deepmotion.simulator.replay import ReplayBatch
 
 
 @dataclass(frozen=True)
@@ -209,24 +207,3 @@ def render_episode(
     frames = [canvas.draw(s) for s in snaps]
     write_gif(out_path, frames, fps=fps or 1.0 / scene.dt_s)
     return record, len(frames)
-
-
-def render_env_frame(env: CrowdReplayEnv) -> np.ndarray:
-    """The current state of a :class:`~deepmotion.envs.CrowdReplayEnv` as an RGB frame."""
-    batch = env.batch
-    track = env.scene.track(int(batch.person_ids[0]))
-    key = int(batch.person_ids[0])
-    canvas = getattr(env, "_render_canvas", None)
-    if canvas is None or canvas[0] != key:
-        canvas = (
-            key,
-            EpisodeCanvas(
-                env.scene,
-                goal_xy_m=track.goal_xy_m,
-                human_xy_m=track.xy_m,
-                config=env.config,
-                title=f"{env.scene.name} person {key}",
-            ),
-        )
-        env._render_canvas = canvas
-    return canvas[1].draw(snapshot(env.last_observation, env.path_xy_m, env.config.n_beams))

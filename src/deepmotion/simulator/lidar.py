@@ -6,9 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from deepmotion.data.obstacles import Discs
 from deepmotion.data.scene import Scene
 from deepmotion.errors import DeepMotionError
-from deepmotion.simulator.raycast import Discs, cast_beams, wall_discs
+from deepmotion.simulator.raycast import cast_beams
 
 
 @dataclass(frozen=True)
@@ -37,10 +38,8 @@ def beam_directions(n_beams: int = 360) -> np.ndarray:
 
 
 def scene_walls(scene: Scene) -> Discs:
-    """The scene's static map as wall discs, built once and kept on the scene."""
-    if "wall_discs" not in scene.cache:
-        scene.cache["wall_discs"] = wall_discs(scene.obstacle_map)
-    return scene.cache["wall_discs"]
+    """The scene's static map as wall discs (built once per map, on first use)."""
+    return scene.obstacle_map.boundary_discs
 
 
 def scan_batch(

@@ -1,10 +1,8 @@
 """Ray casting against discs: the people, and the static map seen as one disc per wall pixel.
 
-The static map is turned once into discs: each obstacle pixel on the boundary of an obstacle
-(one with a free 8-neighbour, or on the image border) becomes a disc centred on the pixel's
-world position whose radius reaches the pixel's farthest corner. A ray that enters an obstacle
-region crosses one of its boundary pixels, so the first disc a ray meets lies within one pixel of
-the true surface. People are discs of their body radius.
+The static map's discs are :attr:`deepmotion.data.obstacles.ObstacleMap.boundary_discs` (one
+per boundary obstacle pixel, reaching its farthest corner, so a hit is exact to within one
+pixel). People are discs of their body radius.
 
 Beams are cast by splatting: for each (robot, disc) pair, the beams inside the disc's angular
 extent are found in closed form and each gets the exact ray-disc entry distance; a scatter-min
@@ -13,53 +11,9 @@ keeps the nearest. There is no Python loop over beams, robots or discs.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
-from scipy.spatial import cKDTree
 
-from deepmotion.data.scene import ObstacleMap
-
-
-@dataclass(frozen=True)
-class Discs:
-    """Static discs: centres (M, 2) metres and radii (M,) metres."""
-
-    centres_m: np.ndarray
-    radii_m: np.ndarray
-
-    def __len__(self) -> int:
-        return len(self.radii_m)
-
-    @property
-    def tree(self) -> cKDTree:
-        """A k-d tree over the centres, built on first use (for short rays)."""
-        if "_tree" not in self.__dict__:
-            object.__setattr__(self, "_tree", cKDTree(self.centres_m))
-        return self.__dict__["_tree"]
-
-
-def wall_discs(obstacle_map: ObstacleMap) -> Discs:
-    """The boundary pixels of the obstacle map as world discs circumscribing each pixel."""
-    occ = obstacle_map.occupied
-    padded = np.pad(occ, 1, constant_values=False)
-    rows, cols = occ.shape
-    interior = occ.copy()
-    for dr in (-1, 0, 1):
-        for dc in (-1, 0, 1):
-            interior &= padded[1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols]
-    boundary = occ & ~interior
-    rc = np.argwhere(boundary).astype(np.float64)
-    centres = obstacle_map.pixel_to_world(rc)
-    corners = np.stack(
-        [
-            obstacle_map.pixel_to_world(rc + offset)
-            for offset in ([-0.5, -0.5], [-0.5, 0.5], [0.5, -0.5], [0.5, 0.5])
-        ],
-        axis=1,
-    )  # (M, 4, 2)
-    radii = np.linalg.norm(corners - centres[:, None, :], axis=-1).max(axis=1)
-    return Discs(centres_m=centres, radii_m=radii)
+from deepmotion.data.obstacles import Discs
 
 
 def cast_beams(

@@ -8,79 +8,49 @@ annotated frames nothing is interpolated; after the recording ends nobody else i
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Sequence
 
 import numpy as np
 
-from deepmotion.data.scene import Scene
+from deepmotion.data.scene import Scene, Track
 from deepmotion.errors import DeepMotionError
+from deepmotion.simulator.accounting import (
+    END_GOAL,
+    END_RUNNING,
+    END_TIMEOUT,
+    ContactEvents,
+    EpisodeRecord,
+    WallEvents,
+    nearest_gap_m,
+    people_gaps_m,
+    smallest_gap_m,
+)
+from deepmotion.simulator.config import SimConfig
 from deepmotion.simulator.encoding import build_state, encode_target, heading_to_unit
-from deepmotion.simulator.lidar import LidarConfig, people_around, scan_batch, scene_walls
+from deepmotion.simulator.lidar import people_around, scan_batch, scene_walls
 from deepmotion.simulator.policy import Action, Observation
-from deepmotion.simulator.raycast import cast_rays
+from deepmotion.simulator.walls import wall_stop
 
 
-@dataclass(frozen=True)
-class SimConfig:
-    """Simulator settings (SPEC section 2). Times in seconds, lengths in metres."""
-
-    lidar_range_m: float = 30.0
-    n_beams: int = 360
-    robot_radius_m: float = 0.2
-    person_radius_m: float = 0.2
-    goal_tolerance_m: float = 0.5
-    max_steps: int = 400
-    max_speed_mps: float = 2.5
-    # Extra clearance the wall stop keeps between the robot's centre and an obstacle pixel.
-    # 0 (default): the map marks where a person's centre cannot be, as the ETH annotations
-    # (centres of people) already come within a body radius of the drawn obstacles.
-    wall_margin_m: float = 0.0
-
-    def __post_init__(self) -> None:
-        if self.max_steps <= 0 or self.goal_tolerance_m < 0 or self.max_speed_mps <= 0:
-            raise DeepMotionError(
-                f"SimConfig needs max_steps > 0, goal_tolerance_m >= 0, max_speed_mps > 0: {self}"
-            )
-
-    @property
-    def lidar(self) -> LidarConfig:
-        return LidarConfig(
-            n_beams=self.n_beams, range_m=self.lidar_range_m, person_radius_m=self.person_radius_m
+def check_episode_people(scene: Scene, person_ids: Sequence[int] | np.ndarray) -> list[Track]:
+    """The tracks of ``person_ids``, or an error if one is not a usable person (an episode
+    needs a start and a later goal: ``Scene.usable_people``)."""
+    tracks = [scene.track(int(pid)) for pid in np.asarray(person_ids).reshape(-1)]
+    usable = set(scene.usable_people)
+    short = [t.person_id for t in tracks if t.person_id not in usable]
+    if short:
+        raise DeepMotionError(
+            f"scene {scene.name!r}: people {short} have a single annotated position; "
+            "an episode needs a start and a different goal frame"
         )
+    return tracks
 
 
-END_RUNNING, END_GOAL, END_TIMEOUT = "running", "goal", "timeout"
-
-
-def people_gaps_m(
-    scene: Scene, frames: np.ndarray, xy_m: np.ndarray, exclude: np.ndarray, config: SimConfig
-) -> tuple[np.ndarray, np.ndarray]:
-    """Who is near robots at ``xy_m`` (N, 2) at ``frames`` (N,), leaving out ``exclude`` (N,).
-
-    Returns ids (N, P) with -1 where nobody is, and gaps (N, P) in metres: centre distance minus
-    both radii (<= 0 is a contact), ``inf`` where nobody is. Not floored at 0.
-    """
-    ids, people_xy = scene.frame_table.lookup(frames)
-    present = (ids >= 0) & (ids != np.asarray(exclude)[:, None])
-    centre = np.linalg.norm(people_xy - xy_m[:, None, :], axis=-1)
-    gap = np.where(present, centre - config.robot_radius_m - config.person_radius_m, np.inf)
-    return np.where(present, ids, -1), gap
-
-
-@dataclass
-class EpisodeRecord:
-    """What happened in one episode: the robot's path, contacts, and how it ended."""
-
-    scene: str
-    person_id: int
-    path_xy_m: np.ndarray  # (T + 1, 2), start included
-    human_xy_m: np.ndarray  # (M, 2), the person's recorded track
-    contacts: int  # contact events with people (a lasting contact counts once per person)
-    wall_contacts: int  # contact events with static obstacles
-    min_gap_m: float  # smallest robot-person gap (centres minus both radii, floored at 0)
-    end: str  # "goal" or "timeout"
-    steps: int
-    gaps_m: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+def starts_at_goal(track: Track, config: SimConfig) -> bool:
+    """Whether an episode replacing this person is over before its first step (the goal lies
+    within the goal tolerance of the start: ``ReplayBatch.reset`` ends it as reached)."""
+    distance_m = float(np.linalg.norm(track.goal_xy_m - track.start_xy_m))
+    return distance_m <= config.goal_tolerance_m
 
 
 class ReplayBatch:
@@ -99,13 +69,7 @@ class ReplayBatch:
         self.scene = scene
         self.config = config or SimConfig()
         ids = np.asarray(person_ids, dtype=np.int64).reshape(-1)
-        tracks = [scene.track(pid) for pid in ids]
-        short = [t.person_id for t in tracks if len(t) < 2]
-        if short:
-            raise DeepMotionError(
-                f"scene {scene.name!r}: people {short} have a single annotated position; "
-                "an episode needs a start and a different goal frame"
-            )
+        tracks = check_episode_people(scene, ids)
         self.person_ids = ids
         self._tracks = tracks
         self.start_frames = np.array([t.frames[0] for t in tracks], dtype=np.int64)
@@ -130,10 +94,8 @@ class ReplayBatch:
         self.active = np.ones(n, dtype=bool)
         self.end = np.full(n, END_RUNNING, dtype=object)
         self.steps = np.zeros(n, dtype=np.int64)
-        self.contacts = np.zeros(n, dtype=np.int64)
-        self.wall_contacts = np.zeros(n, dtype=np.int64)
-        self._in_contact: set[tuple[int, int]] = set()
-        self._at_wall = np.zeros(n, dtype=bool)
+        self._contacts = ContactEvents(n)
+        self._walls_hit = WallEvents(n)
         self._paths = [[xy.copy()] for xy in self.xy_m]
         self._gaps = [[] for _ in range(n)]
         self._scan = self._scan_now(np.arange(n))
@@ -185,12 +147,17 @@ class ReplayBatch:
         speed = np.clip(speed[idx], 0.0, self.config.max_speed_mps)
         direction = heading_to_unit(heading[idx])
         wanted_m = speed * self.scene.dt_s
-        moved_m, blocked = self.wall_stop(self.xy_m[idx], direction, wanted_m)
+        moved_m, blocked = wall_stop(
+            self.scene.obstacle_map,
+            self.xy_m[idx],
+            direction,
+            wanted_m,
+            margin_m=self.config.wall_margin_m,
+        )
         new_xy = self.xy_m[idx] + moved_m[:, None] * direction
         self.velocity_mps[idx] = (new_xy - self.xy_m[idx]) / self.scene.dt_s
         self.xy_m[idx] = new_xy
-        self.wall_contacts[idx] += blocked & ~self._at_wall[idx]
-        self._at_wall[idx] = blocked
+        self._walls_hit.update(idx, blocked)
         self.t += 1
         self.steps[idx] += 1
         for i in idx:
@@ -204,35 +171,23 @@ class ReplayBatch:
         self.active &= ~timed_out
         return self.observation()
 
-    def wall_stop(
-        self, xy_m: np.ndarray, direction: np.ndarray, wanted_m: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """How far each move may go before touching a static obstacle, and which were stopped.
-
-        A robot whose centre already lies on an obstacle pixel (possible only where the data
-        starts a person there) moves freely until it is out.
-        """
-        margin = self.config.wall_margin_m
-        free_m = cast_rays(xy_m, direction, self._walls, wanted_m + margin + 1e-9) - margin
-        blocked = free_m < wanted_m
-        inside = self.scene.obstacle_map.is_occupied(xy_m)
-        blocked &= ~inside
-        moved = np.where(blocked, np.maximum(free_m - 1e-6, 0.0), wanted_m)
-        return moved, blocked
-
     def _record_contacts(self, idx: np.ndarray) -> None:
         ids, gap = people_gaps_m(
             self.scene, self.frames()[idx], self.xy_m[idx], self.person_ids[idx], self.config
         )
-        nearest = gap.min(axis=1) if gap.shape[1] else np.full(len(idx), np.inf)
-        touching = gap <= 0
-        now = {(int(idx[r]), int(ids[r, c])) for r, c in zip(*np.nonzero(touching), strict=True)}
-        for i, _pid in now - self._in_contact:
-            self.contacts[i] += 1
-        stepped = set(idx.tolist())
-        self._in_contact = {p for p in self._in_contact if p[0] not in stepped} | now
-        for row, i in enumerate(idx):
-            self._gaps[i].append(max(float(nearest[row]), 0.0))
+        self._contacts.update(idx, ids, gap <= 0)
+        for row, gap_m in zip(idx, nearest_gap_m(gap), strict=True):
+            self._gaps[row].append(float(gap_m))
+
+    @property
+    def contacts(self) -> np.ndarray:
+        """(N,) people contact events so far."""
+        return self._contacts.count
+
+    @property
+    def wall_contacts(self) -> np.ndarray:
+        """(N,) wall contact events so far."""
+        return self._walls_hit.count
 
     @property
     def nearest_gap_m(self) -> np.ndarray:
@@ -261,9 +216,7 @@ class ReplayBatch:
                     human_xy_m=track.xy_m.copy(),
                     contacts=int(self.contacts[i]),
                     wall_contacts=int(self.wall_contacts[i]),
-                    min_gap_m=float(gaps.min())
-                    if len(gaps) and np.isfinite(gaps.min())
-                    else float("inf"),
+                    min_gap_m=smallest_gap_m(gaps),
                     end=str(self.end[i]),
                     steps=int(self.steps[i]),
                     gaps_m=gaps,

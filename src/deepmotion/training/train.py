@@ -1,4 +1,4 @@
-"""The training loop shared by every network (SPEC section 3).
+"""The training loop shared by the paper's four networks.
 
 Loss: MSE(speed) + cross-entropy(circular Gaussian, sigma ``sigma_bins``, around the label);
 Adadelta (lr 1.0, L2 weight 0.001 as ``weight_decay``); rotation augmentation: every epoch each
@@ -9,19 +9,18 @@ validation slice of the TRAINING people (never the test people); the test figure
 every epoch for the record only.
 
 Outputs in ``out_dir``: ``best.pt`` (the checkpoint of the epoch with the lowest validation
-loss), ``last.pt`` (everything needed to resume: weights, optimiser, both random generators,
-history), ``split.json``, ``metrics.json``, ``training_curve.png``. All written atomically.
+loss), ``last.pt`` (everything needed to resume, :mod:`deepmotion.training.state`),
+``split.json``, ``metrics.json``, ``training_curve.png``. All written atomically.
 
-Randomness: one seed. ``numpy.random.SeedSequence(seed)`` spawns the streams for the weight
-initialisation, the validation slice, the epoch order and rotations (a numpy ``Generator``) and
-the dropout masks (a ``torch.Generator``). An interrupted run resumed with ``resume=True`` ends
-with the same weights as an uninterrupted one.
+Randomness: one seed, spawned into independent streams (:func:`deepmotion.training.data.streams`)
+for the weight initialisation, the validation slice, the epoch order and rotations (a numpy
+``Generator``) and the dropout masks (a ``torch.Generator``). An interrupted run resumed with
+``resume=True`` ends with the same weights as an uninterrupted one.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -32,8 +31,9 @@ import numpy as np
 import torch
 
 from deepmotion.data.scene import Scene
+from deepmotion.data.split import Split, split_people
 from deepmotion.errors import DeepMotionError
-from deepmotion.io import write_json, write_with
+from deepmotion.io import write_json
 from deepmotion.models.base import StateNetwork, count_parameters
 from deepmotion.models.checkpoint import (
     checkpoint_payload,
@@ -43,18 +43,21 @@ from deepmotion.models.checkpoint import (
 )
 from deepmotion.models.registry import METHODS, ModelConfig, build_model, default_config
 from deepmotion.simulator.encoding import N_BINS
-from deepmotion.simulator.lidar import LidarConfig
-from deepmotion.simulator.samples import Samples, build_samples, concatenate
+from deepmotion.simulator.samples import Samples
 from deepmotion.training.batches import shuffled_batches
+from deepmotion.training.batchnorm import recompute_batch_norm
 from deepmotion.training.curve import plot_training_curve
+from deepmotion.training.data import RunSamples, prepare_samples, streams, torch_seed
 from deepmotion.training.loss import imitation_loss
 from deepmotion.training.metrics import evaluate_samples
-from deepmotion.training.split import Split, split_people
+from deepmotion.training.state import TrainState, save_state
 
-STATE_FORMAT = "deepmotion-train-state"
-STATE_VERSION = 1
 # Fields that may differ between an interrupted run and its resumption.
 RESUMABLE_CHANGES = ("threads", "epochs")
+
+# Called after each epoch's files are written with (epoch, that epoch's metrics row); returning
+# False stops the run there (it stays resumable), anything else lets it go on.
+EpochCallback = Callable[[int, dict[str, Any]], "bool | None"]
 
 
 @dataclass(frozen=True)
@@ -104,74 +107,6 @@ class TrainConfig:
         return cls(**{k: v for k, v in obj.items() if k in names})
 
 
-@dataclass(frozen=True)
-class RunSamples:
-    train: Samples
-    validation: Samples | None
-    test: Samples
-
-
-def _streams(seed: int) -> dict[str, np.random.SeedSequence]:
-    names = ("init", "validation", "epochs", "dropout", "max_people")
-    return dict(zip(names, np.random.SeedSequence(seed).spawn(len(names)), strict=True))
-
-
-def _torch_seed(seq: np.random.SeedSequence) -> int:
-    return int(seq.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
-
-
-def prepare_samples(scenes: list[Scene], split: Split, config: TrainConfig) -> RunSamples:
-    """Build the samples of each scene once (in memory) and cut train / validation / test."""
-    streams = _streams(config.seed)
-    train_keys, test_keys = list(split.train), list(split.test)
-    if config.max_people is not None:
-        rng = np.random.default_rng(streams["max_people"])
-        if len(train_keys) > config.max_people:
-            train_keys = [
-                train_keys[i]
-                for i in sorted(rng.choice(len(train_keys), config.max_people, replace=False))
-            ]
-        n_test = max(1, config.max_people // 2)
-        if len(test_keys) > n_test:
-            test_keys = [
-                test_keys[i] for i in sorted(rng.choice(len(test_keys), n_test, replace=False))
-            ]
-    n_val = int(round(config.validation_fraction * len(train_keys)))
-    if config.validation_fraction > 0:
-        n_val = min(max(n_val, 1), len(train_keys) - 1)
-    val_rows = np.random.default_rng(streams["validation"]).permutation(len(train_keys))[:n_val]
-    val_keys = {train_keys[i] for i in val_rows}
-    fit_keys = [k for k in train_keys if k not in val_keys]
-    by_name = {s.name: s for s in scenes}
-    missing = sorted({name for name, _ in train_keys + test_keys} - set(by_name))
-    if missing:
-        raise DeepMotionError(f"the split names scene(s) {', '.join(missing)} that were not loaded")
-    lidar = LidarConfig(range_m=config.lidar_range_m)
-    parts: dict[str, list[Samples]] = {"train": [], "validation": [], "test": []}
-    for name, scene in by_name.items():
-        wanted = {
-            "train": [p for s, p in fit_keys if s == name],
-            "validation": [p for s, p in sorted(val_keys) if s == name],
-            "test": [p for s, p in test_keys if s == name],
-        }
-        people = sorted({p for ids in wanted.values() for p in ids})
-        if not people:
-            continue
-        built = build_samples(scene, people, lidar)
-        track_of = {int(p): k for k, p in enumerate(built.person_id)}
-        for side, ids in wanted.items():
-            tracks = [track_of[p] for p in ids if p in track_of]
-            if tracks:
-                parts[side].append(built.select_tracks(np.array(tracks)))
-    if not parts["train"] or not parts["test"]:
-        raise DeepMotionError("no training or no test samples: the split leaves a side empty")
-    return RunSamples(
-        train=concatenate(parts["train"]),
-        validation=concatenate(parts["validation"]) if parts["validation"] else None,
-        test=concatenate(parts["test"]),
-    )
-
-
 def _rotate(samples: Samples, rng: np.random.Generator) -> Samples:
     """Each track rotated by its own random integer number of degrees."""
     shifts = rng.integers(0, N_BINS, size=samples.n_tracks)
@@ -211,55 +146,16 @@ def train_epoch(
     return total / max(count, 1)
 
 
-@torch.no_grad()
-def recompute_batch_norm(model: StateNetwork, samples: Samples, chunk_steps: int = 1024) -> None:
-    """Set every batch norm's running statistics to those of ``samples`` ("precise BN").
-
-    Training updates the running statistics by an exponential average of per-batch statistics;
-    a batch of a few whole tracks is far from the population (a track keeps one direction and
-    one neighbourhood), and evaluating with those averages cost the LSTM network most of its
-    accuracy (29.7 % -> 2.8 % between two epochs on ETH; 10 % vs 42 % with the statistics
-    recomputed over the training steps). Runs the per-step encoder over ``samples`` in chunks of
-    ``chunk_steps`` steps, in the stored order (deterministic), accumulating a plain average.
-    """
-    norms = [m for m in model.modules() if isinstance(m, torch.nn.modules.batchnorm._BatchNorm)]
-    if not norms or len(samples) < 2:
-        return
-    was_training = model.training
-    model.eval()
-    momenta = [m.momentum for m in norms]
-    for m in norms:
-        m.reset_running_stats()
-        m.momentum = None  # cumulative average
-        m.train()
-    for start in range(0, len(samples), chunk_steps):
-        rows = np.arange(start, min(start + chunk_steps, len(samples)))
-        if len(rows) >= 2:
-            model.encode(torch.from_numpy(samples.states(rows)))
-    for m, momentum in zip(norms, momenta, strict=True):
-        m.momentum = momentum
-    model.train(was_training)
-
-
-def _new_run(config: TrainConfig, model_config: ModelConfig) -> tuple[StateNetwork, dict[str, Any]]:
-    streams = _streams(config.seed)
+def _new_run(config: TrainConfig, model_config: ModelConfig) -> tuple[StateNetwork, TrainState]:
+    seeds = streams(config.seed)
     with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(_torch_seed(streams["init"]))
+        torch.manual_seed(torch_seed(seeds["init"]))
         model = build_model(config.method, model_config)
-    dropout = torch.Generator().manual_seed(_torch_seed(streams["dropout"]))
-    state = {
-        "epoch": 0,
-        "history": [],
-        "best_val": math.inf,
-        "best_epoch": 0,
-        "bad_epochs": 0,
-        "finished": False,
-        "stopped": "",
-        "train_time_s": 0.0,
-        "numpy_rng": np.random.default_rng(streams["epochs"]).bit_generator.state,
-        "torch_rng": dropout.get_state(),
-        "optimizer": None,
-    }
+    dropout = torch.Generator().manual_seed(torch_seed(seeds["dropout"]))
+    state = TrainState(
+        numpy_rng=np.random.default_rng(seeds["epochs"]).bit_generator.state,
+        torch_rng=dropout.get_state(),
+    )
     return model, state
 
 
@@ -277,6 +173,29 @@ def _check_resumable(saved: dict[str, Any], config: TrainConfig, path: Path) -> 
             "settings or a new --out folder",
             file=path,
         )
+
+
+def _load_run(
+    out_dir: Path, config: TrainConfig, split: Split | None
+) -> tuple[StateNetwork, ModelConfig, TrainState, Split]:
+    """The model, its config, the state and the split of the interrupted run in ``out_dir``."""
+    last_path, split_path = out_dir / "last.pt", out_dir / "split.json"
+    saved = read_payload(last_path)
+    state = TrainState.from_payload(saved, last_path)
+    _check_resumable(saved["config"], config, last_path)
+    if not split_path.exists():
+        raise DeepMotionError("the run has last.pt but no split.json; cannot resume", file=out_dir)
+    saved_split = Split.load(split_path)
+    if split is not None and split != saved_split:
+        raise DeepMotionError("the given split differs from the run's split.json", file=split_path)
+    model, meta = model_from_payload(saved["model"], last_path)
+    if meta.method != config.method:
+        raise DeepMotionError(
+            f"last.pt holds a {meta.method} model, not {config.method}", file=last_path
+        )
+    if state.finished and state.bad_epochs < config.patience and state.epoch < config.epochs:
+        state.finished = False  # resumed with more epochs than the run had
+    return model, meta.model_config, state, saved_split
 
 
 def _epoch_line(config: TrainConfig, row: dict[str, Any], best: bool) -> str:
@@ -298,7 +217,7 @@ def train_run(
     model_config: ModelConfig | None = None,
     progress: bool = True,
     resume: bool = False,
-    on_epoch_end: Callable[[int, dict[str, Any]], None] | None = None,
+    on_epoch_end: EpochCallback | None = None,
 ) -> Path:
     """Train ``config.method`` on ``scenes``; the path of ``out_dir/best.pt``.
 
@@ -306,43 +225,33 @@ def train_run(
     the method's default. With ``resume``, an interrupted run in ``out_dir`` continues from
     ``last.pt`` (same configuration required); without it, an existing run there is an error
     (nothing is overwritten). ``on_epoch_end(epoch, row)`` is called after each epoch's files
-    are written (tests use it to interrupt a run).
+    are written; returning False stops the run after that epoch (it can be resumed).
     """
     out_dir = Path(out_dir)
-    last_path, _best_path, split_path = (
-        out_dir / "last.pt",
-        out_dir / "best.pt",
-        out_dir / "split.json",
-    )
-    model_config = model_config or default_config(config.method)
-    saved = None
-    if last_path.exists():
+    if (out_dir / "last.pt").exists():
         if not resume:
             raise DeepMotionError(
                 "a training run is already here; pass --resume to continue it or choose another --out",
                 file=out_dir,
             )
-        saved = read_payload(last_path)
-        if saved.get("format") != STATE_FORMAT or saved.get("version") != STATE_VERSION:
-            raise DeepMotionError("not a deepmotion training state (last.pt)", file=last_path)
-        _check_resumable(saved["config"], config, last_path)
-        saved_split = Split.load(split_path) if split_path.exists() else None
-        if saved_split is None:
+        model, model_config, state, split = _load_run(out_dir, config, split)
+    else:
+        if resume:
             raise DeepMotionError(
-                "the run has last.pt but no split.json; cannot resume", file=out_dir
+                "nothing to resume: no last.pt here (start the run without --resume)",
+                file=out_dir,
             )
-        if split is not None and split != saved_split:
-            raise DeepMotionError(
-                "the given split differs from the run's split.json", file=split_path
-            )
-        split = saved_split
-    if split is None:
-        split = split_people(scenes, seed=config.seed)
+        model_config = model_config or default_config(config.method)
+        model, state = _new_run(config, model_config)
+        split = split or split_people(scenes, seed=config.seed)
+        split.save(out_dir / "split.json")
 
     threads = torch.get_num_threads()
     torch.set_num_threads(config.threads)
     try:
-        return _train(config, scenes, out_dir, split, model_config, saved, progress, on_epoch_end)
+        return _train(
+            config, scenes, out_dir, split, model, model_config, state, progress, on_epoch_end
+        )
     finally:
         torch.set_num_threads(threads)
 
@@ -352,55 +261,47 @@ def _train(
     scenes: list[Scene],
     out_dir: Path,
     split: Split,
+    model: StateNetwork,
     model_config: ModelConfig,
-    saved: dict[str, Any] | None,
+    state: TrainState,
     progress: bool,
-    on_epoch_end: Callable[[int, dict[str, Any]], None] | None,
+    on_epoch_end: EpochCallback | None,
 ) -> Path:
+    """The loop: epochs until the epoch limit, early stopping or the callback says stop."""
     from tqdm.auto import tqdm
 
-    last_path, best_path = out_dir / "last.pt", out_dir / "best.pt"
-    if saved is None:
-        model, state = _new_run(config, model_config)
-        split.save(out_dir / "split.json")
-    else:
-        model, meta = model_from_payload(saved["model"], last_path)
-        model_config = meta.model_config
-        state = saved
-        if (
-            state["finished"]
-            and state["bad_epochs"] < config.patience
-            and state["epoch"] < config.epochs
-        ):
-            state["finished"] = False  # resumed with more epochs than the run had
-    if state["finished"]:
+    best_path = out_dir / "best.pt"
+    if state.finished:
         if progress:
-            print(f"the run in {out_dir} has already finished ({state['stopped']})")
+            print(f"the run in {out_dir} has already finished ({state.stopped})")
         return best_path
 
-    data = prepare_samples(scenes, split, config)
-    if state["epoch"] == 0:
+    # Data: every sample of the run, built once.
+    data = prepare_samples(
+        scenes,
+        split,
+        seed=config.seed,
+        validation_fraction=config.validation_fraction,
+        max_people=config.max_people,
+        lidar_range_m=config.lidar_range_m,
+    )
+    sizes = data.sizes()
+    if state.epoch == 0:
         # Adadelta's first steps are ~1e-3: a speed output starting at 0 m/s takes many epochs
         # to reach walking speed, so it starts at the mean training speed instead.
         model.set_speed_bias(float(np.mean(data.train.speed_mps)))
+
+    # Optimiser and random generators, restored where the run stopped.
     optimizer = torch.optim.Adadelta(
         model.parameters(), lr=config.lr, rho=config.rho, weight_decay=config.weight_decay
     )
-    if state["optimizer"] is not None:
-        optimizer.load_state_dict(state["optimizer"])
+    if state.optimizer is not None:
+        optimizer.load_state_dict(state.optimizer)
     rng = np.random.default_rng()
-    rng.bit_generator.state = state["numpy_rng"]
+    rng.bit_generator.state = state.numpy_rng
     dropout = torch.Generator()
-    dropout.set_state(state["torch_rng"])
+    dropout.set_state(state.torch_rng)
     model.set_dropout_generator(dropout)
-    sizes = {
-        "train_steps": len(data.train),
-        "validation_steps": len(data.validation or []),
-        "test_steps": len(data.test),
-        "train_tracks": data.train.n_tracks,
-        "validation_tracks": 0 if data.validation is None else data.validation.n_tracks,
-        "test_tracks": data.test.n_tracks,
-    }
     if progress:
         print(
             f"{config.method}: {count_parameters(model):,} parameters; {sizes['train_steps']} "
@@ -408,11 +309,10 @@ def _train(
             f"validation, {sizes['test_steps']} test"
         )
 
-    history: list[dict[str, Any]] = list(state["history"])
-    eval_kw = {"sigma_bins": config.sigma_bins}
-    while state["epoch"] < config.epochs and not state["finished"]:
-        epoch = state["epoch"] + 1
+    while state.epoch < config.epochs and not state.finished:
+        epoch = state.epoch + 1
         start = time.perf_counter()
+        # Train one epoch, then fix the batch-norm statistics over all training steps.
         bar = tqdm(
             total=len(data.train),
             desc=f"epoch {epoch}/{config.epochs}",
@@ -424,25 +324,15 @@ def _train(
         train_loss = train_epoch(model, optimizer, data.train, config, rng, bar)
         bar.close()
         recompute_batch_norm(model, data.train)
-        val = evaluate_samples(model, data.validation, **eval_kw) if data.validation else None
-        test = evaluate_samples(model, data.test, **eval_kw)
-        elapsed = time.perf_counter() - start
-        row = {
-            "epoch": epoch,
-            "train_loss": train_loss,
-            "val_loss": None if val is None else val["loss"],
-            "val_direction_acc_10deg": None if val is None else val["direction_acc_10deg"],
-            "test_loss": test["loss"],
-            "test_direction_acc_10deg": test["direction_acc_10deg"],
-            "test_direction_error_deg": test["direction_error_deg"],
-            "test_speed_mae_mps": test["speed_mae_mps"],
-            "time_s": elapsed,
-        }
-        history.append(row)
-        watched = row["val_loss"] if val is not None else row["train_loss"]
-        improved = watched < state["best_val"]
+        # Measure: validation (early stopping) and test (for the record), open loop.
+        row = _epoch_row(model, data, config, epoch, train_loss)
+        row["time_s"] = time.perf_counter() - start
+        state.history.append(row)
+        # Keep the best checkpoint; decide whether to stop.
+        watched = row["val_loss"] if data.validation is not None else row["train_loss"]
+        improved = watched < state.best_val
         if improved:
-            state.update(best_val=watched, best_epoch=epoch, bad_epochs=0)
+            state.best_val, state.best_epoch, state.bad_epochs = watched, epoch, 0
             save_checkpoint(
                 best_path,
                 model,
@@ -452,53 +342,61 @@ def _train(
                 {"epoch": epoch, "metrics": row, "samples": sizes},
             )
         else:
-            state["bad_epochs"] += 1
-        state.update(epoch=epoch, history=history, train_time_s=state["train_time_s"] + elapsed)
-        if state["bad_epochs"] >= config.patience:
-            state.update(
-                finished=True,
-                stopped=f"early stop: no better validation loss in {config.patience} epochs",
-            )
+            state.bad_epochs += 1
+        state.epoch = epoch
+        state.train_time_s += row["time_s"]
+        if state.bad_epochs >= config.patience:
+            state.finished = True
+            state.stopped = f"early stop: no better validation loss in {config.patience} epochs"
         elif epoch >= config.epochs:
-            state.update(finished=True, stopped=f"reached {config.epochs} epochs")
-        state.update(
-            numpy_rng=rng.bit_generator.state,
-            torch_rng=dropout.get_state(),
-            optimizer=optimizer.state_dict(),
-        )
-        _save_state(last_path, model, model_config, config, split, state)
+            state.finished = True
+            state.stopped = f"reached {config.epochs} epochs"
+        # Save everything a resumption needs, then the reports.
+        state.numpy_rng = rng.bit_generator.state
+        state.torch_rng = dropout.get_state()
+        state.optimizer = optimizer.state_dict()
+        model_payload = checkpoint_payload(model, model_config, config, split)
+        save_state(out_dir / "last.pt", state, config.to_json(), model_payload)
         _write_reports(out_dir, config, model, model_config, state, sizes)
         if progress:
             tqdm.write(_epoch_line(config, row, improved))
-        if on_epoch_end is not None:
-            on_epoch_end(epoch, row)
-    if progress:
-        best = history[state["best_epoch"] - 1]
+        if on_epoch_end is not None and on_epoch_end(epoch, row) is False:
+            break
+    if progress and state.best_epoch:
+        best = state.history[state.best_epoch - 1]
         print(
-            f"{state['stopped']}; best epoch {state['best_epoch']}: test acc(+/-10 deg) "
-            f"{100 * best['test_direction_acc_10deg']:.1f} %, speed MAE "
-            f"{best['test_speed_mae_mps']:.3f} m/s; {state['train_time_s']:.0f} s of training; "
-            f"checkpoint {best_path}"
+            f"{state.stopped or 'stopped after epoch ' + str(state.epoch)}; best epoch "
+            f"{state.best_epoch}: test acc(+/-10 deg) {100 * best['test_direction_acc_10deg']:.1f} %, "
+            f"speed MAE {best['test_speed_mae_mps']:.3f} m/s; {state.train_time_s:.0f} s of "
+            f"training; checkpoint {best_path}"
         )
     return best_path
 
 
-def _save_state(
-    path: Path,
+def _epoch_row(
     model: StateNetwork,
-    model_config: ModelConfig,
+    data: RunSamples,
     config: TrainConfig,
-    split: Split,
-    state: dict[str, Any],
-) -> None:
-    payload = dict(state)
-    payload.update(
-        format=STATE_FORMAT,
-        version=STATE_VERSION,
-        config=config.to_json(),
-        model=checkpoint_payload(model, model_config, config, split),
+    epoch: int,
+    train_loss: float,
+) -> dict[str, Any]:
+    """The epoch's metrics row: losses, open-loop validation and test figures."""
+    val = (
+        evaluate_samples(model, data.validation, sigma_bins=config.sigma_bins)
+        if data.validation
+        else None
     )
-    write_with(path, lambda fh: torch.save(payload, fh))
+    test = evaluate_samples(model, data.test, sigma_bins=config.sigma_bins)
+    return {
+        "epoch": epoch,
+        "train_loss": train_loss,
+        "val_loss": None if val is None else val["loss"],
+        "val_direction_acc_10deg": None if val is None else val["direction_acc_10deg"],
+        "test_loss": test["loss"],
+        "test_direction_acc_10deg": test["direction_acc_10deg"],
+        "test_direction_error_deg": test["direction_error_deg"],
+        "test_speed_mae_mps": test["speed_mae_mps"],
+    }
 
 
 def _write_reports(
@@ -506,10 +404,10 @@ def _write_reports(
     config: TrainConfig,
     model: StateNetwork,
     model_config: ModelConfig,
-    state: dict[str, Any],
+    state: TrainState,
     sizes: dict[str, int],
 ) -> None:
-    history = state["history"]
+    history = state.history
     write_json(
         out_dir / "metrics.json",
         {
@@ -519,11 +417,11 @@ def _write_reports(
             "parameters": count_parameters(model),
             "samples": sizes,
             "epochs": history,
-            "best_epoch": state["best_epoch"],
-            "best": history[state["best_epoch"] - 1] if state["best_epoch"] else None,
-            "finished": state["finished"],
-            "stopped": state["stopped"],
-            "train_time_s": state["train_time_s"],
+            "best_epoch": state.best_epoch,
+            "best": history[state.best_epoch - 1] if state.best_epoch else None,
+            "finished": state.finished,
+            "stopped": state.stopped,
+            "train_time_s": state.train_time_s,
         },
     )
     plot_training_curve(history, out_dir / "training_curve.png", title=config.method)

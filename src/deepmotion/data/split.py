@@ -1,7 +1,7 @@
 """The train/test split of people, pooled over scenes, seeded, saved next to every run.
 
-People with fewer than two annotated positions have no step to learn or episode to run and are
-left out of both sides. The split is a JSON object ``{"seed", "train_fraction", "train":
+Only the usable people (``Scene.usable_people``: two or more annotated positions) are split;
+the others have no step to learn or episode to run. The split is a JSON object ``{"seed", "train_fraction", "train":
 [[scene, id], ...], "test": [[scene, id], ...]}``.
 """
 
@@ -65,14 +65,21 @@ class Split:
         keys = self.train if side == "train" else self.test
         return [p for s, p in keys if s == scene]
 
-
-def usable_people(scene: Scene) -> list[int]:
-    return [p for p in scene.people if len(scene.track(p)) >= 2]
+    def test_subset(self, max_people: int | None, seed: int) -> dict[str, list[int]]:
+        """The test people per scene, or a seeded random subset of ``max_people`` of them."""
+        keys = list(self.test)
+        if max_people is not None and len(keys) > max_people:
+            order = np.random.default_rng(seed).permutation(len(keys))[:max_people]
+            keys = sorted(keys[i] for i in order)
+        out: dict[str, list[int]] = {}
+        for scene, pid in keys:
+            out.setdefault(scene, []).append(pid)
+        return out
 
 
 def split_people(scenes: list[Scene], *, seed: int = 0, train_fraction: float = 2 / 3) -> Split:
     """A seeded random split of every usable person of ``scenes``, pooled."""
-    keys = [(s.name, p) for s in scenes for p in usable_people(s)]
+    keys = [(s.name, p) for s in scenes for p in s.usable_people]
     if len(keys) < 2:
         raise DeepMotionError("a split needs at least two people with two or more positions")
     rng = np.random.default_rng(seed)

@@ -1,0 +1,117 @@
+"""``evaluate``: closed-loop figures of one trained network (checkpoint or ONNX) or one
+non-learned method, on a split's test people or on everyone, written as a results folder."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from deepmotion import __version__
+from deepmotion.data.scene import Scene, pooled_mean_speed_mps
+from deepmotion.data.split import Split, split_people
+from deepmotion.errors import DeepMotionError
+from deepmotion.evaluation.baselines import baseline_method
+from deepmotion.evaluation.results import build_results, write_episodes, write_results
+from deepmotion.evaluation.runner import ClosedLoop, EpisodeSource, Evaluation, evaluate
+from deepmotion.pipeline.policies import network_policy, torch_threads
+from deepmotion.simulator.config import SimConfig
+
+SPLIT_SIDES = ("test", "all")
+
+
+@dataclass(frozen=True)
+class EvaluateRequest:
+    """What to evaluate: exactly one of ``checkpoint``, ``onnx`` and ``method`` (a baseline).
+
+    ``split_side`` "test" uses the checkpoint's saved test people (an ONNX file or a baseline:
+    the split ``split_people(scenes, seed=seed)``, the one ``train`` and ``reproduce`` make with
+    that seed); "all" every usable person of the scenes. ``seed`` also seeds the bootstrap.
+    """
+
+    checkpoint: str | None = None
+    onnx: str | None = None
+    method: str | None = None
+    split_side: str = "test"
+    seed: int = 0
+    sim: SimConfig = field(default_factory=SimConfig)
+    n_figure_people: int = 6
+    figures: bool = True
+
+    def __post_init__(self) -> None:
+        given = [x for x in (self.checkpoint, self.onnx, self.method) if x]
+        if len(given) != 1:
+            raise DeepMotionError("give exactly one of --checkpoint, --onnx and --method")
+        if self.split_side not in SPLIT_SIDES:
+            raise DeepMotionError(f"--split must be one of {', '.join(SPLIT_SIDES)}")
+
+
+def _what_to_run(
+    request: EvaluateRequest, scenes: list[Scene]
+) -> tuple[str, EpisodeSource, Split | None]:
+    """The row key, the method and the split (None for ``--split all`` without a checkpoint)."""
+    seeded = split_people(scenes, seed=request.seed) if request.split_side == "test" else None
+    if request.checkpoint:
+        from deepmotion.models.checkpoint import load_checkpoint
+
+        _, meta = load_checkpoint(request.checkpoint)
+        if request.split_side == "test" and meta.split is None:
+            raise DeepMotionError(
+                "the checkpoint holds no split; pass --split all", file=request.checkpoint
+            )
+        policy = network_policy(request.checkpoint, meta.method)
+        return meta.method, ClosedLoop(policy), meta.split
+    if request.onnx:
+        from deepmotion.models.onnx_policy import OnnxPolicy
+
+        policy = OnnxPolicy(request.onnx)
+        return policy.name, ClosedLoop(policy), seeded
+    key = str(request.method)
+    train = list(seeded.train) if seeded else [(s.name, p) for s in scenes for p in s.usable_people]
+    speed = pooled_mean_speed_mps(scenes, train)
+    return key, baseline_method(key, train_speed_mps=speed), seeded
+
+
+def run_evaluate(
+    request: EvaluateRequest,
+    scenes: list[Scene],
+    out: Path,
+    *,
+    data_folders: list[Path] | None = None,
+) -> tuple[dict, Evaluation]:
+    """Evaluate, write ``results.json``, ``results.md``, ``episodes.json`` and the path figure
+    into ``out`` (checked by the caller); return the results object and the evaluation."""
+    key, method, split = _what_to_run(request, scenes)
+    if request.split_side == "all":
+        people: Split | dict[str, list[int]] = {s.name: s.usable_people for s in scenes}
+        split_json = {"side": "all", "people": people}
+    else:
+        assert split is not None
+        people, split_json = split, split.to_json()
+    with torch_threads(1):
+        ev = evaluate(method, scenes, people, request.sim, key=key, seed=request.seed)
+    results = build_results(
+        {key: ev.summary},
+        config={
+            "command": "evaluate",
+            "version": __version__,
+            "checkpoint": request.checkpoint,
+            "onnx": request.onnx,
+            "method": key,
+            "split_side": request.split_side,
+            "seed": request.seed,
+            "sim": dataclasses.asdict(request.sim),
+            "data": [str(f) for f in data_folders or []],
+        },
+        split=split_json,
+    )
+    write_results(out, results, title=f"deepmotion evaluate: {key}")
+    write_episodes(out, {key: ev.records})
+    if request.figures:
+        from deepmotion.report.figures import pick_figure_people, plot_paths
+
+        chosen = pick_figure_people(ev.records, request.n_figure_people, request.seed)
+        plot_paths(
+            {s.name: s for s in scenes}, {key: ev.records}, chosen, out / "figures" / "paths.png"
+        )
+    return results, ev

@@ -1,0 +1,311 @@
+"""The whole experiment of the paper's Table I: train four networks, evaluate every row, report.
+
+``run_reproduce`` trains ``deepmotion_lstm``, ``deepmotion_conv``, ``grp`` and ``emp`` on one
+shared, seeded split (:func:`deepmotion.training.train.train_run`), evaluates them and the
+non-learned rows on the split's test people with a 30 m LiDAR, evaluates ``deepmotion_lstm``
+again with a short-range LiDAR without retraining (row ``deepmotion_lstm@6m`` for the default
+6 m), and writes ``results.json``, ``results.md``, ``split.json``, ``episodes.json`` and
+``figures/`` into the output folder.
+
+Output folder layout::
+
+    OUT/results.json  results.md  split.json  episodes.json (per-episode figures)
+    OUT/runs/METHOD/  (each training run: best checkpoint, split.json, metrics.json, curve)
+    OUT/figures/paths.png  scan.png  training_curves.png
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from deepmotion import __version__
+from deepmotion.data.scene import Scene, pooled_mean_speed_mps
+from deepmotion.data.split import Split, split_people
+from deepmotion.evaluation.baselines import BASELINES, baseline_method
+from deepmotion.evaluation.results import build_results, write_episodes, write_results
+from deepmotion.evaluation.runner import ClosedLoop, EpisodeSource, Evaluation, evaluate
+from deepmotion.pipeline.policies import network_policy, torch_threads
+from deepmotion.simulator.config import SimConfig
+
+LEARNED = ("deepmotion_lstm", "deepmotion_conv", "grp", "emp")
+# Share of the optional training time budget each network gets: the paper's network the most.
+BUDGET_SHARE = {"deepmotion_lstm": 0.5, "deepmotion_conv": 1 / 6, "grp": 1 / 6, "emp": 1 / 6}
+# The network evaluated again with the short-range LiDAR (the paper's 6 m experiment).
+SHORT_RANGE_METHOD = "deepmotion_lstm"
+
+
+def range_key(method: str, range_m: float) -> str:
+    """The row key of ``method`` evaluated with a LiDAR of ``range_m`` (``deepmotion_lstm@6m``)."""
+    return f"{method}@{range_m:g}m"
+
+
+@dataclass(frozen=True)
+class ReproduceConfig:
+    """Settings of one reproduction. Lengths in metres.
+
+    ``epochs`` None keeps the training defaults (``TrainConfig``); ``max_people`` limits the
+    people trained on per run and ``max_test_people`` the test people evaluated (None: all).
+    ``train_minutes`` is an optional wall-clock budget for all four trainings together (None, the
+    default: none), shared out by :data:`BUDGET_SHARE`; a run stops after the epoch at which its
+    next epoch (estimated as long as its last) would overrun its share, and keeps its best
+    checkpoint so far. With a budget the number of epochs depends on the machine's speed
+    (results.json records it), so the default has none: the same command and seed give the same
+    numbers. ``quick_config()`` gives the few-epochs, few-people settings of the tests and demo.
+    """
+
+    seed: int = 0
+    epochs: int | None = None
+    max_people: int | None = None
+    max_test_people: int | None = None
+    lidar_range_m: float = SimConfig.lidar_range_m
+    short_lidar_range_m: float = 6.0
+    max_steps: int = SimConfig.max_steps  # episode step limit; lower only for smoke tests
+    # Optional wall-clock cap (minutes) for slow machines; None keeps runs exactly repeatable.
+    train_minutes: float | None = None
+    # torch threads while evaluating: 1, since small per-step batches gain nothing from more and
+    # a second thread on a shared CPU makes every forward pass many times slower.
+    eval_threads: int = 1
+    n_resamples: int = 2000
+    n_figure_people: int = 6
+    quick: bool = False
+
+    @classmethod
+    def quick_config(cls, seed: int = 0) -> ReproduceConfig:
+        return cls(
+            seed=seed, epochs=1, max_people=24, max_test_people=12, n_resamples=500, quick=True
+        )
+
+
+@dataclass
+class TrainedRun:
+    """One network trained for the table: where its files are and how its training went."""
+
+    method: str
+    run_dir: Path
+    train_seconds: float
+    notes: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def checkpoint(self) -> Path:
+        return self.run_dir / "best.pt"
+
+
+class TimeBudget:
+    """An epoch callback that stops a run when its next epoch would overrun ``budget_s``."""
+
+    def __init__(self, budget_s: float):
+        self.budget_s = budget_s
+        self.start = time.perf_counter()
+        self.stopped_after: int | None = None
+
+    def __call__(self, epoch: int, row: dict[str, Any]) -> bool:
+        used = time.perf_counter() - self.start
+        if used + float(row.get("time_s", 0.0)) > self.budget_s:
+            self.stopped_after = epoch
+            return False
+        return True
+
+
+def train_networks(
+    scenes: Sequence[Scene],
+    split: Split,
+    out: Path,
+    config: ReproduceConfig,
+    advance: Callable[[str], None],
+) -> dict[str, TrainedRun]:
+    """Train every network of :data:`LEARNED` on ``split`` into ``out/runs/METHOD``."""
+    from deepmotion.training.train import TrainConfig, train_run
+
+    trained = {}
+    for method in LEARNED:
+        fields: dict[str, Any] = {"method": method, "seed": config.seed}
+        if config.epochs is not None:
+            fields["epochs"] = config.epochs
+        if config.max_people is not None:
+            fields["max_people"] = config.max_people
+        budget = None
+        if config.train_minutes:
+            budget = TimeBudget(60.0 * config.train_minutes * BUDGET_SHARE[method])
+        run_dir = out / "runs" / method
+        t0 = time.perf_counter()
+        train_run(
+            TrainConfig(**fields),
+            list(scenes),
+            run_dir,
+            split=split,
+            progress=False,
+            on_epoch_end=budget,
+        )
+        run = TrainedRun(method, run_dir, round(time.perf_counter() - t0, 1))
+        run.notes["stopped"] = (
+            "training finished"
+            if budget is None or budget.stopped_after is None
+            else f"time budget ({budget.budget_s:.0f} s) reached after epoch {budget.stopped_after}"
+        )
+        run.notes["train_seconds"] = run.train_seconds
+        network_policy(run.checkpoint, method, run.notes)  # fail early, not after the others
+        metrics_file = run_dir / "metrics.json"
+        if metrics_file.is_file():
+            metrics = json.loads(metrics_file.read_text())
+            run.notes.update(
+                epochs=len(metrics.get("epochs", [])), best_epoch=metrics.get("best_epoch")
+            )
+        trained[method] = run
+        advance(f"trained {method}")
+    return trained
+
+
+def table_rows(
+    trained: dict[str, TrainedRun],
+    train_speed_mps: float,
+    sim: SimConfig,
+    short_sim: SimConfig,
+) -> list[tuple[str, EpisodeSource, SimConfig]]:
+    """Every row of the table as ``(key, method, simulator settings)``."""
+    rows: list[tuple[str, EpisodeSource, SimConfig]] = [
+        (m, ClosedLoop(network_policy(run.checkpoint, m)), sim) for m, run in trained.items()
+    ]
+    rows += [(k, baseline_method(k, train_speed_mps=train_speed_mps), sim) for k in BASELINES]
+    # The same trained network, reloaded (fresh recurrent state), with a short-range LiDAR.
+    short = range_key(SHORT_RANGE_METHOD, short_sim.lidar_range_m)
+    checkpoint = trained[SHORT_RANGE_METHOD].checkpoint
+    rows.append((short, ClosedLoop(network_policy(checkpoint, short)), short_sim))
+    return rows
+
+
+def evaluate_rows(
+    rows: Sequence[tuple[str, EpisodeSource, SimConfig]],
+    scenes: Sequence[Scene],
+    people: Split | dict[str, list[int]],
+    *,
+    seed: int,
+    n_resamples: int,
+    advance: Callable[[str], None] | None = None,
+) -> dict[str, Evaluation]:
+    """Evaluate each ``(key, method, sim_config)`` on the same people."""
+    out = {}
+    for key, method, sim in rows:
+        out[key] = evaluate(
+            method, scenes, people, sim, key=key, seed=seed, n_resamples=n_resamples
+        )
+        if advance is not None:
+            advance(key)
+    return out
+
+
+def write_figures(
+    out_dir: Path,
+    scenes: Sequence[Scene],
+    evaluations: dict[str, Evaluation],
+    trained: dict[str, TrainedRun],
+    config: ReproduceConfig,
+) -> list[Path]:
+    """Paths of a few test people, one LiDAR scan, and the training curves."""
+    from deepmotion.report.figures import (
+        pick_figure_people,
+        plot_paths,
+        plot_scan,
+        plot_training_curves,
+    )
+
+    by_name = {s.name: s for s in scenes}
+    first = next(iter(evaluations.values())).records
+    people = pick_figure_people(first, config.n_figure_people, config.seed)
+    shown = {k: e.records for k, e in evaluations.items() if "@" not in k}
+    written = [plot_paths(by_name, shown, people, out_dir / "figures" / "paths.png")]
+    scene_name, pid = people[0]
+    scene = by_name[scene_name]
+    written.append(
+        plot_scan(
+            scene,
+            pid,
+            out_dir / "figures" / "scan.png",
+            step=len(scene.track(pid)) // 2,
+            range_m=config.lidar_range_m,
+        )
+    )
+    metrics = {
+        m: run.run_dir / "metrics.json"
+        for m, run in trained.items()
+        if (run.run_dir / "metrics.json").is_file()
+    }
+    curves = plot_training_curves(metrics, out_dir / "figures" / "training_curves.png")
+    if curves is not None:
+        written.append(curves)
+    return written
+
+
+def run_reproduce(
+    scenes: Sequence[Scene],
+    out_dir: str | Path,
+    config: ReproduceConfig | None = None,
+    *,
+    data_folders: Sequence[str | Path] = (),
+    progress: bool = True,
+) -> dict:
+    """Train, evaluate and report (see the module docstring); returns the results object.
+
+    ``out_dir`` must have been checked with :func:`deepmotion.pipeline.outputs.check_out_dir`.
+    """
+    config = config or ReproduceConfig()
+    out = Path(out_dir)
+    scenes = list(scenes)
+    # The split, the test people and the two LiDAR settings.
+    split = split_people(scenes, seed=config.seed)
+    split.save(out / "split.json")
+    test = split.test_subset(config.max_test_people, config.seed)
+    sim = SimConfig(lidar_range_m=config.lidar_range_m, max_steps=config.max_steps)
+    short_sim = dataclasses.replace(sim, lidar_range_m=config.short_lidar_range_m)
+    n_tasks = 2 * len(LEARNED) + len(BASELINES) + 2
+    bar = tqdm(total=n_tasks, desc="reproduce", unit="task", disable=not progress)
+
+    def advance(what: str) -> None:
+        bar.set_postfix_str(what)
+        bar.update(1)
+
+    # Train the networks, then evaluate every row on the same test people.
+    trained = train_networks(scenes, split, out, config, advance)
+    speed = pooled_mean_speed_mps(scenes, list(split.train))
+    rows = table_rows(trained, speed, sim, short_sim)
+    with torch_threads(config.eval_threads):
+        evaluations = evaluate_rows(
+            rows, scenes, test, seed=config.seed, n_resamples=config.n_resamples, advance=advance
+        )
+
+    # Report: results.json / .md, the per-episode figures, the figures.
+    methods = {k: e.summary for k, e in evaluations.items()}
+    for method, run in trained.items():
+        methods[method]["train_seconds"] = run.train_seconds
+    methods[range_key(SHORT_RANGE_METHOD, short_sim.lidar_range_m)]["lidar_range_m"] = (
+        short_sim.lidar_range_m
+    )
+    results = build_results(
+        methods,
+        config={
+            "command": "reproduce",
+            "version": __version__,
+            "reproduce": dataclasses.asdict(config),
+            "sim": dataclasses.asdict(sim),
+            "short_range_sim": dataclasses.asdict(short_sim),
+            "straight_line_speed_mps": speed,
+            "data": [str(f) for f in data_folders],
+            "scenes": [s.name for s in scenes],
+            "test_people": test,
+            "training": {m: run.notes for m, run in trained.items()},
+        },
+        split=split.to_json(),
+    )
+    write_results(out, results, title="deepmotion reproduce: Table I", paper=True)
+    write_episodes(out, {k: e.records for k, e in evaluations.items()})
+    write_figures(out, scenes, evaluations, trained, config)
+    advance("figures")
+    bar.close()
+    return results

@@ -1,0 +1,37 @@
+"""The simulator's settings (one frozen dataclass, parsed once and passed explicitly)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from deepmotion.errors import DeepMotionError
+from deepmotion.simulator.lidar import LidarConfig
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Simulator settings (SPEC section 2). Times in seconds, lengths in metres."""
+
+    lidar_range_m: float = 30.0
+    n_beams: int = 360
+    robot_radius_m: float = 0.2
+    person_radius_m: float = 0.2
+    goal_tolerance_m: float = 0.5
+    max_steps: int = 400
+    max_speed_mps: float = 2.5
+    # Extra clearance the wall stop keeps between the robot's centre and an obstacle pixel.
+    # 0 (default): the map marks where a person's centre cannot be, as the ETH annotations
+    # (centres of people) already come within a body radius of the drawn obstacles.
+    wall_margin_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.max_steps <= 0 or self.goal_tolerance_m < 0 or self.max_speed_mps <= 0:
+            raise DeepMotionError(
+                f"SimConfig needs max_steps > 0, goal_tolerance_m >= 0, max_speed_mps > 0: {self}"
+            )
+
+    @property
+    def lidar(self) -> LidarConfig:
+        return LidarConfig(
+            n_beams=self.n_beams, range_m=self.lidar_range_m, person_radius_m=self.person_radius_m
+        )

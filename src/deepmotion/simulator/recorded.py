@@ -1,0 +1,71 @@
+"""The people's own recorded tracks scored as episodes (the ``human_replay`` row).
+
+The path is the track itself (so SPD = DTW = 0 exactly). Gaps, people contacts and wall
+contacts follow the simulator's rules (:mod:`deepmotion.simulator.accounting`), at the track's
+own frames: the wall contacts are the recorded moves the wall stop would have stopped, counted
+once per uninterrupted stretch. An episode ends at ``"goal"`` unless the track is longer than
+the step limit (``"timeout"``; the whole track is still kept as the path).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from deepmotion.data.scene import Scene
+from deepmotion.simulator.accounting import (
+    END_GOAL,
+    END_TIMEOUT,
+    ContactEvents,
+    EpisodeRecord,
+    WallEvents,
+    nearest_gap_m,
+    people_gaps_m,
+    smallest_gap_m,
+)
+from deepmotion.simulator.config import SimConfig
+from deepmotion.simulator.replay import check_episode_people
+from deepmotion.simulator.walls import wall_stop
+
+
+def recorded_episodes(
+    scene: Scene, person_ids: Sequence[int], config: SimConfig | None = None
+) -> list[EpisodeRecord]:
+    """One record per person of ``person_ids``: their recorded track, scored (module doc)."""
+    config = config or SimConfig()
+    tracks = check_episode_people(scene, person_ids)
+    out = []
+    for track in tracks:
+        pid = track.person_id
+        n = len(track)
+        ids, gap = people_gaps_m(scene, track.frames, track.xy_m, np.full(n, pid), config)
+        contacts = ContactEvents(1)
+        for t in range(n):
+            contacts.update(np.zeros(1, np.int64), ids[t : t + 1], gap[t : t + 1] <= 0)
+        move = np.diff(track.xy_m, axis=0)
+        length = np.linalg.norm(move, axis=1)
+        direction = move / np.maximum(length, 1e-12)[:, None]
+        _, blocked = wall_stop(
+            scene.obstacle_map, track.xy_m[:-1], direction, length, margin_m=config.wall_margin_m
+        )
+        walls = WallEvents(1)
+        for t in range(n - 1):
+            walls.update(np.zeros(1, np.int64), blocked[t : t + 1])
+        gaps = nearest_gap_m(gap)
+        steps = n - 1
+        out.append(
+            EpisodeRecord(
+                scene=scene.name,
+                person_id=int(pid),
+                path_xy_m=track.xy_m.copy(),
+                human_xy_m=track.xy_m.copy(),
+                contacts=int(contacts.count[0]),
+                wall_contacts=int(walls.count[0]),
+                min_gap_m=smallest_gap_m(gaps),
+                end=END_GOAL if steps <= config.max_steps else END_TIMEOUT,
+                steps=steps,
+                gaps_m=gaps,
+            )
+        )
+    return out
