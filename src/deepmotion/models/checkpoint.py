@@ -24,6 +24,7 @@ from deepmotion.models.base import StateNetwork
 from deepmotion.models.deepmotion_net import DeepMotionConfig
 from deepmotion.models.emp import EMPConfig
 from deepmotion.models.grp import GRPConfig
+from deepmotion.models.plus import PlusConfig
 from deepmotion.models.policy import NetworkPolicy
 from deepmotion.models.registry import ModelConfig, build_model, config_from_dict, config_to_dict
 
@@ -51,6 +52,8 @@ def method_of(model_config: ModelConfig) -> str:
         return "grp"
     if isinstance(model_config, EMPConfig):
         return "emp"
+    if isinstance(model_config, PlusConfig):
+        return "deepmotion_plus"
     raise DeepMotionError(f"not a model config: {type(model_config).__name__}")
 
 

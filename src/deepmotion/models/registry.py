@@ -10,16 +10,20 @@ from deepmotion.models.base import StateNetwork
 from deepmotion.models.deepmotion_net import DeepMotionConfig, DeepMotionNet
 from deepmotion.models.emp import EMPConfig, EMPNet
 from deepmotion.models.grp import GRPConfig, GRPNet
+from deepmotion.models.plus import PlusConfig, PlusNet
 
-METHODS = ("deepmotion_lstm", "deepmotion_conv", "grp", "emp")
+# The paper's four networks (the reproduction) and our own planner.
+PAPER_METHODS = ("deepmotion_lstm", "deepmotion_conv", "grp", "emp")
+METHODS = (*PAPER_METHODS, "deepmotion_plus")
 
-ModelConfig = DeepMotionConfig | GRPConfig | EMPConfig
+ModelConfig = DeepMotionConfig | GRPConfig | EMPConfig | PlusConfig
 
 _CONFIG_TYPES: dict[str, type] = {
     "deepmotion_lstm": DeepMotionConfig,
     "deepmotion_conv": DeepMotionConfig,
     "grp": GRPConfig,
     "emp": EMPConfig,
+    "deepmotion_plus": PlusConfig,
 }
 
 
@@ -37,9 +41,10 @@ def default_config(method: str) -> ModelConfig:
 
 
 def is_recurrent(method: str) -> bool:
-    """Whether ``method``'s network carries a state across steps (learns from whole tracks)."""
-    config = default_config(method)
-    return bool(getattr(config, "recurrent", False))
+    """Whether ``method``'s network carries a state across steps."""
+    if method == "deepmotion_plus":
+        return True
+    return bool(getattr(default_config(method), "recurrent", False))
 
 
 def config_from_dict(method: str, values: dict[str, Any]) -> ModelConfig:
@@ -79,4 +84,6 @@ def build_model(method: str, config: ModelConfig | dict | None = None) -> StateN
         return DeepMotionNet(config)
     if isinstance(config, GRPConfig):
         return GRPNet(config)
+    if isinstance(config, PlusConfig):
+        return PlusNet(config)
     return EMPNet(config)

@@ -23,6 +23,9 @@ class SimConfig:
     # 0 (default): the map marks where a person's centre cannot be, as the ETH annotations
     # (centres of people) already come within a body radius of the drawn obstacles.
     wall_margin_m: float = 0.0
+    # False: the LiDAR sees the static map only (the people-blind ablation, rows METHOD@blind);
+    # contacts, gaps and the privileged people fields of the observation are unchanged.
+    lidar_sees_people: bool = True
 
     def __post_init__(self) -> None:
         if self.max_steps <= 0 or self.goal_tolerance_m < 0 or self.max_speed_mps <= 0:

@@ -109,6 +109,8 @@ class ReplayBatch:
 
     def _scan_now(self, idx: np.ndarray) -> np.ndarray:
         people_xy, present = people_around(self.scene, self.frames()[idx], self.person_ids[idx])
+        if not self.config.lidar_sees_people:
+            present = np.zeros_like(present)
         return scan_batch(self._walls, self.xy_m[idx], people_xy, present, self.config.lidar)
 
     def observation(self) -> Observation:

@@ -43,3 +43,37 @@ def plot_training_curve(
     fig.savefig(buffer, format="png", dpi=110)
     plt.close(fig)
     return write_atomic(path, buffer.getvalue())
+
+
+def plot_plus_curve(history: list[dict[str, Any]], path: str | Path, *, title: str = "") -> Path:
+    """``deepmotion_plus`` per round: training loss (left) and the validation closed-loop
+    figures (right: goal rate, contacts per episode, path deviation in m)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rounds = [row["round"] for row in history]
+    fig, (left, right) = plt.subplots(1, 2, figsize=(9.0, 3.6))
+    left.plot(
+        rounds, [r.get("train_loss", float("nan")) for r in history], "o-", label="train loss"
+    )
+    left.set_xlabel("round")
+    left.set_ylabel("loss (dimensionless)")
+    left.legend(fontsize=8)
+    for key, label, style in (
+        ("val_goal_rate", "goal rate (fraction)", "o-"),
+        ("val_contacts", "contacts per episode", "s--"),
+        ("val_path_deviation_m", "path deviation (m)", "^:"),
+    ):
+        if any(key in r for r in history):
+            right.plot(rounds, [r.get(key, float("nan")) for r in history], style, label=label)
+    right.set_xlabel("round")
+    right.set_ylabel("validation, closed loop")
+    right.legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110)
+    plt.close(fig)
+    return write_atomic(path, buffer.getvalue())

@@ -41,7 +41,7 @@ from deepmotion.models.checkpoint import (
     read_payload,
     save_checkpoint,
 )
-from deepmotion.models.registry import METHODS, ModelConfig, build_model, default_config
+from deepmotion.models.registry import PAPER_METHODS, ModelConfig, build_model, default_config
 from deepmotion.simulator.encoding import N_BINS
 from deepmotion.simulator.samples import Samples
 from deepmotion.training.batches import shuffled_batches
@@ -81,9 +81,9 @@ class TrainConfig:
     threads: int = 1
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
+        if self.method not in PAPER_METHODS:
             raise DeepMotionError(
-                f"unknown method {self.method!r}; expected one of {', '.join(METHODS)}"
+                f"unknown method {self.method!r}; expected one of {', '.join(PAPER_METHODS)}"
             )
         if self.epochs < 1 or self.patience < 1 or self.batch_steps < 1 or self.batch_tracks < 1:
             raise DeepMotionError(f"epochs, patience and batch sizes must be >= 1: {self}")

@@ -1,0 +1,281 @@
+"""``deepmotion_plus``: our own learned planner, in the goal's frame, with a collision head.
+
+What it sees is what the paper's networks see (the 2 x 721 state: scans in raw metres and the
+target), plus the scans of its last ``history - 1`` steps, which it keeps itself as its
+recurrent state (explicit, so ONNX and the policies carry it like an LSTM state).
+
+Per step:
+
+1. **Goal frame.** Every scan is rotated so that beam 0 points at the goal: beam ``b`` of the
+   input is world beam ``b + g`` (``g`` the target's direction bin). For whole-degree rotations
+   this is exact, so a rotated scene gives the same input and a rotated action: the network
+   never has to learn the 360 orientations of one situation.
+2. **Encoder.** The ``history`` scans are min-pooled by ``beam_pool`` (the nearest return of
+   each group of beams), encoded as ``1 / (1 + d / near_scale_m)`` (what is near is large, what
+   is far is small, and a 6 m LiDAR's empty beams differ little from a 30 m LiDAR's), and run
+   through a trunk of circular, dilated convolutions over beams (beam 359 is next to beam 0),
+   stride 1: every beam keeps its own features.
+3. **Heads.** ``clearance``, fully convolutional on the trunk: for every pooled beam (a heading
+   bin of ``beam_pool`` degrees) and each of ``speed_levels_mps``, the smallest gap (m, up to
+   ``max_clearance_m``) to any person over the next steps when walking that way at that speed.
+   It is trained on the recorded futures, which the robot never sees at run time: it has to
+   anticipate them from its scans. Being convolutional it is equivariant to rotations, as the
+   physics is: what lies ahead of a heading matters the same way for every heading.
+   ``direction`` and ``speed``, from strided convolutions on the trunk, flattened, and fully
+   connected layers with the goal distance: 360 logits of the heading relative to the goal
+   bearing (bin ``r`` covers ``[r, r + 1)`` degrees counter-clockwise from it) and m/s.
+4. **Decision** (eval mode). ``score(r) = log p(r) - safety_weight * max(0, safety_margin_m -
+   g(r, v)) / 0.1 m`` with ``g(r, v)`` the predicted clearance of heading ``r`` at the predicted
+   speed ``v`` (interpolated between speed levels); the heading is the best score. If even that
+   heading leaves less than ``safety_margin_m``, the speed drops to the fastest lower level that
+   keeps it (or to the level with the most clearance if none does).
+
+``forward(state, hidden)`` returns world-frame decision scores ``(B, 360)`` (argmax + 0.5
+degrees is the heading, as for every network), the speed ``(B,)`` in m/s and the new state;
+training uses :meth:`PlusNet.heads` on goal-frame inputs directly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from deepmotion.errors import DeepMotionError
+from deepmotion.models.base import StateNetwork
+from deepmotion.simulator.encoding import N_BINS
+
+SCAN_COLUMNS = slice(0, N_BINS)
+TARGET_COLUMNS = slice(N_BINS, 2 * N_BINS)
+DISTANCE_COLUMN = 2 * N_BINS
+
+
+@dataclass(frozen=True)
+class PlusConfig:
+    """Sizes and decision settings of ``deepmotion_plus``. Lengths in metres, speeds in m/s."""
+
+    history: int = 4  # scans in the input: the current one and history - 1 before it
+    beam_pool: int = 2  # min-pool the 360 beams by this factor before the convolutions
+    trunk_channels: int = 24
+    trunk_dilations: tuple[int, ...] = (1, 2, 4, 8)  # circular conv layers, stride 1
+    head_channels: tuple[int, ...] = (24, 24, 24)  # direction branch: stride-2 conv layers
+    kernel_size: int = 5
+    hidden_size: int = 128
+    near_scale_m: float = 1.0  # range encoding 1 / (1 + d / near_scale_m)
+    speed_levels_mps: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0)
+    max_clearance_m: float = 1.5  # the clearance head's outputs lie in [0, max_clearance_m]
+    safety_margin_m: float = 0.3
+    safety_weight: float = 1.0  # score penalty per 0.1 m of clearance below the margin
+    max_speed_mps: float = 2.5
+
+    def __post_init__(self) -> None:
+        for name in ("trunk_dilations", "head_channels"):
+            object.__setattr__(self, name, tuple(int(c) for c in getattr(self, name)))
+        object.__setattr__(self, "speed_levels_mps", tuple(float(v) for v in self.speed_levels_mps))
+        levels = self.speed_levels_mps
+        problems = []
+        if self.history < 1:
+            problems.append("history >= 1")
+        if self.beam_pool < 1 or N_BINS % self.beam_pool:
+            problems.append(f"beam_pool dividing {N_BINS}")
+        if self.trunk_channels < 1 or not self.trunk_dilations or min(self.trunk_dilations) < 1:
+            problems.append("trunk_channels >= 1 and positive trunk_dilations")
+        if not self.head_channels or min(self.head_channels) < 1:
+            problems.append("positive head_channels")
+        if self.kernel_size < 1 or self.kernel_size % 2 == 0:
+            problems.append("an odd kernel_size")
+        if self.hidden_size < 1 or self.near_scale_m <= 0:
+            problems.append("hidden_size >= 1 and near_scale_m > 0")
+        if len(levels) < 2 or list(levels) != sorted(set(levels)) or levels[0] != 0.0:
+            problems.append("speed_levels_mps increasing from 0.0, at least two")
+        if self.safety_weight < 0 or not 0.0 <= self.safety_margin_m < self.max_clearance_m:
+            problems.append("safety_weight >= 0 and 0 <= safety_margin_m < max_clearance_m")
+        if problems:
+            raise DeepMotionError(f"PlusConfig needs {', '.join(problems)}; got {self}")
+
+    @property
+    def n_levels(self) -> int:
+        return len(self.speed_levels_mps)
+
+    @property
+    def collision_bins(self) -> int:
+        """Heading bins of the clearance head: one per pooled beam (``beam_pool`` degrees)."""
+        return N_BINS // self.beam_pool
+
+
+def circular_pad(x: torch.Tensor, pad: int) -> torch.Tensor:
+    """Pad the last axis of ``x`` circularly by ``pad`` on each side (beam 359 next to 0)."""
+    if pad == 0:
+        return x
+    return torch.cat([x[..., -pad:], x, x[..., :pad]], dim=-1)
+
+
+class PlusNet(StateNetwork):
+    """The ``deepmotion_plus`` network; see the module docstring."""
+
+    recurrent = True
+
+    def __init__(self, config: PlusConfig | None = None):
+        super().__init__()
+        self.config = config = config or PlusConfig()
+        width = N_BINS // config.beam_pool
+        k, ch = config.kernel_size, config.trunk_channels
+        self.trunk = nn.ModuleList(
+            nn.Conv1d(config.history if i == 0 else ch, ch, k, dilation=d)
+            for i, d in enumerate(config.trunk_dilations)
+        )
+        self.clearance_out = nn.Conv1d(ch, config.n_levels, 1)
+        branch = []
+        in_ch = ch
+        for out_ch in config.head_channels:
+            branch.append(nn.Conv1d(in_ch, out_ch, k, stride=2))
+            width = (width + 1) // 2
+            in_ch = out_ch
+        self.branch = nn.ModuleList(branch)
+        self.n_features = in_ch * width
+        n_goal = 3
+        self.fc = nn.Sequential(
+            nn.Linear(self.n_features + n_goal, config.hidden_size),
+            nn.ReLU(),
+            nn.Linear(config.hidden_size, config.hidden_size),
+            nn.ReLU(),
+        )
+        self.direction_head = nn.Linear(config.hidden_size, N_BINS)
+        self.speed_head = nn.Linear(config.hidden_size, 1)
+        nn.init.zeros_(self.direction_head.weight)  # start as "head straight at the goal"
+        with torch.no_grad():
+            self.direction_head.bias.zero_()
+            self.direction_head.bias[0] = 2.0
+        self.register_buffer(
+            "levels", torch.tensor(config.speed_levels_mps, dtype=torch.float32), persistent=False
+        )
+        bins_per_collision_bin = N_BINS // config.collision_bins
+        self.register_buffer(
+            "collision_bin_of",
+            torch.arange(N_BINS) // bins_per_collision_bin,
+            persistent=False,
+        )
+        self.register_buffer("beams", torch.arange(N_BINS), persistent=False)
+
+    # ------------------------------------------------------------------ goal frame, heads
+    def heads(
+        self, scans_m: torch.Tensor, goal_distance_m: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Outputs on goal-frame inputs: ``scans_m`` (B, history, 360) raw metres, beam 0 at
+        the goal; ``goal_distance_m`` (B,). Returns direction logits (B, 360) relative to the
+        goal bearing, speed (B,) m/s (unclipped) and collision logits (B, collision_bins,
+        n_levels)."""
+        c = self.config
+        x = scans_m
+        if c.beam_pool > 1:
+            x = -F.max_pool1d(-x, c.beam_pool)
+        h = 1.0 / (1.0 + x / c.near_scale_m)
+        k = c.kernel_size
+        for conv, dilation in zip(self.trunk, c.trunk_dilations, strict=True):
+            h = torch.relu(conv(circular_pad(h, dilation * (k // 2))))
+        clearance = c.max_clearance_m * torch.sigmoid(self.clearance_out(h)).transpose(1, 2)
+        for conv in self.branch:
+            h = torch.relu(conv(circular_pad(h, k // 2)))
+        d = goal_distance_m[:, None]
+        goal = torch.cat(
+            [torch.clamp(d, max=20.0) / 20.0, torch.log1p(d) / 3.0, 1.0 / (1.0 + d)], 1
+        )
+        z = self.fc(torch.cat([h.flatten(1), goal], dim=1))
+        return self.direction_head(z), self.speed_head(z)[:, 0], clearance
+
+    def hidden_shape(self) -> tuple[int, ...] | None:
+        # the previous history - 1 scans (world frame), each with a "filled" flag in column 360
+        return (max(self.config.history - 1, 1), N_BINS + 1)
+
+    def speed_output(self) -> tuple[nn.Linear, int]:
+        return self.speed_head, 0
+
+    def clearance_at_speed(
+        self, clearance_m: torch.Tensor, speed_mps: torch.Tensor
+    ) -> torch.Tensor:
+        """Clearances (B, collision_bins) in metres at speeds (B,), interpolated linearly
+        between the speed levels (held at the last level beyond it)."""
+        levels = self.levels
+        v = torch.clamp(speed_mps, min=0.0, max=float(levels[-1]))
+        upper = torch.clamp(
+            torch.searchsorted(levels, v.contiguous()[:, None])[:, 0], 1, len(levels) - 1
+        )
+        lower = upper - 1
+        lo_v, hi_v = levels[lower], levels[upper]
+        w = ((v - lo_v) / (hi_v - lo_v))[:, None]
+        n = clearance_m.shape[1]
+        lo = torch.gather(clearance_m, 2, lower[:, None, None].expand(-1, n, 1))[..., 0]
+        hi = torch.gather(clearance_m, 2, upper[:, None, None].expand(-1, n, 1))[..., 0]
+        return lo + w * (hi - lo)
+
+    def decide(
+        self, logits: torch.Tensor, speed_mps: torch.Tensor, clearance_m: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Decision scores (B, 360) relative to the goal bearing and the speed (B,) m/s."""
+        c = self.config
+        speed = torch.clamp(speed_mps, min=0.0, max=c.max_speed_mps)
+        at_speed = self.clearance_at_speed(clearance_m, speed)[:, self.collision_bin_of]
+        score = torch.log_softmax(logits, dim=-1)
+        if c.safety_weight > 0:
+            score = score - c.safety_weight * torch.relu(c.safety_margin_m - at_speed) / 0.1
+        if c.safety_weight == 0:
+            return score, speed
+        best = torch.argmax(score, dim=-1)
+        # Speed fallback: the fastest lower level that keeps the margin at the chosen heading.
+        chosen_bin = self.collision_bin_of[best]
+        per_level = torch.gather(
+            clearance_m, 1, chosen_bin[:, None, None].expand(-1, 1, c.n_levels)
+        )[:, 0]
+        short = torch.gather(at_speed, 1, best[:, None])[:, 0] < c.safety_margin_m
+        levels = self.levels[None, :]
+        usable = (levels < speed[:, None]) & (per_level >= c.safety_margin_m)
+        fastest = torch.where(usable, levels, torch.full_like(per_level, -1.0)).max(dim=1).values
+        roomiest = levels[0][torch.argmax(per_level, dim=1)]
+        fallback = torch.where(fastest >= 0, fastest, roomiest)
+        speed = torch.where(short, torch.minimum(fallback, speed), speed)
+        return score, speed
+
+    # ------------------------------------------------------------------ the policy step
+    def goal_frame_history(
+        self, state: torch.Tensor, hidden: torch.Tensor | None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """From the state (B, 2, 721) and the state kept: the goal-frame scans (B, history,
+        360), the goal distance (B,), the goal bin (B,) and the new hidden state."""
+        n = state.shape[0]
+        current = state[:, 1, SCAN_COLUMNS]
+        if hidden is None:
+            hidden = self.initial_hidden(n)
+        scans = [current]
+        previous = current
+        for k in range(self.config.history - 1):
+            filled = hidden[:, k, N_BINS:] > 0.5
+            previous = torch.where(filled, hidden[:, k, :N_BINS], previous)
+            scans.append(previous)
+        world = torch.stack(scans, dim=1)  # (B, history, 360), newest first
+        goal_bin = torch.argmax(state[:, 1, TARGET_COLUMNS], dim=-1)
+        index = torch.remainder(self.beams[None, :] + goal_bin[:, None], N_BINS)
+        rel = torch.gather(world, 2, index[:, None, :].expand(-1, world.shape[1], -1))
+        newest = torch.cat([current, torch.ones_like(current[:, :1])], dim=1)[:, None]
+        new_hidden = torch.cat([newest, hidden[:, :-1]], dim=1) if hidden.shape[1] > 1 else newest
+        return rel, state[:, 1, DISTANCE_COLUMN], goal_bin, new_hidden
+
+    def forward(
+        self,
+        state: torch.Tensor,
+        hidden: torch.Tensor | None = None,
+        *,
+        lengths: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        if state.dim() != 3 or lengths is not None:
+            raise ValueError(
+                f"deepmotion_plus steps one state at a time: expected (B, 2, 721), got "
+                f"{tuple(state.shape)}"
+            )
+        rel, distance, goal_bin, new_hidden = self.goal_frame_history(state, hidden)
+        logits, speed, clearance = self.heads(rel, distance)
+        score, speed = self.decide(logits, speed, clearance)
+        # world bin w holds the score of relative bin w - g
+        index = torch.remainder(self.beams[None, :] - goal_bin[:, None], N_BINS)
+        return torch.gather(score, 1, index), speed, new_hidden

@@ -1,0 +1,395 @@
+"""Training samples of ``deepmotion_plus``: in the goal's frame, on, off and beside the path.
+
+Three kinds of state, all ray-cast where the robot is (never copied from the recorded path):
+
+* **recorded**: the robot on the person's recorded position at each step, with the scans of
+  the person's last ``history`` positions; label: the person's next move.
+* **perturbed**: the same steps with the robot displaced by up to ``radius_m`` (its whole
+  history displaced alike, scans ray-cast from the displaced positions); label: a recovery
+  towards the person's recorded position ``lookahead_steps`` ahead, at the person's speed there.
+* **rollout**: states the policy itself reached in closed loop (``rollout_samples``), with
+  the same recovery label from the nearest point of the person's path (DAgger without an
+  expert: the recording is the expert).
+
+Every state also gets clearance labels: for each heading bin (relative to the goal bearing)
+and speed level, the smallest gap (centre distance minus both radii, clipped to
+``[0, max_clearance_m]``) between the robot walking straight that way at that speed and any
+replayed person over the next ``horizon_steps`` steps, read from the recording (the simulator
+replays exactly that).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from deepmotion.data.scene import Scene, Track
+from deepmotion.simulator.encoding import N_BINS, direction_bin
+from deepmotion.simulator.lidar import LidarConfig, people_around, scan_batch, scene_walls
+from deepmotion.simulator.samples import STILL_SPEED_MPS
+
+KIND_RECORDED, KIND_PERTURBED, KIND_ROLLOUT = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class LabelConfig:
+    """How states are made and labelled. Lengths in metres, speeds in m/s."""
+
+    history: int = 4
+    lidar_range_m: float = 30.0
+    person_radius_m: float = 0.2
+    robot_radius_m: float = 0.2
+    radius_m: float = 0.5  # perturbations: the largest displacement
+    lookahead_steps: int = 3  # recovery labels aim this many steps ahead on the path
+    collision_bins: int = 72
+    speed_levels_mps: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0)
+    horizon_steps: int = 3
+    max_clearance_m: float = 1.5
+
+    @property
+    def contact_m(self) -> float:
+        return self.robot_radius_m + self.person_radius_m
+
+    @property
+    def lidar(self) -> LidarConfig:
+        return LidarConfig(range_m=self.lidar_range_m, person_radius_m=self.person_radius_m)
+
+
+@dataclass(frozen=True)
+class PlusSamples:
+    """S goal-frame training states with their labels."""
+
+    scans_m: np.ndarray  # (S, history, 360) float32, goal frame (beam 0 at the goal), newest first
+    moves_m: np.ndarray  # (S, history - 1, 2) float32, the robot's last moves, goal frame, newest first
+    goal_distance_m: np.ndarray  # (S,) float32
+    direction_bin: np.ndarray  # (S,) int64, label relative to the goal bearing
+    speed_mps: np.ndarray  # (S,) float32, label
+    clearance_m: np.ndarray  # (S, collision_bins, levels) float16, in [0, max_clearance_m]
+    nearest_gap_m: np.ndarray  # (S,) float32, gap to the nearest person now (inf: nobody)
+    kind: np.ndarray  # (S,) int8: KIND_RECORDED, KIND_PERTURBED or KIND_ROLLOUT
+
+    def __len__(self) -> int:
+        return len(self.speed_mps)
+
+    def take(self, rows: np.ndarray) -> PlusSamples:
+        return PlusSamples(*(getattr(self, f)[rows] for f in self.__dataclass_fields__))
+
+
+def concatenate(parts: list[PlusSamples]) -> PlusSamples:
+    parts = [p for p in parts if len(p)]
+    fields = PlusSamples.__dataclass_fields__
+    return PlusSamples(*(np.concatenate([getattr(p, f) for p in parts]) for f in fields))
+
+
+def goal_frame(scans_world: np.ndarray, goal_bin: np.ndarray) -> np.ndarray:
+    """Rotate (S, K, 360) world-frame scans so that beam 0 is the goal bin (S,): exact."""
+    index = np.mod(np.arange(N_BINS)[None, :] + goal_bin[:, None], N_BINS)
+    return np.take_along_axis(scans_world, index[:, None, :], axis=2)
+
+
+def _scan(
+    scene: Scene, xy: np.ndarray, frames: np.ndarray, owner: np.ndarray, config: LabelConfig
+) -> np.ndarray:
+    people_xy, present = people_around(scene, frames, owner)
+    return scan_batch(scene_walls(scene), xy, people_xy, present, config.lidar).astype(np.float32)
+
+
+def nearest_gaps(
+    scene: Scene, xy: np.ndarray, frames: np.ndarray, owner: np.ndarray, config: LabelConfig
+) -> np.ndarray:
+    """Gap (S,) in metres from robots at ``xy`` to the nearest other person (inf: nobody)."""
+    people_xy, present = people_around(scene, frames, owner)
+    centre = np.linalg.norm(np.nan_to_num(people_xy, nan=1e9) - xy[:, None, :], axis=-1)
+    gap = np.where(present, centre - config.contact_m, np.inf)
+    return (gap.min(axis=1) if gap.shape[1] else np.full(len(xy), np.inf)).astype(np.float32)
+
+
+def clearance_labels(
+    scene: Scene,
+    xy: np.ndarray,
+    frames: np.ndarray,
+    owner: np.ndarray,
+    goal_bin: np.ndarray,
+    config: LabelConfig,
+    *,
+    chunk: int = 256,
+) -> np.ndarray:
+    """(S, collision_bins, levels) float16: the smallest gap (m, clipped to
+    ``[0, max_clearance_m]``) to a replayed person over the next ``horizon_steps`` steps when
+    walking straight along each relative heading bin's centre at each speed level."""
+    n_bins, levels = config.collision_bins, np.asarray(config.speed_levels_mps)
+    rel_deg = (np.arange(n_bins) + 0.5) * (360.0 / n_bins)
+    out = np.empty((len(xy), n_bins, len(levels)), dtype=np.float16)
+    for lo in range(0, len(xy), chunk):
+        sl = slice(lo, lo + chunk)
+        angle = np.radians(goal_bin[sl, None] + rel_deg[None, :])  # (c, bins)
+        unit = np.stack([np.cos(angle), np.sin(angle)], axis=-1)  # (c, bins, 2)
+        gap = np.full((len(xy[sl]), n_bins, len(levels)), config.max_clearance_m)
+        for k in range(1, config.horizon_steps + 1):
+            people_xy, present = people_around(scene, frames[sl] + k * scene.frame_step, owner[sl])
+            if people_xy.shape[1] == 0:
+                continue
+            step_m = levels * scene.dt_s * k  # (L,)
+            robot = xy[sl, None, None, :] + unit[:, :, None, :] * step_m[None, None, :, None]
+            others = np.nan_to_num(people_xy, nan=1e9)[:, None, None, :, :]  # (c,1,1,P,2)
+            dist = np.linalg.norm(robot[:, :, :, None, :] - others, axis=-1)  # (c,bins,L,P)
+            dist = np.where(present[:, None, None, :], dist, np.inf)
+            gap = np.minimum(gap, dist.min(axis=-1) - config.contact_m)
+        out[sl] = np.clip(gap, 0.0, config.max_clearance_m)
+    return out
+
+
+def _labels_towards(
+    xy: np.ndarray, target_xy: np.ndarray, speed_mps: np.ndarray, goal_bin: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Relative direction bins towards ``target_xy`` and the speeds, (S,) each."""
+    world = direction_bin(target_xy - xy)
+    return np.mod(world - goal_bin, N_BINS).astype(np.int64), speed_mps.astype(np.float32)
+
+
+def rotate_to_goal_frame(vectors: np.ndarray, goal_bin: np.ndarray) -> np.ndarray:
+    """World vectors (S, ..., 2) rotated by minus the goal bin (degrees), float32."""
+    a = np.radians(-goal_bin.astype(np.float64)).reshape((-1,) + (1,) * (vectors.ndim - 2))
+    c, s = np.cos(a), np.sin(a)
+    x, y = vectors[..., 0], vectors[..., 1]
+    return np.stack([c * x - s * y, s * x + c * y], axis=-1).astype(np.float32)
+
+
+def moves_from(history_xy: np.ndarray) -> np.ndarray:
+    """The moves (S, history - 1, 2) between consecutive positions of (S, history, 2) histories
+    (newest first): ``xy[t] - xy[t - 1]``, zero where the history repeats its first position."""
+    return history_xy[:, :-1] - history_xy[:, 1:]
+
+
+def _history_rows(n: int, history: int) -> np.ndarray:
+    """(n, history) indices t, t-1, ... clamped at 0 (the first scan repeats, as at reset)."""
+    t = np.arange(n)[:, None] - np.arange(history)[None, :]
+    return np.maximum(t, 0)
+
+
+def _track_speed_to(
+    track: Track, start: np.ndarray, ahead: np.ndarray, dt_s: float, frame_step: int
+) -> np.ndarray:
+    """The person's mean speed (m/s) between their points ``start`` and ``ahead`` (indices)."""
+    length = np.linalg.norm(track.xy_m[ahead] - track.xy_m[start], axis=1)
+    steps = (track.frames[ahead] - track.frames[start]) / frame_step
+    return np.where(steps > 0, length / np.maximum(steps, 1e-9) / dt_s, 0.0)
+
+
+def _finish(
+    scene: Scene,
+    xy: np.ndarray,
+    frames: np.ndarray,
+    owner: np.ndarray,
+    goal_xy: np.ndarray,
+    scans_world: np.ndarray,
+    moves_world: np.ndarray,
+    direction_world: np.ndarray,
+    speed: np.ndarray,
+    kind: int,
+    config: LabelConfig,
+) -> PlusSamples:
+    goal_bin = direction_bin(goal_xy - xy)
+    return PlusSamples(
+        scans_m=goal_frame(scans_world, goal_bin),
+        moves_m=rotate_to_goal_frame(moves_world, goal_bin),
+        goal_distance_m=np.linalg.norm(goal_xy - xy, axis=1).astype(np.float32),
+        direction_bin=np.mod(direction_world - goal_bin, N_BINS).astype(np.int64),
+        speed_mps=speed.astype(np.float32),
+        clearance_m=clearance_labels(scene, xy, frames, owner, goal_bin, config),
+        nearest_gap_m=nearest_gaps(scene, xy, frames, owner, config),
+        kind=np.full(len(xy), kind, np.int8),
+    )
+
+
+def recorded_samples(scene: Scene, person_ids: list[int], config: LabelConfig) -> PlusSamples:
+    """Every step of every person, on their recorded positions (people with < 2 positions give
+    none). A still step keeps the previous step's direction (the goal's on a first step)."""
+    tracks = [scene.track(p) for p in person_ids if p in set(scene.usable_people)]
+    parts = []
+    for track in tracks:
+        n = len(track) - 1
+        owner = np.full(len(track), track.person_id)
+        scans = _scan(scene, track.xy_m, track.frames, owner, config)  # (T, 360)
+        rows = _history_rows(n, config.history)
+        velocity = (
+            np.diff(track.xy_m, axis=0)
+            / (np.diff(track.frames) / scene.frame_step * scene.dt_s)[:, None]
+        )
+        speed = np.linalg.norm(velocity, axis=1)
+        direction = direction_bin(velocity)
+        for t in np.nonzero(speed < STILL_SPEED_MPS)[0]:
+            direction[t] = (
+                direction[t - 1] if t > 0 else direction_bin(track.goal_xy_m - track.xy_m[0])
+            )
+        goal = np.repeat(track.goal_xy_m[None], n, axis=0)
+        parts.append(
+            _finish(
+                scene,
+                track.xy_m[:n],
+                track.frames[:n],
+                owner[:n],
+                goal,
+                scans[rows],
+                moves_from(track.xy_m[rows]),
+                direction,
+                speed,
+                KIND_RECORDED,
+                config,
+            )
+        )
+    return concatenate(parts)
+
+
+def perturbed_samples(
+    scene: Scene, person_ids: list[int], copies: int, rng: np.random.Generator, config: LabelConfig
+) -> PlusSamples:
+    """``copies`` displaced versions of every recorded step (see the module docstring).
+
+    A displacement that puts the robot on an obstacle pixel or inside a person is drawn again
+    (up to 4 times, then the copy is dropped).
+    """
+    tracks = [scene.track(p) for p in person_ids if p in set(scene.usable_people)]
+    parts = []
+    for track in tracks:
+        n = len(track) - 1
+        t = np.tile(np.arange(n), copies)
+        offset = np.zeros((len(t), 2))
+        todo = np.ones(len(t), bool)
+        for _ in range(4):
+            k = int(todo.sum())
+            if k == 0:
+                break
+            r = config.radius_m * np.sqrt(rng.random(k))
+            a = rng.uniform(0.0, 2 * np.pi, k)
+            offset[todo] = np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
+            xy = track.xy_m[t] + offset
+            bad = scene.obstacle_map.is_occupied(xy) | (
+                nearest_gaps(scene, xy, track.frames[t], np.full(len(t), track.person_id), config)
+                <= 0
+            )
+            todo = bad
+        keep = ~todo
+        t, offset = t[keep], offset[keep]
+        if len(t) == 0:
+            continue
+        rows = _history_rows(n, config.history)[t]  # (S, history) path indices
+        hist_xy = track.xy_m[rows] + offset[:, None, :]
+        hist_frames = track.frames[rows]
+        owner = np.full(rows.size, track.person_id)
+        scans = _scan(scene, hist_xy.reshape(-1, 2), hist_frames.reshape(-1), owner, config)
+        scans = scans.reshape(len(t), config.history, N_BINS)
+        xy = track.xy_m[t] + offset
+        ahead = np.minimum(t + config.lookahead_steps, n)
+        speed = _track_speed_to(track, t, ahead, scene.dt_s, scene.frame_step)
+        direction = direction_bin(track.xy_m[ahead] - xy)
+        goal = np.repeat(track.goal_xy_m[None], len(t), axis=0)
+        parts.append(
+            _finish(
+                scene,
+                xy,
+                track.frames[t],
+                np.full(len(t), track.person_id),
+                goal,
+                scans,
+                moves_from(hist_xy),
+                direction,
+                speed,
+                KIND_PERTURBED,
+                config,
+            )
+        )
+    return concatenate(parts)
+
+
+def recovery_labels(
+    track: Track, xy: np.ndarray, config: LabelConfig, dt_s: float, frame_step: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """World direction bins (S,) and speeds (S,) from robot positions ``xy`` back onto the
+    person's path: towards the point ``lookahead_steps`` after the nearest path point, at the
+    person's speed between the two (towards the goal at the person's mean speed past the end)."""
+    n = len(track) - 1
+    d = np.linalg.norm(track.xy_m[None, :, :] - xy[:, None, :], axis=-1)
+    nearest = np.argmin(d, axis=1)
+    ahead = np.minimum(nearest + config.lookahead_steps, n)
+    speed = _track_speed_to(track, nearest, ahead, dt_s, frame_step)
+    at_end = nearest >= n
+    if at_end.any():
+        mean = np.linalg.norm(np.diff(track.xy_m, axis=0), axis=1).sum() / max(
+            (track.frames[-1] - track.frames[0]) / frame_step * dt_s, 1e-9
+        )
+        remaining = np.linalg.norm(track.goal_xy_m - xy[at_end], axis=1) / dt_s
+        speed[at_end] = np.minimum(mean, remaining)
+    return direction_bin(track.xy_m[ahead] - xy), speed
+
+
+class RolloutRecorder:
+    """Wraps a policy and keeps, for every active episode and step, where the robot was and
+    the scan it saw (for :func:`rollout_samples`)."""
+
+    def __init__(self, policy):
+        self.policy = policy
+        self.name = policy.name
+        self.steps: list[tuple[np.ndarray, np.ndarray, np.ndarray, int]] = []
+
+    def reset(self, n_episodes: int) -> None:
+        self.policy.reset(n_episodes)
+        self.steps = []
+
+    def act(self, observation):
+        self.steps.append(
+            (
+                observation.active.copy(),
+                observation.robot_xy_m.copy(),
+                observation.state[:, 1, :N_BINS].copy(),
+                int(observation.step),
+            )
+        )
+        return self.policy.act(observation)
+
+
+def rollout_samples(
+    scene: Scene,
+    person_ids: list[int],
+    recorder: RolloutRecorder,
+    config: LabelConfig,
+    *,
+    max_steps_per_episode: int,
+    rng: np.random.Generator,
+) -> PlusSamples:
+    """Samples of the states a recorded closed-loop run reached (episode ``i`` replaced
+    ``person_ids[i]``), at most ``max_steps_per_episode`` per episode (a seeded pick)."""
+    active = np.stack([s[0] for s in recorder.steps])  # (T, N)
+    xy = np.stack([s[1] for s in recorder.steps])  # (T, N, 2)
+    scans = np.stack([s[2] for s in recorder.steps])  # (T, N, 360)
+    parts = []
+    for i, pid in enumerate(person_ids):
+        track = scene.track(int(pid))
+        steps = np.nonzero(active[:, i])[0]
+        if len(steps) > max_steps_per_episode:
+            steps = np.sort(rng.choice(steps, max_steps_per_episode, replace=False))
+        if len(steps) == 0:
+            continue
+        hist = np.maximum(steps[:, None] - np.arange(config.history)[None, :], 0)
+        here = xy[steps, i]
+        frames = track.frames[0] + steps * scene.frame_step
+        direction, speed = recovery_labels(track, here, config, scene.dt_s, scene.frame_step)
+        goal = np.repeat(track.goal_xy_m[None], len(steps), axis=0)
+        owner = np.full(len(steps), int(pid))
+        parts.append(
+            _finish(
+                scene,
+                here,
+                frames,
+                owner,
+                goal,
+                scans[hist, i],
+                moves_from(xy[hist, i]),
+                direction,
+                speed,
+                KIND_ROLLOUT,
+                config,
+            )
+        )
+    return concatenate(parts)

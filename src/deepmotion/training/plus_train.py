@@ -1,0 +1,412 @@
+"""Training of ``deepmotion_plus``: imitation on recorded and perturbed states, then rounds of
+aggregation of the policy's own closed-loop states (DAgger with the recording as the expert).
+
+Round 0 trains on the recorded steps of the training people and ``perturbed_copies`` displaced
+copies of each (:mod:`deepmotion.training.plus_data`). Each later round first drives the
+current policy through the replay simulator on the training people, adds the states it reached
+(labelled with a recovery onto the person's path, and their collision labels), then trains on
+everything so far. After every round the policy is run in closed loop on the validation people
+(a seeded slice of the TRAINING people) and the round with the best validation score is kept
+as ``best.pt``: ``10 * (1 - goal rate) + mean distance to the person's path (m) + contacts per
+episode``.
+
+Loss per state, weighted (``1 + near_weight`` when a person is within ``near_gap_m``, ``1 +
+turn_weight`` when the label turns ``turn_deg`` or more away from the goal bearing):
+cross-entropy of the heading against a circular Gaussian (``sigma_bins``) + ``speed_weight``
+times the squared speed error + ``collision_weight`` times the collision head's binary
+cross-entropy over all headings and speed levels. Adam.
+
+Outputs in ``out_dir``: ``best.pt``, ``split.json``, ``metrics.json`` (per round: samples,
+losses, validation figures, time), ``training_curve.png``; written atomically. Seeded: the same
+seed gives the same weights.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from deepmotion.data.scene import Scene
+from deepmotion.data.split import Split, split_people
+from deepmotion.errors import DeepMotionError
+from deepmotion.io import write_json
+from deepmotion.models.checkpoint import save_checkpoint
+from deepmotion.models.plus import PlusConfig, PlusNet
+from deepmotion.models.policy import NetworkPolicy
+from deepmotion.simulator.config import SimConfig
+from deepmotion.simulator.encoding import N_BINS
+from deepmotion.simulator.replay import ReplayBatch
+from deepmotion.training.data import streams, torch_seed
+from deepmotion.training.loss import gaussian_direction_target
+from deepmotion.training.plus_data import (
+    LabelConfig,
+    PlusSamples,
+    RolloutRecorder,
+    concatenate,
+    perturbed_samples,
+    recorded_samples,
+    rollout_samples,
+)
+
+METHOD = "deepmotion_plus"
+
+
+@dataclass(frozen=True)
+class PlusTrainConfig:
+    """How to train ``deepmotion_plus``. Lengths in metres, angles in degrees."""
+
+    method: str = METHOD
+    seed: int = 0
+    round_epochs: tuple[int, ...] = (8, 4, 4)  # epochs of round 0, then of each rollout round
+    perturbed_copies: int = 2
+    perturb_radius_m: float = 0.5
+    lookahead_steps: int = 3
+    batch_size: int = 128
+    lr: float = 1e-3
+    weight_decay: float = 1e-5
+    sigma_bins: float = 3.0
+    speed_weight: float = 1.0
+    collision_weight: float = 1.0
+    near_weight: float = 1.0
+    near_gap_m: float = 0.5
+    turn_weight: float = 1.0
+    turn_deg: float = 15.0
+    rollout_steps_per_episode: int = 40
+    validation_fraction: float = 0.2
+    max_people: int | None = None
+    lidar_range_m: float = 30.0
+    threads: int = 1
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "round_epochs", tuple(int(e) for e in self.round_epochs))
+        if self.method != METHOD:
+            raise DeepMotionError(f"PlusTrainConfig trains {METHOD}, not {self.method!r}")
+        if not self.round_epochs or min(self.round_epochs) < 0 or sum(self.round_epochs) < 1:
+            raise DeepMotionError(f"round_epochs needs at least one epoch: {self.round_epochs}")
+        if self.batch_size < 2 or self.perturbed_copies < 0 or self.threads < 1:
+            raise DeepMotionError(f"batch_size >= 2, perturbed_copies >= 0, threads >= 1: {self}")
+        if not 0.0 <= self.validation_fraction < 1.0:
+            raise DeepMotionError(f"validation_fraction must be in [0, 1): {self}")
+        if self.max_people is not None and self.max_people < 2:
+            raise DeepMotionError(f"max_people must be >= 2, got {self.max_people}")
+
+    def to_json(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def label_config(self, model: PlusConfig) -> LabelConfig:
+        return LabelConfig(
+            history=model.history,
+            lidar_range_m=self.lidar_range_m,
+            radius_m=self.perturb_radius_m,
+            lookahead_steps=self.lookahead_steps,
+            collision_bins=model.collision_bins,
+            speed_levels_mps=model.speed_levels_mps,
+            max_clearance_m=model.max_clearance_m,
+        )
+
+
+# ---------------------------------------------------------------------------- people
+def _people(
+    scenes: list[Scene], split: Split, config: PlusTrainConfig
+) -> tuple[dict[str, list[int]], dict[str, list[int]]]:
+    """Training and validation people per scene: a seeded slice of the split's training side."""
+    seeds = streams(config.seed)
+    keys = list(split.train)
+    if config.max_people is not None and len(keys) > config.max_people:
+        rng = np.random.default_rng(seeds["max_people"])
+        keys = [keys[i] for i in sorted(rng.choice(len(keys), config.max_people, replace=False))]
+    n_val = int(round(config.validation_fraction * len(keys)))
+    if config.validation_fraction > 0:
+        n_val = min(max(n_val, 1), len(keys) - 1)
+    val_rows = set(np.random.default_rng(seeds["validation"]).permutation(len(keys))[:n_val])
+    train: dict[str, list[int]] = {s.name: [] for s in scenes}
+    val: dict[str, list[int]] = {s.name: [] for s in scenes}
+    for i, (scene, pid) in enumerate(keys):
+        if scene in train:
+            (val if i in val_rows else train)[scene].append(int(pid))
+    if not any(train.values()):
+        raise DeepMotionError("no training people in the given scenes")
+    return train, val
+
+
+# ---------------------------------------------------------------------------- optimisation
+def _weights(samples: PlusSamples, config: PlusTrainConfig) -> np.ndarray:
+    rel = np.minimum(samples.direction_bin, N_BINS - samples.direction_bin)
+    w = np.ones(len(samples), np.float32)
+    w += config.near_weight * (samples.nearest_gap_m <= config.near_gap_m)
+    w += config.turn_weight * (rel >= config.turn_deg)
+    return w
+
+
+def _loss(
+    model: PlusNet, batch: dict[str, torch.Tensor], config: PlusTrainConfig
+) -> tuple[torch.Tensor, dict[str, float]]:
+    logits, speed, clearance = model.heads(batch["scans"], batch["distance"])
+    target = gaussian_direction_target(batch["direction"], config.sigma_bins)
+    direction = -(target * torch.log_softmax(logits, dim=-1)).sum(dim=-1)
+    speed_err = (speed - batch["speed"]) ** 2
+    coll = F.l1_loss(clearance, batch["clearance"], reduction="none").mean(dim=(1, 2))
+    w = batch["weight"]
+    per_state = direction + config.speed_weight * speed_err + config.collision_weight * coll
+    loss = (w * per_state).sum() / w.sum()
+    parts = {
+        "direction": float((w * direction).detach().sum() / w.sum()),
+        "speed": float((w * speed_err).detach().sum() / w.sum()),
+        "collision": float((w * coll).detach().sum() / w.sum()),
+    }
+    return loss, parts
+
+
+def _tensors(
+    samples: PlusSamples, weights: np.ndarray, rows: np.ndarray
+) -> dict[str, torch.Tensor]:
+    return {
+        "scans": torch.from_numpy(samples.scans_m[rows]),
+        "distance": torch.from_numpy(samples.goal_distance_m[rows]),
+        "direction": torch.from_numpy(samples.direction_bin[rows]),
+        "speed": torch.from_numpy(samples.speed_mps[rows]),
+        "clearance": torch.from_numpy(samples.clearance_m[rows].astype(np.float32)),
+        "weight": torch.from_numpy(weights[rows]),
+    }
+
+
+def train_epoch(
+    model: PlusNet,
+    optimizer: torch.optim.Optimizer,
+    samples: PlusSamples,
+    config: PlusTrainConfig,
+    rng: np.random.Generator,
+) -> dict[str, float]:
+    """One shuffled pass; the mean loss and its parts."""
+    model.train()
+    weights = _weights(samples, config)
+    order = rng.permutation(len(samples))
+    totals: dict[str, float] = {"loss": 0.0, "direction": 0.0, "speed": 0.0, "collision": 0.0}
+    count = 0
+    for lo in range(0, len(order), config.batch_size):
+        rows = np.sort(order[lo : lo + config.batch_size])
+        if len(rows) < 2:
+            continue
+        loss, parts = _loss(model, _tensors(samples, weights, rows), config)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        totals["loss"] += float(loss.detach()) * len(rows)
+        for k, v in parts.items():
+            totals[k] += v * len(rows)
+        count += len(rows)
+    return {k: v / max(count, 1) for k, v in totals.items()}
+
+
+# ---------------------------------------------------------------------------- closed loop
+def closed_loop(
+    model: PlusNet, scene: Scene, people: list[int], sim: SimConfig, recorder: bool = False
+) -> tuple[list, RolloutRecorder | None]:
+    """Drive the policy on ``people`` of ``scene``: the episode records and, if asked, the
+    recorder of the states it reached."""
+    policy = NetworkPolicy(model.eval(), METHOD, fast=False)
+    driver = RolloutRecorder(policy) if recorder else policy
+    batch = ReplayBatch(scene, people, sim)
+    driver.reset(batch.n)
+    obs = batch.reset()
+    with torch.inference_mode():
+        while not batch.done:
+            obs = batch.step(driver.act(obs))
+    return batch.records(), driver if recorder else None
+
+
+def path_deviation_m(path_xy_m: np.ndarray, human_xy_m: np.ndarray) -> float:
+    """Mean distance (m) of the robot's path points to the nearest point of the person's."""
+    d = np.linalg.norm(path_xy_m[:, None, :] - human_xy_m[None, :, :], axis=-1)
+    return float(d.min(axis=1).mean())
+
+
+def validation_figures(records: list) -> dict[str, float]:
+    """Goal rate, contacts per episode, mean path deviation and the selection score."""
+    if not records:
+        return {}
+    goal = float(np.mean([r.end == "goal" for r in records]))
+    contacts = float(np.mean([r.contacts for r in records]))
+    deviation = float(np.mean([path_deviation_m(r.path_xy_m, r.human_xy_m) for r in records]))
+    return {
+        "episodes": len(records),
+        "goal_rate": goal,
+        "contacts": contacts,
+        "path_deviation_m": deviation,
+        "score": 10.0 * (1.0 - goal) + deviation + contacts,
+    }
+
+
+# ---------------------------------------------------------------------------- the run
+RoundCallback = Callable[[int, dict[str, Any]], "bool | None"]
+
+
+def train_plus(
+    config: PlusTrainConfig,
+    scenes: list[Scene],
+    out_dir: str | Path,
+    *,
+    split: Split | None = None,
+    model_config: PlusConfig | None = None,
+    progress: bool = True,
+    on_round_end: RoundCallback | None = None,
+) -> Path:
+    """Train ``deepmotion_plus`` on ``scenes`` into ``out_dir``; the path of ``best.pt``.
+
+    ``on_round_end(round, row)`` is called after each round's files are written; returning
+    False stops the run there.
+    """
+    out_dir = Path(out_dir)
+    if (out_dir / "best.pt").exists() or (out_dir / "metrics.json").exists():
+        raise DeepMotionError("a training run is already here; choose another --out", file=out_dir)
+    model_config = model_config or PlusConfig()
+    split = split or split_people(scenes, seed=config.seed)
+    split.save(out_dir / "split.json")
+    threads = torch.get_num_threads()
+    torch.set_num_threads(config.threads)
+    try:
+        return _run(config, scenes, out_dir, split, model_config, progress, on_round_end)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _run(
+    config: PlusTrainConfig,
+    scenes: list[Scene],
+    out_dir: Path,
+    split: Split,
+    model_config: PlusConfig,
+    progress: bool,
+    on_round_end: RoundCallback | None,
+) -> Path:
+    seeds = streams(config.seed)
+    labels = config.label_config(model_config)
+    by_name = {s.name: s for s in scenes}
+    train_people, val_people = _people(scenes, split, config)
+    sim = SimConfig(lidar_range_m=config.lidar_range_m)
+    rng = np.random.default_rng(seeds["epochs"])
+    t_start = time.perf_counter()
+
+    # Data: recorded and perturbed states of the training people.
+    parts = []
+    for name, ids in train_people.items():
+        if ids:
+            parts.append(recorded_samples(by_name[name], ids, labels))
+            if config.perturbed_copies:
+                parts.append(
+                    perturbed_samples(by_name[name], ids, config.perturbed_copies, rng, labels)
+                )
+    samples = concatenate(parts)
+
+    # Model and optimiser, seeded.
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(torch_seed(seeds["init"]))
+        model = PlusNet(model_config)
+    model.set_speed_bias(float(np.mean(samples.speed_mps[samples.kind == 0])))
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    torch_gen = torch.Generator().manual_seed(torch_seed(seeds["dropout"]))
+    del torch_gen  # no dropout in this network; the stream stays reserved
+
+    history: list[dict[str, Any]] = []
+    best = (np.inf, -1)
+    best_path = out_dir / "best.pt"
+    for rnd, epochs in enumerate(config.round_epochs):
+        start = time.perf_counter()
+        # Aggregate the policy's own states (every round after the first).
+        if rnd > 0:
+            added = []
+            for name, ids in train_people.items():
+                if not ids:
+                    continue
+                _, recorder = closed_loop(model, by_name[name], ids, sim, recorder=True)
+                added.append(
+                    rollout_samples(
+                        by_name[name],
+                        ids,
+                        recorder,
+                        labels,
+                        max_steps_per_episode=config.rollout_steps_per_episode,
+                        rng=rng,
+                    )
+                )
+            samples = concatenate([samples, *added])
+        # Train.
+        losses = {}
+        for _ in range(epochs):
+            losses = train_epoch(model, optimizer, samples, config, rng)
+        # Validate in closed loop on the validation people.
+        records = []
+        for name, ids in val_people.items():
+            if ids:
+                records += closed_loop(model, by_name[name], ids, sim)[0]
+        val = validation_figures(records)
+        row = {
+            "round": rnd,
+            "epochs": epochs,
+            "samples": len(samples),
+            "samples_by_kind": np.bincount(samples.kind, minlength=3).tolist(),
+            **{f"train_{k}": v for k, v in losses.items()},
+            **{f"val_{k}": v for k, v in val.items()},
+            "time_s": time.perf_counter() - start,
+        }
+        history.append(row)
+        score = val.get("score", -rnd)
+        if score < best[0]:
+            best = (score, rnd)
+            save_checkpoint(
+                best_path, model, model_config, config, split, {"round": rnd, "metrics": row}
+            )
+        _write_metrics(
+            out_dir, config, model_config, history, best[1], time.perf_counter() - t_start
+        )
+        if progress:
+            print(_round_line(row, best[1] == rnd))
+        if on_round_end is not None and on_round_end(rnd, row) is False:
+            break
+    return best_path
+
+
+def _round_line(row: dict[str, Any], best: bool) -> str:
+    val = ""
+    if "val_score" in row:
+        val = (
+            f"  val: goal {100 * row['val_goal_rate']:.1f} %, contacts {row['val_contacts']:.3f}, "
+            f"path deviation {row['val_path_deviation_m']:.3f} m"
+        )
+    return (
+        f"round {row['round']}: {row['samples']} states, loss {row.get('train_loss', float('nan')):.3f}"
+        f"{val}  {row['time_s']:.0f} s" + ("  *" if best else "")
+    )
+
+
+def _write_metrics(
+    out_dir: Path,
+    config: PlusTrainConfig,
+    model_config: PlusConfig,
+    history: list[dict[str, Any]],
+    best_round: int,
+    train_time_s: float,
+) -> None:
+    from deepmotion.training.curve import plot_plus_curve
+
+    write_json(
+        out_dir / "metrics.json",
+        {
+            "method": METHOD,
+            "config": config.to_json(),
+            "model_config": dataclasses.asdict(model_config),
+            "rounds": history,
+            "best_round": best_round,
+            "best": history[best_round] if best_round >= 0 else None,
+            "train_time_s": train_time_s,
+        },
+    )
+    plot_plus_curve(history, out_dir / "training_curve.png", title=METHOD)
