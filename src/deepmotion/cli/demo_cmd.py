@@ -9,7 +9,7 @@ from pathlib import Path
 from deepmotion.data.scene import load_scene
 from deepmotion.data.synthetic import write_synthetic_scene
 from deepmotion.evaluation.results import format_table
-from deepmotion.pipeline.outputs import check_out_dir
+from deepmotion.pipeline.outputs import open_out_dir
 from deepmotion.pipeline.reproduce import ReproduceConfig, run_reproduce
 
 
@@ -33,20 +33,22 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    out = check_out_dir(args.out, overwrite=args.overwrite)
-    scene_dir = Path(out) / "data" / "synthetic"
-    if not (scene_dir / "obsmat.txt").exists():
-        write_synthetic_scene(scene_dir, seed=args.seed)
-    scene = load_scene(scene_dir)
-    print(f"synthetic scene: {len(scene.people)} people in a corridor with a pillar ({scene_dir})")
-    start = time.perf_counter()
-    results = run_reproduce(
-        [scene],
-        out,
-        ReproduceConfig.quick_config(args.seed),
-        data_folders=[scene_dir],
-        progress=not args.no_progress,
-    )
+    with open_out_dir(args.out, overwrite=args.overwrite) as out:
+        scene_dir = Path(out) / "data" / "synthetic"
+        if not (scene_dir / "obsmat.txt").exists():
+            write_synthetic_scene(scene_dir, seed=args.seed)
+        scene = load_scene(scene_dir)
+        print(
+            f"synthetic scene: {len(scene.people)} people in a corridor with a pillar ({scene_dir})"
+        )
+        start = time.perf_counter()
+        results = run_reproduce(
+            [scene],
+            out,
+            ReproduceConfig.quick_config(args.seed),
+            data_folders=[scene_dir],
+            progress=not args.no_progress,
+        )
     print()
     print(format_table(results))
     print(

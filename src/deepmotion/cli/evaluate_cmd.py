@@ -10,7 +10,7 @@ from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.baselines import BASELINES
 from deepmotion.evaluation.results import format_table
 from deepmotion.pipeline.evaluate import SPLIT_SIDES, EvaluateRequest, run_evaluate
-from deepmotion.pipeline.outputs import check_out_dir
+from deepmotion.pipeline.outputs import open_out_dir
 from deepmotion.simulator.config import SimConfig
 
 
@@ -77,8 +77,8 @@ def run(args: argparse.Namespace) -> int:
     )
     folders = resolve_data(args.data)
     scenes = load_scenes(folders)
-    out = check_out_dir(args.out, overwrite=args.overwrite)
-    results, ev = run_evaluate(request, scenes, out, data_folders=folders)
+    with open_out_dir(args.out, overwrite=args.overwrite) as out:
+        results, ev = run_evaluate(request, scenes, out, data_folders=folders)
     print(format_table(results))
     print(
         f"\n{ev.summary['n']} episodes in {ev.seconds:.1f} s; wrote {out / 'results.json'} and "

@@ -10,7 +10,7 @@ from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import load_scenes
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.results import format_table
-from deepmotion.pipeline.outputs import check_out_dir
+from deepmotion.pipeline.outputs import open_out_dir
 from deepmotion.pipeline.reproduce import ReproduceConfig, run_reproduce
 
 
@@ -77,11 +77,11 @@ def run(args: argparse.Namespace) -> int:
             raise DeepMotionError(f"--train-minutes must be >= 0, got {args.train_minutes}")
         config = dataclasses.replace(config, train_minutes=args.train_minutes or None)
     scenes = load_scenes(folders)
-    out = check_out_dir(args.out, overwrite=args.overwrite)
     start = time.perf_counter()
-    results = run_reproduce(
-        scenes, out, config, data_folders=folders, progress=not args.no_progress
-    )
+    with open_out_dir(args.out, overwrite=args.overwrite) as out:
+        results = run_reproduce(
+            scenes, out, config, data_folders=folders, progress=not args.no_progress
+        )
     print(format_table(results))
     print(
         f"\ndone in {time.perf_counter() - start:.0f} s; results in {out}/results.md, "

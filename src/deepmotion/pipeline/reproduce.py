@@ -253,7 +253,7 @@ def run_reproduce(
 ) -> dict:
     """Train, evaluate and report (see the module docstring); returns the results object.
 
-    ``out_dir`` must have been checked with :func:`deepmotion.pipeline.outputs.check_out_dir`.
+    ``out_dir`` must have been opened with :func:`deepmotion.pipeline.outputs.open_out_dir`.
     """
     config = config or ReproduceConfig()
     out = Path(out_dir)
