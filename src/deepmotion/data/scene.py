@@ -13,6 +13,7 @@ Any folder in that layout loads; nothing here knows the two ETH sequences by nam
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,6 +29,16 @@ DEFAULT_DT_S = 0.4
 # the ETH annotations were clicked on pixel centres, and one of seq_hotel's lies just past the
 # last column.
 MAP_COVER_TOLERANCE_PX = 1.5
+# The number syntax of every text file of a scene: plain decimal or scientific notation
+# (``12``, ``-0.5``, ``.5``, ``7.8000000e+02``); no underscores, hex, nan or inf, which
+# Python's float() would accept. Numbers are separated by spaces, tabs or commas.
+NUMBER_PATTERN = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
+NUMBER_SYNTAX = "plain decimal or scientific notation such as -1.5 or 7.8e+02"
+# Frame numbers and person ids are integers in [0, MAX_ID).
+MAX_ID = 2**31
+# Bounds on the obsmat.txt columns a scene uses: positions and velocities.
+MAX_ABS_POSITION_M = 1e5
+MAX_ABS_VELOCITY_MPS = 100.0
 
 
 @dataclass(frozen=True)
@@ -209,18 +220,54 @@ def _read_lines(path: Path) -> list[str]:
     return text.splitlines()  # handles LF, CRLF and CR line endings
 
 
+def _shown(line: str, limit: int = 80) -> str:
+    """``line`` stripped, quoted, and cut to ``limit`` characters for an error message."""
+    text = line.strip()
+    return repr(text if len(text) <= limit else text[:limit] + "...")
+
+
 def _parse_numbers(path: Path, lineno: int, line: str, expected: str) -> list[float]:
-    try:
-        values = [float(tok) for tok in line.replace(",", " ").split()]
-    except ValueError:
-        raise DeepMotionError(
-            f"expected {expected}, got {line.strip()!r}", file=path, line=lineno
-        ) from None
-    if not all(math.isfinite(v) for v in values):
-        raise DeepMotionError(
-            f"expected finite numbers ({expected}), got {line.strip()!r}", file=path, line=lineno
-        )
+    """The numbers of one line, in the strict syntax of :data:`NUMBER_PATTERN`, all finite."""
+    values = []
+    for tok in line.replace(",", " ").split():
+        if NUMBER_PATTERN.fullmatch(tok) is None:
+            if tok.lower().lstrip("+-") in ("nan", "inf", "infinity"):
+                raise DeepMotionError(
+                    f"expected finite numbers ({expected}), got {_shown(line)}",
+                    file=path,
+                    line=lineno,
+                )
+            raise DeepMotionError(
+                f"expected {expected}, got {_shown(line)} ({_shown(tok, 20)} is not a number in "
+                f"{NUMBER_SYNTAX}; no underscores, hex, nan or inf)",
+                file=path,
+                line=lineno,
+            )
+        value = float(tok)
+        if not math.isfinite(value):  # e.g. 1e400
+            raise DeepMotionError(
+                f"expected finite numbers ({expected}), got {_shown(line)}", file=path, line=lineno
+            )
+        values.append(value)
     return values
+
+
+def _check_id(value: float, what: str, path: Path, lineno: int) -> int:
+    """``value`` as an integer id in [0, MAX_ID), or an error naming ``what``."""
+    if not (value == int(value) and 0 <= value < MAX_ID):
+        raise DeepMotionError(
+            f"expected {what} to be an integer in [0, 2**31), got {value:g}", file=path, line=lineno
+        )
+    return int(value)
+
+
+def _check_bound(value: float, bound: float, what: str, unit: str, path: Path, lineno: int) -> None:
+    if abs(value) > bound:
+        raise DeepMotionError(
+            f"{what} {value:g} {unit} is out of range; expected |{what}| <= {bound:g} {unit}",
+            file=path,
+            line=lineno,
+        )
 
 
 def read_homography(path: Path) -> np.ndarray:
@@ -260,14 +307,14 @@ def read_obsmat(path: Path) -> dict[int, Track]:
             raise DeepMotionError(
                 f"expected 8 numbers ({OBSMAT_COLUMNS}), got {len(values)}", file=path, line=lineno
             )
-        frame, pid = values[0], values[1]
-        if frame != int(frame) or pid != int(pid) or frame < 0 or pid < 0:
-            raise DeepMotionError(
-                f"expected a non-negative integer frame and person id, got {frame:g} and {pid:g}",
-                file=path,
-                line=lineno,
-            )
-        key = (int(frame), int(pid))
+        key = (
+            _check_id(values[0], "the frame number", path, lineno),
+            _check_id(values[1], "the person id", path, lineno),
+        )
+        for column, index in (("pos_x", 2), ("pos_y", 4)):
+            _check_bound(values[index], MAX_ABS_POSITION_M, column, "m", path, lineno)
+        for column, index in (("v_x", 5), ("v_y", 7)):
+            _check_bound(values[index], MAX_ABS_VELOCITY_MPS, column, "m/s", path, lineno)
         if key in seen:
             raise DeepMotionError(
                 f"duplicate row for frame {key[0]} and person {key[1]} (first at line {seen[key]}); "
@@ -326,7 +373,7 @@ def read_destinations(path: Path) -> np.ndarray:
                 file=path,
                 line=lineno,
             )
-        points.append(values)
+        points.append(values)  # not bounded: unused, and seq_hotel's hold 2.7e5 m
     return np.array(points, dtype=np.float64).reshape(-1, 2)
 
 
@@ -338,9 +385,7 @@ def read_groups(path: Path) -> tuple[tuple[int, ...], ...]:
         if not line.strip():
             continue
         values = _parse_numbers(path, lineno, line, "person ids separated by spaces")
-        if any(v != int(v) for v in values):
-            raise DeepMotionError("expected integer person ids", file=path, line=lineno)
-        groups.append(tuple(int(v) for v in values))
+        groups.append(tuple(_check_id(v, "a person id", path, lineno) for v in values))
     return tuple(groups)
 
 
