@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,6 +30,8 @@ DEFAULT_DT_S = 0.4
 # the ETH annotations were clicked on pixel centres, and one of seq_hotel's lies just past the
 # last column.
 MAP_COVER_TOLERANCE_PX = 1.5
+# The largest obstacle map read, in pixels (the ETH maps have about 0.4 million).
+MAX_MAP_PIXELS = 25_000_000
 # The number syntax of every text file of a scene: plain decimal or scientific notation
 # (``12``, ``-0.5``, ``.5``, ``7.8000000e+02``); no underscores, hex, nan or inf, which
 # Python's float() would accept. Numbers are separated by spaces, tabs or commas.
@@ -208,15 +211,30 @@ def _build_frame_table(tracks: dict[int, Track]) -> FrameTable:
 # --------------------------------------------------------------------------- parsing
 
 
-def _read_lines(path: Path) -> list[str]:
+def _check_is_file(path: Path) -> None:
+    if path.is_dir():
+        raise DeepMotionError("is a folder; expected a file of the EWAP layout here", file=path)
     if not path.is_file():
         raise DeepMotionError(
             "file not found; a scene folder in the EWAP layout needs it", file=path
         )
+
+
+def _cannot_read(path: Path, err: OSError) -> DeepMotionError:
+    return DeepMotionError(
+        f"cannot be read ({err.strerror or type(err).__name__}); expected a readable file",
+        file=path,
+    )
+
+
+def _read_lines(path: Path) -> list[str]:
+    _check_is_file(path)
     try:
         text = path.read_text(encoding="utf-8", errors="strict")
     except UnicodeDecodeError as err:
         raise DeepMotionError(f"not a text file ({err.reason})", file=path) from None
+    except OSError as err:  # permissions, I/O errors, a folder after all
+        raise _cannot_read(path, err) from None
     return text.splitlines()  # handles LF, CRLF and CR line endings
 
 
@@ -343,14 +361,39 @@ def read_obsmat(path: Path) -> dict[int, Track]:
 
 
 def read_map(path: Path) -> np.ndarray:
-    if not path.is_file():
-        raise DeepMotionError(
-            "file not found; a scene folder in the EWAP layout needs it", file=path
-        )
+    """The obstacle map: True where a pixel is an obstacle. At most :data:`MAX_MAP_PIXELS`."""
+    _check_is_file(path)
+    too_big = (
+        f"expected a map of at most {MAX_MAP_PIXELS:,} pixels (MAX_MAP_PIXELS, e.g. 5000 x 5000)"
+    )
     try:
-        with Image.open(path) as image:
+        with warnings.catch_warnings():
+            # PIL warns above its own limit (89 megapixels); ours is lower and refused below.
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            image = Image.open(path)
+        with image:
+            width, height = image.size
+            if width * height > MAX_MAP_PIXELS:
+                raise DeepMotionError(
+                    f"the map is {width} x {height} = {width * height:,} pixels; {too_big}",
+                    file=path,
+                )
             pixels = np.asarray(image.convert("L"))
-    except (UnidentifiedImageError, OSError) as err:
+    except Image.DecompressionBombError:
+        raise DeepMotionError(
+            f"the map has more pixels than PIL will open; {too_big}", file=path
+        ) from None
+    except UnidentifiedImageError as err:
+        raise DeepMotionError(
+            f"expected a PNG image of the obstacle map ({err})", file=path
+        ) from None
+    except OSError as err:
+        if err.errno is not None:  # permissions, I/O errors
+            raise _cannot_read(path, err) from None
+        raise DeepMotionError(
+            f"expected a PNG image of the obstacle map ({err})", file=path
+        ) from None
+    except (ValueError, SyntaxError) as err:  # PIL's reports of some broken files
         raise DeepMotionError(
             f"expected a PNG image of the obstacle map ({err})", file=path
         ) from None
@@ -458,7 +501,14 @@ def load_scenes(folders: list[str | Path], *, dt_s: float = DEFAULT_DT_S) -> lis
     for folder in folders:
         folder = Path(folder)
         if folder.is_dir() and not (folder / "obsmat.txt").exists():
-            children = sorted(p for p in folder.iterdir() if (p / "obsmat.txt").is_file())
+            try:
+                children = sorted(p for p in folder.iterdir() if (p / "obsmat.txt").is_file())
+            except OSError as err:
+                raise DeepMotionError(
+                    f"cannot list the folder ({err.strerror or type(err).__name__}); expected a "
+                    "readable scene folder or a folder of scene folders",
+                    file=folder,
+                ) from None
             if children:
                 scenes.extend(load_scene(c, dt_s=dt_s) for c in children)
                 continue
