@@ -9,7 +9,12 @@ from deepmotion.data.scene import load_scenes
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.baselines import BASELINES
 from deepmotion.evaluation.results import format_table
-from deepmotion.pipeline.evaluate import SPLIT_SIDES, EvaluateRequest, run_evaluate
+from deepmotion.pipeline.evaluate import (
+    SPLIT_SIDES,
+    EvaluateRequest,
+    plan_evaluate,
+    run_evaluate,
+)
 from deepmotion.pipeline.outputs import open_out_dir
 from deepmotion.simulator.config import SimConfig
 
@@ -77,8 +82,9 @@ def run(args: argparse.Namespace) -> int:
     )
     folders = resolve_data(args.data)
     scenes = load_scenes(folders)
+    plan = plan_evaluate(request, scenes)  # input errors before any folder is made
     with open_out_dir(args.out, overwrite=args.overwrite) as out:
-        results, ev = run_evaluate(request, scenes, out, data_folders=folders)
+        results, ev = run_evaluate(request, scenes, out, data_folders=folders, plan=plan)
     print(format_table(results))
     print(
         f"\n{ev.summary['n']} episodes in {ev.seconds:.1f} s; wrote {out / 'results.json'} and "

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from deepmotion.errors import DeepMotionError
+from deepmotion.io import output_file
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,6 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--checkpoint", required=True, help="a deepmotion checkpoint (.pt)")
     p.add_argument("--onnx", required=True, help="the ONNX file to write (.onnx)")
     p.add_argument("--opset", type=int, default=None, help="ONNX opset (default 17)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --onnx file")
     p.set_defaults(func=run)
 
 
@@ -31,7 +34,10 @@ def run(args: argparse.Namespace) -> int:
         ) from None
     from deepmotion.models.onnx_export import OPSET, export_checkpoint, read_metadata
 
-    out = export_checkpoint(args.checkpoint, args.onnx, opset=args.opset or OPSET)
+    if Path(args.onnx).suffix.lower() != ".onnx":
+        raise DeepMotionError("give an output path ending in .onnx", file=args.onnx)
+    with output_file(args.onnx, overwrite=args.overwrite, what="--onnx") as path:
+        out = export_checkpoint(args.checkpoint, path, opset=args.opset or OPSET)
     meta = read_metadata(out)
     state = f", recurrent state {meta['hidden_shape']}" if meta["recurrent"] else ""
     print(f"wrote {out} ({meta['method']}{state})")

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import Scene, load_scenes
 from deepmotion.errors import DeepMotionError
+from deepmotion.io import output_file
 from deepmotion.simulator.config import SimConfig
 from deepmotion.simulator.policy import Policy
 
@@ -31,6 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scene", default=None, help="scene name, when --data holds several")
     p.add_argument("--person", type=int, required=True, help="id of the person the robot replaces")
     p.add_argument("--out", required=True, help="the GIF to write (.gif)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     p.add_argument(
         "--lidar-range-m",
         type=float,
@@ -94,15 +97,20 @@ def run(args: argparse.Namespace) -> int:
     scene = pick_scene(load_scenes(resolve_data(args.data)), args.scene)
     policy = make_policy(args, scene)
     config = SimConfig(lidar_range_m=args.lidar_range_m, max_steps=args.max_steps)
-    record, n_frames = render_episode(
-        policy,
-        scene,
-        args.person,
-        args.out,
-        config=config,
-        fps=args.fps,
-        ray_step=args.ray_step,
-    )
+    if Path(args.out).suffix.lower() != ".gif":
+        raise DeepMotionError(
+            "the animation is written as a GIF; give a path ending in .gif", file=args.out
+        )
+    with output_file(args.out, overwrite=args.overwrite, what="--out") as out:
+        record, n_frames = render_episode(
+            policy,
+            scene,
+            args.person,
+            out,
+            config=config,
+            fps=args.fps,
+            ray_step=args.ray_step,
+        )
     print(
         f"wrote {args.out}: {n_frames} frames, {policy.name} on {scene.name} person "
         f"{args.person}: {record.end} after {record.steps} steps, {record.contacts} contacts, "

@@ -15,7 +15,7 @@ import numpy as np
 from PIL import Image
 
 from deepmotion.errors import DeepMotionError
-from deepmotion.io import write_atomic
+from deepmotion.io import output_dir, write_atomic
 
 
 @dataclass(frozen=True)
@@ -115,13 +115,23 @@ def write_synthetic_scene(
 ) -> Path:
     """Write a synthetic scene (obsmat.txt, H.txt, map.png) into ``folder``; return the folder.
 
-    The folder is created; it must not already hold a scene (nothing is overwritten).
+    The folder is created; it must be new or empty (nothing is overwritten), and is checked
+    for writing before the scene is simulated.
     """
     config = config or SyntheticSceneConfig()
     folder = Path(folder)
-    if (folder / "obsmat.txt").exists():
-        raise DeepMotionError("already holds a scene; choose an empty folder", file=folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    if folder.is_dir() and any(folder.iterdir()):
+        what = "a scene" if (folder / "obsmat.txt").exists() else "files"
+        raise DeepMotionError(
+            f"already holds {what}; choose a new or empty folder (nothing was changed)",
+            file=folder,
+        )
+    with output_dir(folder, what="--out"):
+        _write_scene(folder, seed, config)
+    return folder
+
+
+def _write_scene(folder: Path, seed: int, config: SyntheticSceneConfig) -> None:
     rng = np.random.default_rng(seed)
     occupied = _occupancy(config)
     rows_px = occupied.shape[0]
@@ -142,4 +152,3 @@ def write_synthetic_scene(
     png = io.BytesIO()
     Image.fromarray((occupied * 255).astype(np.uint8)).save(png, format="PNG")
     write_atomic(folder / "map.png", png.getvalue())
-    return folder

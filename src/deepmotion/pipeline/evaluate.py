@@ -46,6 +46,22 @@ class EvaluateRequest:
             raise DeepMotionError(f"--split must be one of {', '.join(SPLIT_SIDES)}")
 
 
+@dataclass(frozen=True)
+class EvaluatePlan:
+    """What :func:`run_evaluate` runs: the row key, the method and the split (None for
+    ``--split all`` without a checkpoint)."""
+
+    key: str
+    method: EpisodeSource
+    split: Split | None
+
+
+def plan_evaluate(request: EvaluateRequest, scenes: list[Scene]) -> EvaluatePlan:
+    """Load the checkpoint, ONNX file or baseline of ``request``: every input error is raised
+    here, before an output folder is made."""
+    return EvaluatePlan(*_what_to_run(request, scenes))
+
+
 def _what_to_run(
     request: EvaluateRequest, scenes: list[Scene]
 ) -> tuple[str, EpisodeSource, Split | None]:
@@ -78,10 +94,13 @@ def run_evaluate(
     out: Path,
     *,
     data_folders: list[Path] | None = None,
+    plan: EvaluatePlan | None = None,
 ) -> tuple[dict, Evaluation]:
     """Evaluate, write ``results.json``, ``results.md``, ``episodes.json`` and the path figure
-    into ``out`` (checked by the caller); return the results object and the evaluation."""
-    key, method, split = _what_to_run(request, scenes)
+    into ``out`` (checked by the caller); return the results object and the evaluation.
+    ``plan`` defaults to :func:`plan_evaluate`'s."""
+    plan = plan or plan_evaluate(request, scenes)
+    key, method, split = plan.key, plan.method, plan.split
     if request.split_side == "all":
         people: Split | dict[str, list[int]] = {s.name: s.usable_people for s in scenes}
         split_json = {"side": "all", "people": people}
