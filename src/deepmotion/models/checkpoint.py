@@ -11,6 +11,7 @@ tensors), so it loads with ``torch.load(..., weights_only=True)``::
 from __future__ import annotations
 
 import dataclasses
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -104,24 +105,60 @@ def save_checkpoint(
 
 
 def read_payload(path: str | Path) -> dict[str, Any]:
-    """The raw dict of a checkpoint-like file, or a DeepMotionError naming the file."""
+    """The raw dict of a checkpoint-like file, or a DeepMotionError naming the file.
+
+    Only plain values load (``torch.load(..., weights_only=True)``); a file holding other
+    Python objects is refused, never loaded unsafely.
+    """
     path = Path(path)
+    if path.is_dir():
+        raise DeepMotionError("is a folder; expected a checkpoint file (.pt)", file=path)
     if not path.is_file():
         raise DeepMotionError("no such checkpoint file", file=path)
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
+    except OSError as err:
+        raise DeepMotionError(
+            f"cannot be read ({err.strerror or type(err).__name__})", file=path
+        ) from None
     except Exception as err:  # a damaged file raises anything from the unpickler
-        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
-        raise DeepMotionError(f"not a readable checkpoint ({reason})", file=path) from None
+        raise DeepMotionError(_load_failure(err), file=path) from None
     if not isinstance(payload, dict):
         raise DeepMotionError("not a deepmotion checkpoint (expected a dict)", file=path)
     return payload
 
 
+def _load_failure(err: Exception) -> str:
+    """Our reason for a file ``torch.load(weights_only=True)`` refused, in place of PyTorch's
+    (whose advice to load the file with ``weights_only=False`` would run any code it holds)."""
+    text = str(err)
+    foreign = re.search(r"GLOBAL ([\w.]+)", text)
+    if foreign:
+        return (
+            f"not a deepmotion checkpoint: it holds a Python object ({foreign.group(1)}), and "
+            "deepmotion loads only files of plain values (tensors, numbers, strings, lists, "
+            "dicts) such as 'deepmotion train' writes"
+        )
+    first = text.splitlines()[0].strip() if text.strip() else type(err).__name__
+    detail = "" if "weights" in first.lower() else f": {first}"
+    return f"not a readable checkpoint (damaged, truncated or not a deepmotion file{detail})"
+
+
+def _first_non_finite(state_dict: dict[str, torch.Tensor]) -> str | None:
+    """The name of the first floating-point tensor holding NaN or inf, if any."""
+    for name, tensor in state_dict.items():
+        if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
+            return name
+    return None
+
+
 def model_from_payload(
     payload: dict[str, Any], path: str | Path
 ) -> tuple[StateNetwork, Checkpoint]:
-    """Rebuild the model (eval mode) and the metadata from a checkpoint dict."""
+    """Rebuild the model (eval mode) and the metadata from a checkpoint dict; weights must be
+    finite."""
+    if not isinstance(payload, dict):
+        raise DeepMotionError("not a deepmotion checkpoint (expected a dict)", file=path)
     if payload.get("format") != FORMAT:
         raise DeepMotionError(
             f"not a deepmotion checkpoint (format {payload.get('format')!r})", file=path
@@ -141,19 +178,28 @@ def model_from_payload(
             if payload.get("split") is None
             else Split.from_json(payload["split"], source=str(path))
         )
+        run_config = dict(payload.get("run_config") or {})
+        extra = dict(payload.get("extra") or {})
     except DeepMotionError as err:
         raise DeepMotionError(f"incompatible checkpoint: {err.reason}", file=path) from None
-    except (KeyError, TypeError, ValueError, RuntimeError) as err:
-        reason = str(err).splitlines()[0]
+    except (KeyError, TypeError, ValueError, RuntimeError, AttributeError) as err:
+        reason = (str(err).splitlines() or [type(err).__name__])[0]
         raise DeepMotionError(f"incompatible checkpoint ({reason})", file=path) from None
+    bad = _first_non_finite(model.state_dict())
+    if bad is not None:
+        raise DeepMotionError(
+            f"the weights are not finite: {bad} holds NaN or inf (a diverged training or a "
+            "damaged file); expected finite numbers",
+            file=path,
+        )
     model.eval()
     meta = Checkpoint(
         path=Path(path),
         method=method,
         model_config=config,
-        run_config=dict(payload.get("run_config") or {}),
+        run_config=run_config,
         split=split,
-        extra=dict(payload.get("extra") or {}),
+        extra=extra,
     )
     return model, meta
 
