@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 
 from deepmotion.errors import DeepMotionError
@@ -46,17 +47,68 @@ class TrainState:
 
     @classmethod
     def from_payload(cls, payload: dict[str, Any], path: str | Path) -> TrainState:
+        """The state saved in a ``last.pt`` dict, every field checked (a DeepMotionError
+        naming ``path`` otherwise): a damaged or foreign file never surfaces later as a
+        crash half-way through a resumed run."""
+        if not isinstance(payload, dict):
+            raise DeepMotionError("not a deepmotion training state (last.pt)", file=path)
         if payload.get("format") != STATE_FORMAT or payload.get("version") != STATE_VERSION:
             raise DeepMotionError("not a deepmotion training state (last.pt)", file=path)
         names = [f.name for f in dataclasses.fields(cls)]
         missing = [n for n in names if n not in payload]
         if missing or not isinstance(payload.get("config"), dict) or "model" not in payload:
-            raise DeepMotionError(
-                f"a damaged training state: it lacks {', '.join(missing) or 'config/model'}; "
-                "start a new run in another --out folder",
-                file=path,
+            raise _damaged(f"it lacks {', '.join(missing) or 'config/model'}", path)
+        if not isinstance(payload["model"], dict):
+            raise _damaged("its model is not a checkpoint dict", path)
+        state = cls(**{n: payload[n] for n in names})
+        state._check(path)
+        return state
+
+    def _check(self, path: str | Path) -> None:
+        """Every field has the type and range a run writes."""
+
+        def count(value: Any) -> bool:
+            return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+        problems = []
+        if not count(self.epoch):
+            problems.append(f"epoch {self.epoch!r} is not a count")
+        elif not (
+            isinstance(self.history, list)
+            and len(self.history) == self.epoch
+            and all(
+                isinstance(r, dict) and r.get("epoch") == i + 1 for i, r in enumerate(self.history)
             )
-        return cls(**{n: payload[n] for n in names})
+        ):
+            problems.append(f"its history is not one row per epoch for {self.epoch} epochs")
+        elif not (count(self.best_epoch) and self.best_epoch <= self.epoch):
+            problems.append(f"best_epoch {self.best_epoch!r} is not one of its epochs")
+        elif not (count(self.bad_epochs) and self.bad_epochs <= self.epoch):
+            problems.append(f"bad_epochs {self.bad_epochs!r} is out of range")
+        if not isinstance(self.best_val, int | float) or isinstance(self.best_val, bool):
+            problems.append("best_val is not a number")
+        if not isinstance(self.train_time_s, int | float) or isinstance(self.train_time_s, bool):
+            problems.append("train_time_s is not a number")
+        if not isinstance(self.finished, bool) or not isinstance(self.stopped, str):
+            problems.append("finished/stopped are not a flag and a text")
+        if self.optimizer is not None and not isinstance(self.optimizer, dict):
+            problems.append("its optimizer state is not a dict")
+        try:
+            np.random.default_rng().bit_generator.state = self.numpy_rng
+        except (TypeError, ValueError, KeyError, AttributeError):
+            problems.append("its numpy generator state is not a PCG64 state")
+        try:
+            torch.Generator().set_state(self.torch_rng)
+        except (TypeError, ValueError, RuntimeError):
+            problems.append("its torch generator state is not one")
+        if problems:
+            raise _damaged("; ".join(problems), path)
+
+
+def _damaged(what: str, path: str | Path) -> DeepMotionError:
+    return DeepMotionError(
+        f"a damaged training state: {what}; start a new run in another --out folder", file=path
+    )
 
 
 def save_state(

@@ -167,7 +167,14 @@ def _new_run(config: TrainConfig, model_config: ModelConfig) -> tuple[StateNetwo
 
 
 def _check_resumable(saved: dict[str, Any], config: TrainConfig, path: Path) -> None:
-    old = TrainConfig.from_json(saved)
+    try:
+        old = TrainConfig.from_json(saved)
+    except DeepMotionError as err:
+        raise DeepMotionError(f"a damaged training state: {err.reason}", file=path) from None
+    except (TypeError, ValueError) as err:
+        raise DeepMotionError(
+            f"a damaged training state: its configuration does not load ({err})", file=path
+        ) from None
     diff = [
         f.name
         for f in dataclasses.fields(TrainConfig)
@@ -200,9 +207,52 @@ def _load_run(
         raise DeepMotionError(
             f"last.pt holds a {meta.method} model, not {config.method}", file=last_path
         )
+    _check_optimizer_state(model, config, state, last_path)
     if state.finished and state.bad_epochs < config.patience and state.epoch < config.epochs:
         state.finished = False  # resumed with more epochs than the run had
     return model, meta.model_config, state, saved_split
+
+
+def _check_optimizer_state(
+    model: StateNetwork, config: TrainConfig, state: TrainState, path: Path
+) -> None:
+    """Load the saved optimiser state into a throwaway optimiser of ``model``, so that a state
+    of another network is an error here, not a crash after the data is prepared."""
+    if state.optimizer is None:
+        if state.epoch > 0:
+            raise DeepMotionError(
+                f"a damaged training state: no optimiser state after {state.epoch} epoch(s); "
+                "start a new run in another --out folder",
+                file=path,
+            )
+        return
+    trial = _optimizer(model, config)
+    try:
+        trial.load_state_dict(state.optimizer)
+    except (KeyError, TypeError, ValueError, RuntimeError, IndexError, AttributeError) as err:
+        reason = (str(err).splitlines() or [type(err).__name__])[0]
+        raise DeepMotionError(
+            f"a damaged training state: its optimiser state does not fit the model ({reason}); "
+            "start a new run in another --out folder",
+            file=path,
+        ) from None
+    for group in trial.param_groups:
+        for param in group["params"]:
+            for key, value in trial.state.get(param, {}).items():
+                if torch.is_tensor(value) and value.dim() > 0 and value.shape != param.shape:
+                    raise DeepMotionError(
+                        f"a damaged training state: its optimiser's {key} has shape "
+                        f"{tuple(value.shape)} for a parameter of shape {tuple(param.shape)}; "
+                        "start a new run in another --out folder",
+                        file=path,
+                    )
+
+
+def _optimizer(model: StateNetwork, config: TrainConfig) -> torch.optim.Optimizer:
+    """The paper's optimiser: Adadelta over every parameter of ``model``."""
+    return torch.optim.Adadelta(
+        model.parameters(), lr=config.lr, rho=config.rho, weight_decay=config.weight_decay
+    )
 
 
 def _epoch_line(config: TrainConfig, row: dict[str, Any], best: bool) -> str:
@@ -332,9 +382,7 @@ def _train(
         model.set_speed_bias(float(np.mean(data.train.speed_mps)))
 
     # Optimiser and random generators, restored where the run stopped.
-    optimizer = torch.optim.Adadelta(
-        model.parameters(), lr=config.lr, rho=config.rho, weight_decay=config.weight_decay
-    )
+    optimizer = _optimizer(model, config)
     if state.optimizer is not None:
         optimizer.load_state_dict(state.optimizer)
     rng = np.random.default_rng()
