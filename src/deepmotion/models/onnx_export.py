@@ -143,9 +143,30 @@ def read_metadata(onnx_path: str | Path) -> dict[str, object]:
     props = {p.key: p.value for p in proto.metadata_props}
     if props.get("producer") != "deepmotion":
         raise DeepMotionError("not an ONNX model exported by deepmotion", file=onnx_path)
-    return {
-        "method": props["method"],
-        "recurrent": json.loads(props["recurrent"]),
-        "hidden_shape": json.loads(props["hidden_shape"]),
-        "heading_convention": props.get("heading_convention", ""),
-    }
+    try:
+        meta = {
+            "method": props["method"],
+            "recurrent": json.loads(props["recurrent"]),
+            "hidden_shape": json.loads(props["hidden_shape"]),
+            "heading_convention": props.get("heading_convention", ""),
+        }
+    except (KeyError, ValueError) as err:
+        raise DeepMotionError(
+            f"damaged deepmotion metadata ({type(err).__name__}: {err}); expected method, "
+            "recurrent and hidden_shape as 'deepmotion export' writes them",
+            file=onnx_path,
+        ) from None
+    shape = meta["hidden_shape"]
+    shape_ok = isinstance(shape, list) and all(
+        isinstance(d, int) and not isinstance(d, bool) and d > 0 for d in shape
+    )
+    if not isinstance(meta["recurrent"], bool) or (
+        not shape_ok if meta["recurrent"] else shape is not None
+    ):
+        raise DeepMotionError(
+            f"damaged deepmotion metadata (recurrent {props['recurrent']}, hidden_shape "
+            f"{props['hidden_shape']}); expected true with a list of positive sizes, or false "
+            "with null",
+            file=onnx_path,
+        )
+    return meta
