@@ -6,13 +6,14 @@ The pipeline follows the folders: ``data`` (EWAP scenes) -> ``simulator`` (repla
 """
 
 from deepmotion.data.scene import Scene, Track, load_scene, load_scenes
-from deepmotion.errors import DeepMotionError
+from deepmotion.errors import DeepMotionError, DeepMotionWarning
 from deepmotion.simulator.lidar import simulate_scan
 
 __version__ = "0.1.0"
 
 __all__ = [
     "DeepMotionError",
+    "DeepMotionWarning",
     "Scene",
     "Track",
     "__version__",

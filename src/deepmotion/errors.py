@@ -22,3 +22,21 @@ class DeepMotionError(Exception):
             where = self.file if line is None else f"{self.file}, line {line}"
             where += ": "
         super().__init__(where + message)
+
+
+class DeepMotionWarning(UserWarning):
+    """Input that loads but is probably not what the user meant (e.g. a map that is all
+    obstacle, or a scene where nobody moves). ``file`` and ``line`` as for
+    :class:`DeepMotionError`; the command-line interface prints it as one line
+    ``deepmotion: warning: ...``.
+    """
+
+    def __init__(self, message: str, *, file: str | Path | None = None, line: int | None = None):
+        self.file = None if file is None else str(file)
+        self.line = line
+        self.reason = message
+        where = ""
+        if self.file is not None:
+            where = self.file if line is None else f"{self.file}, line {line}"
+            where += ": "
+        super().__init__(where + message)

@@ -1,11 +1,12 @@
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from deepmotion import load_scene, simulate_scan
+from deepmotion import DeepMotionWarning, load_scene, simulate_scan
 from deepmotion.simulator.lidar import scene_walls
 from deepmotion.simulator.raycast import cast_beams, cast_rays
 from tests.helpers import metric_homography, rotation_about_origin, write_scene
@@ -23,7 +24,9 @@ def _room(tmp_path: Path, people: list[tuple[int, int, float, float]] | None = N
 
 def _empty(tmp_path: Path, rows: list[tuple[int, int, float, float]], name: str = "empty"):
     occ = np.zeros((400, 400), bool)
-    return load_scene(write_scene(tmp_path / name, occ, metric_homography(PIXEL_M, 400), rows))
+    with warnings.catch_warnings():  # people standing as LiDAR targets: nobody moves, as meant
+        warnings.simplefilter("ignore", DeepMotionWarning)
+        return load_scene(write_scene(tmp_path / name, occ, metric_homography(PIXEL_M, 400), rows))
 
 
 def test_square_room_matches_closed_form_within_one_pixel(tmp_path: Path) -> None:

@@ -9,9 +9,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
+from pathlib import Path
+from typing import TextIO
 
 from deepmotion import __version__
-from deepmotion.errors import DeepMotionError
+from deepmotion.errors import DeepMotionError, DeepMotionWarning
 
 # Modules of deepmotion.cli that register subcommands, in the order --help lists them.
 COMMAND_MODULES = (
@@ -38,6 +41,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def show_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: TextIO | None = None,
+    line: str | None = None,
+) -> None:
+    """Print a warning as one line on stderr: ``deepmotion: warning: ...`` (ours as they are;
+    any other with its type and origin), instead of Python's two-line format."""
+    text = " ".join(str(message).split())
+    if not issubclass(category, DeepMotionWarning):
+        text = f"{category.__name__}: {text} ({Path(filename).name}:{lineno})"
+    print(f"deepmotion: warning: {text}", file=file or sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -45,7 +64,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = show_warning
+            return int(args.func(args) or 0)
     except DeepMotionError as err:
         print(f"deepmotion: error: {err}", file=sys.stderr)
         return 1

@@ -4,7 +4,8 @@ A scene is a folder holding
 
 * ``obsmat.txt``: rows ``frame id pos_x pos_z pos_y v_x v_z v_y`` (metres; z unused),
 * ``H.txt``: the 3x3 homography; ``H @ [row, col, 1]`` gives world ``(x, y, w)``, divide by ``w``,
-* ``map.png``: the static obstacle map, non-zero pixels are obstacles,
+* ``map.png``: the static obstacle map: a pixel is an obstacle where any channel, alpha
+  included, is non-zero (:func:`occupancy`),
 * optionally ``destinations.txt`` (rows ``x y``) and ``groups.txt`` (rows of person ids).
 
 Any folder in that layout loads; nothing here knows the two ETH sequences by name.
@@ -22,7 +23,7 @@ import numpy as np
 from PIL import Image, UnidentifiedImageError
 
 from deepmotion.data.obstacles import ObstacleMap
-from deepmotion.errors import DeepMotionError
+from deepmotion.errors import DeepMotionError, DeepMotionWarning
 
 OBSMAT_COLUMNS = "frame id pos_x pos_z pos_y v_x v_z v_y"
 DEFAULT_DT_S = 0.4
@@ -30,6 +31,8 @@ DEFAULT_DT_S = 0.4
 # the ETH annotations were clicked on pixel centres, and one of seq_hotel's lies just past the
 # last column.
 MAP_COVER_TOLERANCE_PX = 1.5
+# A person whose positions all lie within this distance (metres) of each other never moves.
+STILL_M = 1e-3
 # The largest obstacle map read, in pixels (the ETH maps have about 0.4 million).
 MAX_MAP_PIXELS = 25_000_000
 # The number syntax of every text file of a scene: plain decimal or scientific notation
@@ -378,7 +381,7 @@ def read_map(path: Path) -> np.ndarray:
                     f"the map is {width} x {height} = {width * height:,} pixels; {too_big}",
                     file=path,
                 )
-            pixels = np.asarray(image.convert("L"))
+            occupied = occupancy(image)
     except Image.DecompressionBombError:
         raise DeepMotionError(
             f"the map has more pixels than PIL will open; {too_big}", file=path
@@ -397,9 +400,25 @@ def read_map(path: Path) -> np.ndarray:
         raise DeepMotionError(
             f"expected a PNG image of the obstacle map ({err})", file=path
         ) from None
-    if pixels.ndim != 2 or pixels.size == 0:
+    if occupied.ndim != 2 or occupied.size == 0:
         raise DeepMotionError("expected a non-empty 2-D obstacle image", file=path)
-    return pixels > 0
+    return occupied
+
+
+def occupancy(image: Image.Image) -> np.ndarray:
+    """True where a pixel is an obstacle: where ANY channel is non-zero, alpha included (a
+    map drawn only in the alpha channel keeps its obstacles). Free space is 0 in every
+    channel: black, and for an image with transparency, transparent black. A palette image
+    is read through its palette (with its transparency, if it has one)."""
+    if image.mode in ("P", "PA"):
+        has_alpha = image.mode == "PA" or "transparency" in image.info
+        image = image.convert("RGBA" if has_alpha else "RGB")
+    elif image.mode not in ("1", "L", "LA", "La", "I", "I;16", "F", "RGB", "RGBA", "RGBa"):
+        image = image.convert("RGBA" if "A" in image.getbands() else "RGB")
+    pixels = np.asarray(image)
+    if pixels.ndim == 3:
+        return (pixels != 0).any(axis=2)
+    return pixels != 0
 
 
 def read_destinations(path: Path) -> np.ndarray:
@@ -442,13 +461,38 @@ def _infer_frame_step(tracks: dict[int, Track], path: Path) -> int:
     return int(values[np.argmax(counts)])
 
 
+def _check_map_in_front(obstacle_map: ObstacleMap, path: Path) -> None:
+    """Every pixel of the map must map to a finite world point: the homography's ``w`` (affine
+    in row and col, so extreme at the image's corners) keeps one sign, away from 0."""
+    rows, cols = obstacle_map.shape_px
+    corners = np.array(
+        [
+            [-0.5, -0.5, 1.0],
+            [-0.5, cols - 0.5, 1.0],
+            [rows - 0.5, -0.5, 1.0],
+            [rows - 0.5, cols - 0.5, 1.0],
+        ]
+    )
+    w = corners @ obstacle_map.homography[2]
+    scale = np.abs(corners @ obstacle_map.homography[:2].T).max() + np.abs(w).max()
+    if not (np.all(w > 1e-9 * scale) or np.all(w < -1e-9 * scale)):
+        raise DeepMotionError(
+            f"the homography sends part of the {rows}x{cols} map to infinity (w = H[2] . "
+            "[row, col, 1] changes sign or reaches 0 across the image); expected a homography "
+            "that maps every map pixel to a finite world point",
+            file=path,
+        )
+
+
 def _check_map_covers(tracks: dict[int, Track], obstacle_map: ObstacleMap, obsmat: Path) -> None:
     rows, cols = obstacle_map.shape_px
     tol = MAP_COVER_TOLERANCE_PX
     for track in tracks.values():
-        rc = obstacle_map.world_to_pixel(track.xy_m)
+        with np.errstate(divide="ignore", invalid="ignore"):  # a point on H's horizon: inf
+            rc = obstacle_map.world_to_pixel(track.xy_m)
         bad = (
-            (rc[:, 0] < -tol)
+            ~np.isfinite(rc).all(axis=1)
+            | (rc[:, 0] < -tol)
             | (rc[:, 0] > rows - 1 + tol)
             | (rc[:, 1] < -tol)
             | (rc[:, 1] > cols - 1 + tol)
@@ -464,11 +508,37 @@ def _check_map_covers(tracks: dict[int, Track], obstacle_map: ObstacleMap, obsma
             )
 
 
+def _warn_if_degenerate(tracks: dict[int, Track], occupied: np.ndarray, folder: Path) -> None:
+    """A :class:`DeepMotionWarning` for a scene that loads but cannot mean much: a map that
+    is obstacle everywhere, or tracks of which none ever moves."""
+    if occupied.all():
+        warnings.warn(
+            DeepMotionWarning(
+                "every pixel of the map is an obstacle (a pixel is free only where every "
+                "channel, alpha included, is 0); the LiDAR sees walls everywhere",
+                file=folder / "map.png",
+            ),
+            stacklevel=3,
+        )
+    if all(np.ptp(t.xy_m, axis=0).max() <= STILL_M for t in tracks.values()):
+        warnings.warn(
+            DeepMotionWarning(
+                f"no person ever moves (every track stays within {STILL_M * 1e3:g} mm of its "
+                "first position); every episode starts at its goal and there is nothing to "
+                "imitate",
+                file=folder / "obsmat.txt",
+            ),
+            stacklevel=3,
+        )
+
+
 def load_scene(folder: str | Path, *, dt_s: float = DEFAULT_DT_S, name: str | None = None) -> Scene:
     """Load a folder in the EWAP layout into a :class:`Scene`.
 
     ``dt_s`` is the time between consecutive annotated frames (0.4 s for ETH BIWI). Raises
-    :class:`~deepmotion.errors.DeepMotionError` naming the file (and line) on invalid input.
+    :class:`~deepmotion.errors.DeepMotionError` naming the file (and line) on invalid input,
+    and warns (:class:`~deepmotion.errors.DeepMotionWarning`) for a map that is all obstacle
+    or a scene where no person ever moves.
     """
     folder = Path(folder)
     if not folder.is_dir():
@@ -482,7 +552,9 @@ def load_scene(folder: str | Path, *, dt_s: float = DEFAULT_DT_S, name: str | No
     obstacle_map = ObstacleMap(
         occupied=occupied, homography=homography, source=str(folder / "map.png")
     )
+    _check_map_in_front(obstacle_map, folder / "H.txt")
     _check_map_covers(tracks, obstacle_map, folder / "obsmat.txt")
+    _warn_if_degenerate(tracks, occupied, folder)
     return Scene(
         name=name or folder.resolve().name,
         folder=folder,
