@@ -148,3 +148,19 @@ def test_render_rgb_array(corridor):
     second = env.render()
     assert first.ndim == 3 and first.shape[2] == 3 and first.dtype == np.uint8
     assert first.shape == second.shape and (first != second).any()
+
+
+@pytest.mark.parametrize("bad", [1.7, "1", True, float("nan")])
+def test_reset_requires_an_integral_person_id(corridor, bad):
+    env = CrowdReplayEnv(corridor)
+    with pytest.raises(DeepMotionError, match="integral person id") as err:
+        env.reset(options={"person_id": bad})
+    assert repr(bad) in str(err.value)
+    with pytest.raises(DeepMotionError, match="integral person id"):
+        CrowdReplayEnv(corridor, people=[bad])
+
+
+@pytest.mark.parametrize("good", [1, np.int64(1), np.int32(1), 1.0, np.float32(1.0)])
+def test_reset_accepts_ints_numpy_ints_and_whole_floats(corridor, good):
+    _, info = CrowdReplayEnv(corridor).reset(options={"person_id": good})
+    assert info["person_id"] == 1 and type(info["person_id"]) is int

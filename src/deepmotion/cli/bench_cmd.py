@@ -8,6 +8,7 @@ import json
 from deepmotion.benchmarks.lidar import bench_lidar
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import load_scenes
+from deepmotion.errors import DeepMotionError
 from deepmotion.io import write_json
 from deepmotion.models.registry import METHODS
 
@@ -35,7 +36,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     nets.set_defaults(func=run_networks)
 
 
+def _at_least_one(args: argparse.Namespace, *names: str) -> None:
+    for name in names:
+        value = getattr(args, name)
+        if value < 1:
+            raise DeepMotionError(f"--{name} must be >= 1, got {value}")
+
+
 def run_networks(args: argparse.Namespace) -> int:
+    _at_least_one(args, "repeats", "threads", "steps")
     from deepmotion.benchmarks.networks import bench_networks
 
     results = bench_networks(
@@ -56,6 +65,7 @@ def run_networks(args: argparse.Namespace) -> int:
 
 
 def run_lidar(args: argparse.Namespace) -> int:
+    _at_least_one(args, "batch", "repeats")
     results = []
     for scene in load_scenes(resolve_data(args.data)):
         r = bench_lidar(scene, batch=args.batch, range_m=args.range_m, repeats=args.repeats)

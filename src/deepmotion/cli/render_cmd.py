@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from deepmotion.data.paths import resolve_data
@@ -97,6 +98,8 @@ def run(args: argparse.Namespace) -> int:
     scene = pick_scene(load_scenes(resolve_data(args.data)), args.scene)
     policy = make_policy(args, scene)
     config = SimConfig(lidar_range_m=args.lidar_range_m, max_steps=args.max_steps)
+    if args.fps is not None and not (math.isfinite(args.fps) and args.fps > 0):
+        raise DeepMotionError(f"--fps must be a finite number > 0, got {args.fps}")
     if Path(args.out).suffix.lower() != ".gif":
         raise DeepMotionError(
             "the animation is written as a GIF; give a path ending in .gif", file=args.out

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
@@ -85,7 +86,8 @@ class CrowdReplayEnv(gym.Env):
     ## Starting State
 
     The chosen person's first annotated position, at their first frame, at rest. The person is
-    ``options["person_id"]`` if given, else drawn uniformly from the usable people (at least two
+    ``options["person_id"]`` if given (an integral id: an int, a numpy integer or a whole float
+    such as 3.0; 3.7 or "3" is an error), else drawn uniformly from the usable people (at least two
     annotated positions and a goal farther than ``goal_tolerance_m`` from the start; restricted
     to ``people`` if given) with ``self.np_random``.
 
@@ -183,7 +185,7 @@ class CrowdReplayEnv(gym.Env):
 
     # ------------------------------------------------------------------ people
     def _usable(self, people: list[int] | None) -> list[int]:
-        pool = self.scene.people if people is None else [int(p) for p in people]
+        pool = self.scene.people if people is None else [person_id_of(p, "people") for p in people]
         usable = [p for p in pool if self._can_start(p)]
         if not usable:
             raise DeepMotionError(
@@ -214,7 +216,7 @@ class CrowdReplayEnv(gym.Env):
         super().reset(seed=seed)
         options = options or {}
         if options.get("person_id") is not None:
-            person_id = int(options["person_id"])
+            person_id = person_id_of(options["person_id"], "options['person_id']")
             if not self._can_start(person_id):
                 raise DeepMotionError(
                     f"scene {self.scene.name!r}: person {person_id} cannot start an episode "
@@ -328,6 +330,19 @@ class CrowdReplayEnv(gym.Env):
             "wall_contacts": int(batch.wall_contacts[0]),
             "human_xy_m": self.scene.track(int(batch.person_ids[0])).xy_m.copy(),
         }
+
+
+def person_id_of(value: Any, what: str) -> int:
+    """``value`` as a person id: an int, a numpy integer or a whole float (3.0); anything else
+    (3.7, "3", True, NaN) is a DeepMotionError naming ``what``."""
+    integral = isinstance(value, int | np.integer) and not isinstance(value, bool | np.bool_)
+    whole = isinstance(value, float | np.floating) and math.isfinite(value) and value == int(value)
+    if not (integral or whole):
+        raise DeepMotionError(
+            f"{what} must be an integral person id (an int, a numpy integer or a whole float "
+            f"such as 3.0), got {value!r}"
+        )
+    return int(value)
 
 
 def to_state(observation: dict[str, np.ndarray]) -> np.ndarray:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from deepmotion.errors import DeepMotionError
@@ -25,10 +26,17 @@ class SimConfig:
     wall_margin_m: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.max_steps <= 0 or self.goal_tolerance_m < 0 or self.max_speed_mps <= 0:
+        lengths = (self.robot_radius_m, self.goal_tolerance_m, self.wall_margin_m)
+        if (
+            self.max_steps <= 0
+            or not all(math.isfinite(v) and v >= 0 for v in lengths)
+            or not (math.isfinite(self.max_speed_mps) and self.max_speed_mps > 0)
+        ):
             raise DeepMotionError(
-                f"SimConfig needs max_steps > 0, goal_tolerance_m >= 0, max_speed_mps > 0: {self}"
+                "SimConfig needs max_steps > 0, finite radii, goal_tolerance_m and "
+                f"wall_margin_m >= 0 and a finite max_speed_mps > 0: {self}"
             )
+        self.lidar  # noqa: B018 - checks the LiDAR settings now, not at the first scan
 
     @property
     def lidar(self) -> LidarConfig:

@@ -11,6 +11,9 @@ from deepmotion.data.scene import Scene
 from deepmotion.errors import DeepMotionError
 from deepmotion.simulator.raycast import cast_beams
 
+# The longest LiDAR range accepted, metres (scans are float32; a longer range means nothing).
+MAX_RANGE_M = 1e4
+
 
 @dataclass(frozen=True)
 class LidarConfig:
@@ -25,9 +28,15 @@ class LidarConfig:
     person_radius_m: float = 0.2
 
     def __post_init__(self) -> None:
-        if self.n_beams <= 0 or self.range_m <= 0 or self.person_radius_m < 0:
+        # ``not (a <= x <= b)`` is also True for NaN.
+        if (
+            self.n_beams <= 0
+            or not 0 < self.range_m <= MAX_RANGE_M
+            or not 0 <= self.person_radius_m <= MAX_RANGE_M
+        ):
             raise DeepMotionError(
-                f"LidarConfig needs n_beams > 0, range_m > 0 and person_radius_m >= 0, got {self}"
+                f"LidarConfig needs n_beams > 0, 0 < range_m <= {MAX_RANGE_M:g} m and "
+                f"0 <= person_radius_m <= {MAX_RANGE_M:g} m, got {self}"
             )
 
 

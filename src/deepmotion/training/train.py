@@ -21,6 +21,7 @@ for the weight initialisation, the validation slice, the epoch order and rotatio
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -94,8 +95,10 @@ class TrainConfig:
             )
         if self.epochs < 1 or self.patience < 1 or self.batch_steps < 1 or self.batch_tracks < 1:
             raise DeepMotionError(f"epochs, patience and batch sizes must be >= 1: {self}")
-        if self.sigma_bins <= 0:
-            raise DeepMotionError(f"sigma_bins must be > 0, got {self.sigma_bins}")
+        if not (math.isfinite(self.sigma_bins) and self.sigma_bins > 0):
+            raise DeepMotionError(f"sigma_bins must be finite and > 0, got {self.sigma_bins}")
+        if not all(math.isfinite(v) for v in (self.lr, self.rho, self.weight_decay)):
+            raise DeepMotionError(f"lr, rho and weight_decay must be finite: {self}")
         if not 0.0 <= self.validation_fraction < 1.0:
             raise DeepMotionError(
                 f"validation_fraction must be in [0, 1), got {self.validation_fraction}"

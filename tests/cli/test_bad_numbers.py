@@ -1,0 +1,62 @@
+"""Numeric options that make no sense (NaN, inf, overflowing, zero counts) are one error, not a
+numpy warning, a traceback or a silent NaN."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import pytest
+
+from deepmotion.cli.main import main
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["evaluate", "--method", "sfm", "--lidar-range", "1e300"],
+        ["evaluate", "--method", "sfm", "--lidar-range", "nan"],
+        ["train", "--method", "emp", "--epochs", "1", "--sigma", "nan"],
+        ["train", "--method", "emp", "--epochs", "1", "--sigma", "inf"],
+        ["render", "--method", "sfm", "--person", "1", "--fps", "nan"],
+        ["bench", "lidar", "--repeats", "0"],
+        ["bench", "lidar", "--batch", "0"],
+        ["bench", "networks", "--repeats", "0", "--methods", "emp"],
+    ],
+    ids=lambda a: "-".join(a[:1] + a[-2:]),
+)
+def test_a_nonsensical_number_is_one_error(
+    synthetic_dir: Path, tmp_path: Path, argv: list[str]
+) -> None:
+    if argv[0] in ("evaluate", "train", "render", "bench") and argv[:2] != ["bench", "networks"]:
+        argv = [*argv, "--data", str(synthetic_dir)]
+    if argv[0] in ("evaluate", "train"):
+        argv = [*argv, "--out", str(tmp_path / "out")]
+    if argv[0] == "render":
+        argv = [*argv, "--out", str(tmp_path / "x.gif")]
+    proc = subprocess.run(
+        [sys.executable, "-W", "default", "-m", "deepmotion.cli.main", *argv],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("deepmotion: error: "), proc.stderr[-2000:]
+    assert not (tmp_path / "out").exists() and not (tmp_path / "x.gif").exists()
+
+
+def test_the_cli_prints_foreign_warnings_as_one_line(
+    capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def noisy(args) -> int:
+        warnings.warn("something\nspread over lines", RuntimeWarning, stacklevel=1)
+        return 0
+
+    monkeypatch.setattr("deepmotion.cli.data_cmd.run_check", noisy)  # registered at main()
+    assert main(["data", "check"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith("deepmotion: warning: RuntimeWarning: something spread over lines")
