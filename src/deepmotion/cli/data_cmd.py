@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 
 from deepmotion.data.check import format_table, summarize
-from deepmotion.data.download import DEFAULT_URL, download_ewap
+from deepmotion.data.download import DEFAULT_MAX_DOWNLOAD_BYTES, DEFAULT_URL, MIB, download_ewap
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import load_scenes
 from deepmotion.data.synthetic import write_synthetic_scene
+from deepmotion.errors import DeepMotionError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -43,6 +45,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="keep files whose SHA-256 differs from the pinned sums (listed as a warning)",
     )
+    dl.add_argument(
+        "--max-download-mb",
+        type=float,
+        default=DEFAULT_MAX_DOWNLOAD_BYTES / MIB,
+        help="refuse a download larger than this many MiB (default "
+        f"{DEFAULT_MAX_DOWNLOAD_BYTES // MIB}); each extracted file may have at most 16 MiB",
+    )
     dl.add_argument("--quiet", action="store_true", help="no progress bar")
     dl.set_defaults(func=run_download)
 
@@ -64,11 +73,14 @@ def run_synthetic(args: argparse.Namespace) -> int:
 
 
 def run_download(args: argparse.Namespace) -> int:
+    if not (math.isfinite(args.max_download_mb) and args.max_download_mb > 0):
+        raise DeepMotionError(f"--max-download-mb must be > 0, got {args.max_download_mb}")
     result = download_ewap(
         args.dest,
         url=args.url,
         allow_checksum_mismatch=args.allow_checksum_mismatch,
         progress=not args.quiet,
+        max_download_bytes=max(int(args.max_download_mb * MIB), 1),
     )
     if result.already_present:
         print(f"{result.dest} already holds a verified copy ({len(result.files)} files)")

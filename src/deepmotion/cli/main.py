@@ -8,8 +8,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TextIO
 
@@ -41,6 +44,31 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that every ``finally`` block runs (temporary
+    files and work folders are removed) before the command exits. A BaseException, like
+    KeyboardInterrupt, so that no ``except Exception`` handler swallows it."""
+
+
+@contextmanager
+def terminate_as_exception() -> Iterator[None]:
+    """For the block, SIGTERM raises :class:`Terminated` (the previous handler is restored
+    after it). Outside the main thread, where handlers cannot be set, nothing changes."""
+
+    def handler(signum: int, frame: object) -> None:
+        raise Terminated
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def show_warning(
     message: Warning | str,
     category: type[Warning],
@@ -64,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), terminate_as_exception():
             warnings.showwarning = show_warning
             return int(args.func(args) or 0)
     except DeepMotionError as err:
@@ -73,6 +101,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("deepmotion: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print("deepmotion: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
 
 
 if __name__ == "__main__":
