@@ -190,3 +190,40 @@ def test_a_failed_evaluate_leaves_no_folder_behind(
     assert main([*argv, "--method", "human_replay"]) == 1
     _one_line_error(capsys, "half-way")
     assert not (tmp_path / "a").exists()
+
+
+def test_a_full_disk_during_a_write_is_one_error_and_leaves_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import errno
+
+    def full(fd: int) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device", "obsmat.txt")
+
+    monkeypatch.setattr("deepmotion.io.os.fsync", full)
+    out = tmp_path / "scene"
+    assert main(["data", "synthetic", "--out", str(out)]) == 1
+    _one_line_error(capsys, "No space left on device")
+    assert not out.exists()  # no half-written file, and not the folder the command made
+
+
+def test_bench_out_that_cannot_be_written_is_one_error_before_the_benchmark(
+    synthetic_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture, monkeypatch
+) -> None:
+    (tmp_path / "a_file").write_text("mine\n")
+    ran = []
+    monkeypatch.setattr("deepmotion.cli.bench_cmd.bench_lidar", lambda *a, **k: ran.append(1))
+    out = tmp_path / "a_file" / "bench.json"
+    assert main(["bench", "lidar", "--data", str(synthetic_dir), "--out", str(out)]) == 1
+    _one_line_error(capsys, str(out.parent))
+    assert not ran
+
+
+def test_a_split_file_that_is_not_text_is_one_error(
+    synthetic_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    split = tmp_path / "split.json"
+    split.write_bytes(b"\xff\xfe\x00garbage")
+    argv = ["train", "--method", "emp", "--data", str(synthetic_dir), "--split", str(split)]
+    assert main([*argv, "--out", str(tmp_path / "run")]) == 1
+    _one_line_error(capsys, str(split))

@@ -9,7 +9,7 @@ from deepmotion.benchmarks.lidar import bench_lidar
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import load_scenes
 from deepmotion.errors import DeepMotionError
-from deepmotion.io import write_json
+from deepmotion.io import output_file, write_json
 from deepmotion.models.registry import METHODS
 
 
@@ -43,8 +43,16 @@ def _at_least_one(args: argparse.Namespace, *names: str) -> None:
             raise DeepMotionError(f"--{name} must be >= 1, got {value}")
 
 
+def _check_out(path: str) -> None:
+    """The --out JSON file's location, checked before the benchmark (the file is replaced)."""
+    with output_file(path, overwrite=True, what="--out"):
+        pass
+
+
 def run_networks(args: argparse.Namespace) -> int:
     _at_least_one(args, "repeats", "threads", "steps")
+    if args.out:
+        _check_out(args.out)
     from deepmotion.benchmarks.networks import bench_networks
 
     results = bench_networks(
@@ -66,6 +74,8 @@ def run_networks(args: argparse.Namespace) -> int:
 
 def run_lidar(args: argparse.Namespace) -> int:
     _at_least_one(args, "batch", "repeats")
+    if args.out:
+        _check_out(args.out)
     results = []
     for scene in load_scenes(resolve_data(args.data)):
         r = bench_lidar(scene, batch=args.batch, range_m=args.range_m, repeats=args.repeats)

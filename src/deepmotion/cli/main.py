@@ -98,6 +98,10 @@ def main(argv: list[str] | None = None) -> int:
     except DeepMotionError as err:
         print(f"deepmotion: error: {err}", file=sys.stderr)
         return 1
+    except OSError as err:  # the file system failed under us (disk full, I/O error, ...)
+        where = f"{err.filename}: " if err.filename else ""
+        print(f"deepmotion: error: {where}{err.strerror or err}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("deepmotion: interrupted", file=sys.stderr)
         return 130

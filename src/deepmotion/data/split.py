@@ -56,7 +56,7 @@ class Split:
     def load(cls, path: str | Path) -> Split:
         try:
             obj = json.loads(Path(path).read_text())
-        except (OSError, json.JSONDecodeError) as err:
+        except (OSError, ValueError) as err:  # JSON and UTF-8 errors are ValueErrors
             raise DeepMotionError(f"cannot read the split ({err})", file=path) from None
         return cls.from_json(obj, source=str(path))
 

@@ -105,7 +105,7 @@ def _row_rank(key: str) -> tuple[int, str]:
 def load_results(path: str | Path) -> dict:
     try:
         obj = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as err:
+    except (OSError, ValueError) as err:  # JSON and UTF-8 errors are ValueErrors
         raise DeepMotionError(f"cannot read results ({err})", file=path) from None
     return validate_results(obj, source=str(path))
 
