@@ -3,8 +3,6 @@ numpy warning, a traceback or a silent NaN."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import warnings
 from pathlib import Path
 
@@ -28,23 +26,19 @@ from deepmotion.cli.main import main
     ids=lambda a: "-".join(a[:1] + a[-2:]),
 )
 def test_a_nonsensical_number_is_one_error(
-    synthetic_dir: Path, tmp_path: Path, argv: list[str]
+    synthetic_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture, argv: list[str]
 ) -> None:
-    if argv[0] in ("evaluate", "train", "render", "bench") and argv[:2] != ["bench", "networks"]:
+    if argv[:2] != ["bench", "networks"]:
         argv = [*argv, "--data", str(synthetic_dir)]
     if argv[0] in ("evaluate", "train"):
         argv = [*argv, "--out", str(tmp_path / "out")]
     if argv[0] == "render":
         argv = [*argv, "--out", str(tmp_path / "x.gif")]
-    proc = subprocess.run(
-        [sys.executable, "-W", "default", "-m", "deepmotion.cli.main", *argv],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert proc.returncode == 1, proc.stderr[-2000:]
-    lines = proc.stderr.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("deepmotion: error: "), proc.stderr[-2000:]
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")  # any numpy warning would be printed as a line too
+        assert main(argv) == 1
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("deepmotion: error: "), lines
     assert not (tmp_path / "out").exists() and not (tmp_path / "x.gif").exists()
 
 
