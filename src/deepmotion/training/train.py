@@ -34,8 +34,8 @@ import torch
 from deepmotion.data.scene import Scene
 from deepmotion.data.split import Split, split_people
 from deepmotion.errors import DeepMotionError
-from deepmotion.io import PROBE_PREFIX, output_dir, write_json
-from deepmotion.locking import LOCK_NAME, folder_lock
+from deepmotion.io import output_dir, write_json
+from deepmotion.locking import folder_lock
 from deepmotion.models.base import StateNetwork, count_parameters
 from deepmotion.models.checkpoint import (
     checkpoint_payload,
@@ -52,13 +52,8 @@ from deepmotion.training.curve import plot_training_curve
 from deepmotion.training.data import RunSamples, prepare_samples, streams, torch_seed
 from deepmotion.training.loss import imitation_loss
 from deepmotion.training.metrics import evaluate_samples
+from deepmotion.training.run_folder import check_new_run_folder
 from deepmotion.training.state import TrainState, save_state
-
-# The files a run writes into its folder (besides the lock file and temporary files).
-RUN_FILES = ("split.json", "last.pt", "best.pt", "metrics.json", "training_curve.png")
-# What a run killed before the end of its first epoch leaves (no last.pt yet): split.json is
-# written at the start, best.pt before last.pt; metrics.json and the curve only after last.pt.
-FIRST_EPOCH_FILES = ("split.json", "best.pt")
 
 # Fields that may differ between an interrupted run and its resumption.
 RESUMABLE_CHANGES = ("threads", "epochs")
@@ -285,7 +280,7 @@ def train_run(
     the method's default. With ``resume``, an interrupted run in ``out_dir`` continues from
     ``last.pt`` (same configuration required); without it, an existing run there is an error
     (nothing is overwritten), and so is a folder holding files that are not a run's own
-    (:data:`RUN_FILES`). ``out_dir`` is created and checked for writing before any work and
+    (:data:`~deepmotion.training.run_folder.RUN_FILES`). ``out_dir`` is created and checked for writing before any work and
     locked while the run writes it (:func:`deepmotion.locking.folder_lock`): a second command
     writing the same folder is an error. ``on_epoch_end(epoch, row)`` is called after each
     epoch's files are written; returning False stops the run after that epoch (it can be
@@ -307,7 +302,7 @@ def train_run(
                     "nothing to resume: no last.pt here (start the run without --resume)",
                     file=out_dir,
                 )
-            _check_new_run_folder(out_dir)
+            check_new_run_folder(out_dir)
             model_config = model_config or default_config(config.method)
             model, state = _new_run(config, model_config)
             split = split or split_people(scenes, seed=config.seed)
@@ -321,32 +316,6 @@ def train_run(
             )
         finally:
             torch.set_num_threads(threads)
-
-
-def _is_temporary_of(name: str, names: tuple[str, ...]) -> bool:
-    """True for a temporary file an interrupted atomic write of one of ``names`` leaves."""
-    return name.endswith(".tmp") and any(name.startswith(f".{n}.") for n in names)
-
-
-def _check_new_run_folder(out_dir: Path) -> None:
-    """A new run starts only in a folder holding nothing but what an earlier run, killed
-    before it finished its first epoch, can leave (split.json, best.pt, temporary files, the
-    lock file): anything else is the user's, and is never overwritten."""
-    foreign = sorted(
-        p.name
-        for p in out_dir.iterdir()
-        if p.name not in FIRST_EPOCH_FILES
-        and p.name != LOCK_NAME
-        and not p.name.startswith(PROBE_PREFIX)
-        and not _is_temporary_of(p.name, RUN_FILES)
-    )
-    if foreign:
-        shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
-        raise DeepMotionError(
-            f"holds files that are not a training run's own ({shown}); nothing was changed. "
-            "Choose a new or empty --out folder",
-            file=out_dir,
-        )
 
 
 def _train(

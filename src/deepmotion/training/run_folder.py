@@ -1,0 +1,41 @@
+"""A training run's folder: which files are its own, and where a new run may start."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from deepmotion.errors import DeepMotionError
+from deepmotion.io import PROBE_PREFIX
+from deepmotion.locking import LOCK_NAME
+
+# The files a run writes into its folder (besides the lock file and temporary files).
+RUN_FILES = ("split.json", "last.pt", "best.pt", "metrics.json", "training_curve.png")
+# What a run killed before the end of its first epoch leaves (no last.pt yet): split.json is
+# written at the start, best.pt before last.pt; metrics.json and the curve only after last.pt.
+FIRST_EPOCH_FILES = ("split.json", "best.pt")
+
+
+def _is_temporary_of(name: str, names: tuple[str, ...]) -> bool:
+    """True for a temporary file an interrupted atomic write of one of ``names`` leaves."""
+    return name.endswith(".tmp") and any(name.startswith(f".{n}.") for n in names)
+
+
+def check_new_run_folder(out_dir: Path) -> None:
+    """A new run starts only in a folder holding nothing but what an earlier run, killed
+    before it finished its first epoch, can leave (split.json, best.pt, temporary files, the
+    lock file): anything else is the user's, and is never overwritten."""
+    foreign = sorted(
+        p.name
+        for p in out_dir.iterdir()
+        if p.name not in FIRST_EPOCH_FILES
+        and p.name != LOCK_NAME
+        and not p.name.startswith(PROBE_PREFIX)
+        and not _is_temporary_of(p.name, RUN_FILES)
+    )
+    if foreign:
+        shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
+        raise DeepMotionError(
+            f"holds files that are not a training run's own ({shown}); nothing was changed. "
+            "Choose a new or empty --out folder",
+            file=out_dir,
+        )
