@@ -38,6 +38,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path, PurePosixPath
+from typing import IO
 
 from deepmotion.data.paths import default_data_dir
 from deepmotion.errors import DeepMotionError
@@ -197,7 +198,7 @@ def _members(tar: tarfile.TarFile, source: str) -> list[tarfile.TarInfo]:
     return members
 
 
-def _copy_hashed(source, target: Path, cap: int, name: str, archive: str) -> str:
+def _copy_hashed(source: IO[bytes], target: Path, cap: int, name: str, archive: str) -> str:
     """Copy a member's data to ``target`` (a new file), stopping past ``cap`` bytes; its
     SHA-256."""
     digest = hashlib.sha256()
