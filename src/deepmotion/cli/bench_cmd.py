@@ -8,7 +8,8 @@ import json
 from deepmotion.benchmarks.lidar import bench_lidar
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import load_scenes
-from deepmotion.io import write_json
+from deepmotion.errors import DeepMotionError
+from deepmotion.io import output_file, write_json
 from deepmotion.models.registry import METHODS
 
 
@@ -35,7 +36,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     nets.set_defaults(func=run_networks)
 
 
+def _at_least_one(args: argparse.Namespace, *names: str) -> None:
+    for name in names:
+        value = getattr(args, name)
+        if value < 1:
+            raise DeepMotionError(f"--{name} must be >= 1, got {value}")
+
+
+def _check_out(path: str) -> None:
+    """The --out JSON file's location, checked before the benchmark (the file is replaced)."""
+    with output_file(path, overwrite=True, what="--out"):
+        pass
+
+
 def run_networks(args: argparse.Namespace) -> int:
+    _at_least_one(args, "repeats", "threads", "steps")
+    if args.out:
+        _check_out(args.out)
     from deepmotion.benchmarks.networks import bench_networks
 
     results = bench_networks(
@@ -56,6 +73,9 @@ def run_networks(args: argparse.Namespace) -> int:
 
 
 def run_lidar(args: argparse.Namespace) -> int:
+    _at_least_one(args, "batch", "repeats")
+    if args.out:
+        _check_out(args.out)
     results = []
     for scene in load_scenes(resolve_data(args.data)):
         r = bench_lidar(scene, batch=args.batch, range_m=args.range_m, repeats=args.repeats)

@@ -4,7 +4,8 @@ A scene is a folder holding
 
 * ``obsmat.txt``: rows ``frame id pos_x pos_z pos_y v_x v_z v_y`` (metres; z unused),
 * ``H.txt``: the 3x3 homography; ``H @ [row, col, 1]`` gives world ``(x, y, w)``, divide by ``w``,
-* ``map.png``: the static obstacle map, non-zero pixels are obstacles,
+* ``map.png``: the static obstacle map: a pixel is an obstacle where any channel, alpha
+  included, is non-zero (:func:`occupancy`),
 * optionally ``destinations.txt`` (rows ``x y``) and ``groups.txt`` (rows of person ids).
 
 Any folder in that layout loads; nothing here knows the two ETH sequences by name.
@@ -13,6 +14,8 @@ Any folder in that layout loads; nothing here knows the two ETH sequences by nam
 from __future__ import annotations
 
 import math
+import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,7 +23,7 @@ import numpy as np
 from PIL import Image, UnidentifiedImageError
 
 from deepmotion.data.obstacles import ObstacleMap
-from deepmotion.errors import DeepMotionError
+from deepmotion.errors import DeepMotionError, DeepMotionWarning
 
 OBSMAT_COLUMNS = "frame id pos_x pos_z pos_y v_x v_z v_y"
 DEFAULT_DT_S = 0.4
@@ -28,6 +31,20 @@ DEFAULT_DT_S = 0.4
 # the ETH annotations were clicked on pixel centres, and one of seq_hotel's lies just past the
 # last column.
 MAP_COVER_TOLERANCE_PX = 1.5
+# A person whose positions all lie within this distance (metres) of each other never moves.
+STILL_M = 1e-3
+# The largest obstacle map read, in pixels (the ETH maps have about 0.4 million).
+MAX_MAP_PIXELS = 25_000_000
+# The number syntax of every text file of a scene: plain decimal or scientific notation
+# (``12``, ``-0.5``, ``.5``, ``7.8000000e+02``); no underscores, hex, nan or inf, which
+# Python's float() would accept. Numbers are separated by spaces, tabs or commas.
+NUMBER_PATTERN = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
+NUMBER_SYNTAX = "plain decimal or scientific notation such as -1.5 or 7.8e+02"
+# Frame numbers and person ids are integers in [0, MAX_ID).
+MAX_ID = 2**31
+# Bounds on the obsmat.txt columns a scene uses: positions and velocities.
+MAX_ABS_POSITION_M = 1e5
+MAX_ABS_VELOCITY_MPS = 100.0
 
 
 @dataclass(frozen=True)
@@ -197,30 +214,81 @@ def _build_frame_table(tracks: dict[int, Track]) -> FrameTable:
 # --------------------------------------------------------------------------- parsing
 
 
-def _read_lines(path: Path) -> list[str]:
+def _check_is_file(path: Path) -> None:
+    if path.is_dir():
+        raise DeepMotionError("is a folder; expected a file of the EWAP layout here", file=path)
     if not path.is_file():
         raise DeepMotionError(
             "file not found; a scene folder in the EWAP layout needs it", file=path
         )
+
+
+def _cannot_read(path: Path, err: OSError) -> DeepMotionError:
+    return DeepMotionError(
+        f"cannot be read ({err.strerror or type(err).__name__}); expected a readable file",
+        file=path,
+    )
+
+
+def _read_lines(path: Path) -> list[str]:
+    _check_is_file(path)
     try:
         text = path.read_text(encoding="utf-8", errors="strict")
     except UnicodeDecodeError as err:
         raise DeepMotionError(f"not a text file ({err.reason})", file=path) from None
+    except OSError as err:  # permissions, I/O errors, a folder after all
+        raise _cannot_read(path, err) from None
     return text.splitlines()  # handles LF, CRLF and CR line endings
 
 
+def _shown(line: str, limit: int = 80) -> str:
+    """``line`` stripped, quoted, and cut to ``limit`` characters for an error message."""
+    text = line.strip()
+    return repr(text if len(text) <= limit else text[:limit] + "...")
+
+
 def _parse_numbers(path: Path, lineno: int, line: str, expected: str) -> list[float]:
-    try:
-        values = [float(tok) for tok in line.replace(",", " ").split()]
-    except ValueError:
-        raise DeepMotionError(
-            f"expected {expected}, got {line.strip()!r}", file=path, line=lineno
-        ) from None
-    if not all(math.isfinite(v) for v in values):
-        raise DeepMotionError(
-            f"expected finite numbers ({expected}), got {line.strip()!r}", file=path, line=lineno
-        )
+    """The numbers of one line, in the strict syntax of :data:`NUMBER_PATTERN`, all finite."""
+    values = []
+    for tok in line.replace(",", " ").split():
+        if NUMBER_PATTERN.fullmatch(tok) is None:
+            if tok.lower().lstrip("+-") in ("nan", "inf", "infinity"):
+                raise DeepMotionError(
+                    f"expected finite numbers ({expected}), got {_shown(line)}",
+                    file=path,
+                    line=lineno,
+                )
+            raise DeepMotionError(
+                f"expected {expected}, got {_shown(line)} ({_shown(tok, 20)} is not a number in "
+                f"{NUMBER_SYNTAX}; no underscores, hex, nan or inf)",
+                file=path,
+                line=lineno,
+            )
+        value = float(tok)
+        if not math.isfinite(value):  # e.g. 1e400
+            raise DeepMotionError(
+                f"expected finite numbers ({expected}), got {_shown(line)}", file=path, line=lineno
+            )
+        values.append(value)
     return values
+
+
+def _check_id(value: float, what: str, path: Path, lineno: int) -> int:
+    """``value`` as an integer id in [0, MAX_ID), or an error naming ``what``."""
+    if not (value == int(value) and 0 <= value < MAX_ID):
+        raise DeepMotionError(
+            f"expected {what} to be an integer in [0, 2**31), got {value:g}", file=path, line=lineno
+        )
+    return int(value)
+
+
+def _check_bound(value: float, bound: float, what: str, unit: str, path: Path, lineno: int) -> None:
+    if abs(value) > bound:
+        raise DeepMotionError(
+            f"{what} {value:g} {unit} is out of range; expected |{what}| <= {bound:g} {unit}",
+            file=path,
+            line=lineno,
+        )
 
 
 def read_homography(path: Path) -> np.ndarray:
@@ -260,14 +328,14 @@ def read_obsmat(path: Path) -> dict[int, Track]:
             raise DeepMotionError(
                 f"expected 8 numbers ({OBSMAT_COLUMNS}), got {len(values)}", file=path, line=lineno
             )
-        frame, pid = values[0], values[1]
-        if frame != int(frame) or pid != int(pid) or frame < 0 or pid < 0:
-            raise DeepMotionError(
-                f"expected a non-negative integer frame and person id, got {frame:g} and {pid:g}",
-                file=path,
-                line=lineno,
-            )
-        key = (int(frame), int(pid))
+        key = (
+            _check_id(values[0], "the frame number", path, lineno),
+            _check_id(values[1], "the person id", path, lineno),
+        )
+        for column, index in (("pos_x", 2), ("pos_y", 4)):
+            _check_bound(values[index], MAX_ABS_POSITION_M, column, "m", path, lineno)
+        for column, index in (("v_x", 5), ("v_y", 7)):
+            _check_bound(values[index], MAX_ABS_VELOCITY_MPS, column, "m/s", path, lineno)
         if key in seen:
             raise DeepMotionError(
                 f"duplicate row for frame {key[0]} and person {key[1]} (first at line {seen[key]}); "
@@ -296,20 +364,61 @@ def read_obsmat(path: Path) -> dict[int, Track]:
 
 
 def read_map(path: Path) -> np.ndarray:
-    if not path.is_file():
-        raise DeepMotionError(
-            "file not found; a scene folder in the EWAP layout needs it", file=path
-        )
+    """The obstacle map: True where a pixel is an obstacle. At most :data:`MAX_MAP_PIXELS`."""
+    _check_is_file(path)
+    too_big = (
+        f"expected a map of at most {MAX_MAP_PIXELS:,} pixels (MAX_MAP_PIXELS, e.g. 5000 x 5000)"
+    )
     try:
-        with Image.open(path) as image:
-            pixels = np.asarray(image.convert("L"))
-    except (UnidentifiedImageError, OSError) as err:
+        with warnings.catch_warnings():
+            # PIL warns above its own limit (89 megapixels); ours is lower and refused below.
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            image = Image.open(path)
+        with image:
+            width, height = image.size
+            if width * height > MAX_MAP_PIXELS:
+                raise DeepMotionError(
+                    f"the map is {width} x {height} = {width * height:,} pixels; {too_big}",
+                    file=path,
+                )
+            occupied = occupancy(image)
+    except Image.DecompressionBombError:
+        raise DeepMotionError(
+            f"the map has more pixels than PIL will open; {too_big}", file=path
+        ) from None
+    except UnidentifiedImageError as err:
         raise DeepMotionError(
             f"expected a PNG image of the obstacle map ({err})", file=path
         ) from None
-    if pixels.ndim != 2 or pixels.size == 0:
+    except OSError as err:
+        if err.errno is not None:  # permissions, I/O errors
+            raise _cannot_read(path, err) from None
+        raise DeepMotionError(
+            f"expected a PNG image of the obstacle map ({err})", file=path
+        ) from None
+    except (ValueError, SyntaxError) as err:  # PIL's reports of some broken files
+        raise DeepMotionError(
+            f"expected a PNG image of the obstacle map ({err})", file=path
+        ) from None
+    if occupied.ndim != 2 or occupied.size == 0:
         raise DeepMotionError("expected a non-empty 2-D obstacle image", file=path)
-    return pixels > 0
+    return occupied
+
+
+def occupancy(image: Image.Image) -> np.ndarray:
+    """True where a pixel is an obstacle: where ANY channel is non-zero, alpha included (a
+    map drawn only in the alpha channel keeps its obstacles). Free space is 0 in every
+    channel: black, and for an image with transparency, transparent black. A palette image
+    is read through its palette (with its transparency, if it has one)."""
+    if image.mode in ("P", "PA"):
+        has_alpha = image.mode == "PA" or "transparency" in image.info
+        image = image.convert("RGBA" if has_alpha else "RGB")
+    elif image.mode not in ("1", "L", "LA", "La", "I", "I;16", "F", "RGB", "RGBA", "RGBa"):
+        image = image.convert("RGBA" if "A" in image.getbands() else "RGB")
+    pixels = np.asarray(image)
+    if pixels.ndim == 3:
+        return (pixels != 0).any(axis=2)
+    return pixels != 0
 
 
 def read_destinations(path: Path) -> np.ndarray:
@@ -326,7 +435,7 @@ def read_destinations(path: Path) -> np.ndarray:
                 file=path,
                 line=lineno,
             )
-        points.append(values)
+        points.append(values)  # not bounded: unused, and seq_hotel's hold 2.7e5 m
     return np.array(points, dtype=np.float64).reshape(-1, 2)
 
 
@@ -338,9 +447,7 @@ def read_groups(path: Path) -> tuple[tuple[int, ...], ...]:
         if not line.strip():
             continue
         values = _parse_numbers(path, lineno, line, "person ids separated by spaces")
-        if any(v != int(v) for v in values):
-            raise DeepMotionError("expected integer person ids", file=path, line=lineno)
-        groups.append(tuple(int(v) for v in values))
+        groups.append(tuple(_check_id(v, "a person id", path, lineno) for v in values))
     return tuple(groups)
 
 
@@ -354,13 +461,38 @@ def _infer_frame_step(tracks: dict[int, Track], path: Path) -> int:
     return int(values[np.argmax(counts)])
 
 
+def _check_map_in_front(obstacle_map: ObstacleMap, path: Path) -> None:
+    """Every pixel of the map must map to a finite world point: the homography's ``w`` (affine
+    in row and col, so extreme at the image's corners) keeps one sign, away from 0."""
+    rows, cols = obstacle_map.shape_px
+    corners = np.array(
+        [
+            [-0.5, -0.5, 1.0],
+            [-0.5, cols - 0.5, 1.0],
+            [rows - 0.5, -0.5, 1.0],
+            [rows - 0.5, cols - 0.5, 1.0],
+        ]
+    )
+    w = corners @ obstacle_map.homography[2]
+    scale = np.abs(corners @ obstacle_map.homography[:2].T).max() + np.abs(w).max()
+    if not (np.all(w > 1e-9 * scale) or np.all(w < -1e-9 * scale)):
+        raise DeepMotionError(
+            f"the homography sends part of the {rows}x{cols} map to infinity (w = H[2] . "
+            "[row, col, 1] changes sign or reaches 0 across the image); expected a homography "
+            "that maps every map pixel to a finite world point",
+            file=path,
+        )
+
+
 def _check_map_covers(tracks: dict[int, Track], obstacle_map: ObstacleMap, obsmat: Path) -> None:
     rows, cols = obstacle_map.shape_px
     tol = MAP_COVER_TOLERANCE_PX
     for track in tracks.values():
-        rc = obstacle_map.world_to_pixel(track.xy_m)
+        with np.errstate(divide="ignore", invalid="ignore"):  # a point on H's horizon: inf
+            rc = obstacle_map.world_to_pixel(track.xy_m)
         bad = (
-            (rc[:, 0] < -tol)
+            ~np.isfinite(rc).all(axis=1)
+            | (rc[:, 0] < -tol)
             | (rc[:, 0] > rows - 1 + tol)
             | (rc[:, 1] < -tol)
             | (rc[:, 1] > cols - 1 + tol)
@@ -376,11 +508,37 @@ def _check_map_covers(tracks: dict[int, Track], obstacle_map: ObstacleMap, obsma
             )
 
 
+def _warn_if_degenerate(tracks: dict[int, Track], occupied: np.ndarray, folder: Path) -> None:
+    """A :class:`DeepMotionWarning` for a scene that loads but cannot mean much: a map that
+    is obstacle everywhere, or tracks of which none ever moves."""
+    if occupied.all():
+        warnings.warn(
+            DeepMotionWarning(
+                "every pixel of the map is an obstacle (a pixel is free only where every "
+                "channel, alpha included, is 0); the LiDAR sees walls everywhere",
+                file=folder / "map.png",
+            ),
+            stacklevel=3,
+        )
+    if all(np.ptp(t.xy_m, axis=0).max() <= STILL_M for t in tracks.values()):
+        warnings.warn(
+            DeepMotionWarning(
+                f"no person ever moves (every track stays within {STILL_M * 1e3:g} mm of its "
+                "first position); every episode starts at its goal and there is nothing to "
+                "imitate",
+                file=folder / "obsmat.txt",
+            ),
+            stacklevel=3,
+        )
+
+
 def load_scene(folder: str | Path, *, dt_s: float = DEFAULT_DT_S, name: str | None = None) -> Scene:
     """Load a folder in the EWAP layout into a :class:`Scene`.
 
     ``dt_s`` is the time between consecutive annotated frames (0.4 s for ETH BIWI). Raises
-    :class:`~deepmotion.errors.DeepMotionError` naming the file (and line) on invalid input.
+    :class:`~deepmotion.errors.DeepMotionError` naming the file (and line) on invalid input,
+    and warns (:class:`~deepmotion.errors.DeepMotionWarning`) for a map that is all obstacle
+    or a scene where no person ever moves.
     """
     folder = Path(folder)
     if not folder.is_dir():
@@ -394,7 +552,9 @@ def load_scene(folder: str | Path, *, dt_s: float = DEFAULT_DT_S, name: str | No
     obstacle_map = ObstacleMap(
         occupied=occupied, homography=homography, source=str(folder / "map.png")
     )
+    _check_map_in_front(obstacle_map, folder / "H.txt")
     _check_map_covers(tracks, obstacle_map, folder / "obsmat.txt")
+    _warn_if_degenerate(tracks, occupied, folder)
     return Scene(
         name=name or folder.resolve().name,
         folder=folder,
@@ -413,7 +573,14 @@ def load_scenes(folders: list[str | Path], *, dt_s: float = DEFAULT_DT_S) -> lis
     for folder in folders:
         folder = Path(folder)
         if folder.is_dir() and not (folder / "obsmat.txt").exists():
-            children = sorted(p for p in folder.iterdir() if (p / "obsmat.txt").is_file())
+            try:
+                children = sorted(p for p in folder.iterdir() if (p / "obsmat.txt").is_file())
+            except OSError as err:
+                raise DeepMotionError(
+                    f"cannot list the folder ({err.strerror or type(err).__name__}); expected a "
+                    "readable scene folder or a folder of scene folders",
+                    file=folder,
+                ) from None
             if children:
                 scenes.extend(load_scene(c, dt_s=dt_s) for c in children)
                 continue

@@ -21,6 +21,7 @@ for the weight initialisation, the validation slice, the epoch order and rotatio
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -33,7 +34,8 @@ import torch
 from deepmotion.data.scene import Scene
 from deepmotion.data.split import Split, split_people
 from deepmotion.errors import DeepMotionError
-from deepmotion.io import write_json
+from deepmotion.io import output_dir, write_json
+from deepmotion.locking import folder_lock
 from deepmotion.models.base import StateNetwork, count_parameters
 from deepmotion.models.checkpoint import (
     checkpoint_payload,
@@ -50,6 +52,7 @@ from deepmotion.training.curve import plot_training_curve
 from deepmotion.training.data import RunSamples, prepare_samples, streams, torch_seed
 from deepmotion.training.loss import imitation_loss
 from deepmotion.training.metrics import evaluate_samples
+from deepmotion.training.run_folder import check_new_run_folder
 from deepmotion.training.state import TrainState, save_state
 
 # Fields that may differ between an interrupted run and its resumption.
@@ -87,8 +90,10 @@ class TrainConfig:
             )
         if self.epochs < 1 or self.patience < 1 or self.batch_steps < 1 or self.batch_tracks < 1:
             raise DeepMotionError(f"epochs, patience and batch sizes must be >= 1: {self}")
-        if self.sigma_bins <= 0:
-            raise DeepMotionError(f"sigma_bins must be > 0, got {self.sigma_bins}")
+        if not (math.isfinite(self.sigma_bins) and self.sigma_bins > 0):
+            raise DeepMotionError(f"sigma_bins must be finite and > 0, got {self.sigma_bins}")
+        if not all(math.isfinite(v) for v in (self.lr, self.rho, self.weight_decay)):
+            raise DeepMotionError(f"lr, rho and weight_decay must be finite: {self}")
         if not 0.0 <= self.validation_fraction < 1.0:
             raise DeepMotionError(
                 f"validation_fraction must be in [0, 1), got {self.validation_fraction}"
@@ -160,7 +165,14 @@ def _new_run(config: TrainConfig, model_config: ModelConfig) -> tuple[StateNetwo
 
 
 def _check_resumable(saved: dict[str, Any], config: TrainConfig, path: Path) -> None:
-    old = TrainConfig.from_json(saved)
+    try:
+        old = TrainConfig.from_json(saved)
+    except DeepMotionError as err:
+        raise DeepMotionError(f"a damaged training state: {err.reason}", file=path) from None
+    except (TypeError, ValueError) as err:
+        raise DeepMotionError(
+            f"a damaged training state: its configuration does not load ({err})", file=path
+        ) from None
     diff = [
         f.name
         for f in dataclasses.fields(TrainConfig)
@@ -193,9 +205,52 @@ def _load_run(
         raise DeepMotionError(
             f"last.pt holds a {meta.method} model, not {config.method}", file=last_path
         )
+    _check_optimizer_state(model, config, state, last_path)
     if state.finished and state.bad_epochs < config.patience and state.epoch < config.epochs:
         state.finished = False  # resumed with more epochs than the run had
     return model, meta.model_config, state, saved_split
+
+
+def _check_optimizer_state(
+    model: StateNetwork, config: TrainConfig, state: TrainState, path: Path
+) -> None:
+    """Load the saved optimiser state into a throwaway optimiser of ``model``, so that a state
+    of another network is an error here, not a crash after the data is prepared."""
+    if state.optimizer is None:
+        if state.epoch > 0:
+            raise DeepMotionError(
+                f"a damaged training state: no optimiser state after {state.epoch} epoch(s); "
+                "start a new run in another --out folder",
+                file=path,
+            )
+        return
+    trial = _optimizer(model, config)
+    try:
+        trial.load_state_dict(state.optimizer)
+    except (KeyError, TypeError, ValueError, RuntimeError, IndexError, AttributeError) as err:
+        reason = (str(err).splitlines() or [type(err).__name__])[0]
+        raise DeepMotionError(
+            f"a damaged training state: its optimiser state does not fit the model ({reason}); "
+            "start a new run in another --out folder",
+            file=path,
+        ) from None
+    for group in trial.param_groups:
+        for param in group["params"]:
+            for key, value in trial.state.get(param, {}).items():
+                if torch.is_tensor(value) and value.dim() > 0 and value.shape != param.shape:
+                    raise DeepMotionError(
+                        f"a damaged training state: its optimiser's {key} has shape "
+                        f"{tuple(value.shape)} for a parameter of shape {tuple(param.shape)}; "
+                        "start a new run in another --out folder",
+                        file=path,
+                    )
+
+
+def _optimizer(model: StateNetwork, config: TrainConfig) -> torch.optim.Optimizer:
+    """The paper's optimiser: Adadelta over every parameter of ``model``."""
+    return torch.optim.Adadelta(
+        model.parameters(), lr=config.lr, rho=config.rho, weight_decay=config.weight_decay
+    )
 
 
 def _epoch_line(config: TrainConfig, row: dict[str, Any], best: bool) -> str:
@@ -224,36 +279,43 @@ def train_run(
     ``split`` defaults to ``split_people(scenes, seed=config.seed)``. ``model_config`` defaults to
     the method's default. With ``resume``, an interrupted run in ``out_dir`` continues from
     ``last.pt`` (same configuration required); without it, an existing run there is an error
-    (nothing is overwritten). ``on_epoch_end(epoch, row)`` is called after each epoch's files
-    are written; returning False stops the run after that epoch (it can be resumed).
+    (nothing is overwritten), and so is a folder holding files that are not a run's own
+    (:data:`~deepmotion.training.run_folder.RUN_FILES`). ``out_dir`` is created and checked for writing before any work and
+    locked while the run writes it (:func:`deepmotion.locking.folder_lock`): a second command
+    writing the same folder is an error. ``on_epoch_end(epoch, row)`` is called after each
+    epoch's files are written; returning False stops the run after that epoch (it can be
+    resumed).
     """
     out_dir = Path(out_dir)
-    if (out_dir / "last.pt").exists():
-        if not resume:
-            raise DeepMotionError(
-                "a training run is already here; pass --resume to continue it or choose another --out",
-                file=out_dir,
-            )
-        model, model_config, state, split = _load_run(out_dir, config, split)
-    else:
-        if resume:
-            raise DeepMotionError(
-                "nothing to resume: no last.pt here (start the run without --resume)",
-                file=out_dir,
-            )
-        model_config = model_config or default_config(config.method)
-        model, state = _new_run(config, model_config)
-        split = split or split_people(scenes, seed=config.seed)
-        split.save(out_dir / "split.json")
+    with output_dir(out_dir, what="--out"), folder_lock(out_dir):
+        if (out_dir / "last.pt").exists():
+            if not resume:
+                raise DeepMotionError(
+                    "a training run is already here; pass --resume to continue it or choose "
+                    "another --out",
+                    file=out_dir,
+                )
+            model, model_config, state, split = _load_run(out_dir, config, split)
+        else:
+            if resume:
+                raise DeepMotionError(
+                    "nothing to resume: no last.pt here (start the run without --resume)",
+                    file=out_dir,
+                )
+            check_new_run_folder(out_dir)
+            model_config = model_config or default_config(config.method)
+            model, state = _new_run(config, model_config)
+            split = split or split_people(scenes, seed=config.seed)
+            split.save(out_dir / "split.json")
 
-    threads = torch.get_num_threads()
-    torch.set_num_threads(config.threads)
-    try:
-        return _train(
-            config, scenes, out_dir, split, model, model_config, state, progress, on_epoch_end
-        )
-    finally:
-        torch.set_num_threads(threads)
+        threads = torch.get_num_threads()
+        torch.set_num_threads(config.threads)
+        try:
+            return _train(
+                config, scenes, out_dir, split, model, model_config, state, progress, on_epoch_end
+            )
+        finally:
+            torch.set_num_threads(threads)
 
 
 def _train(
@@ -292,9 +354,7 @@ def _train(
         model.set_speed_bias(float(np.mean(data.train.speed_mps)))
 
     # Optimiser and random generators, restored where the run stopped.
-    optimizer = torch.optim.Adadelta(
-        model.parameters(), lr=config.lr, rho=config.rho, weight_decay=config.weight_decay
-    )
+    optimizer = _optimizer(model, config)
     if state.optimizer is not None:
         optimizer.load_state_dict(state.optimizer)
     rng = np.random.default_rng()
