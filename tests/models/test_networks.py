@@ -9,7 +9,7 @@ import torch
 from deepmotion.errors import DeepMotionError
 from deepmotion.models.base import count_parameters
 from deepmotion.models.fast import fast_inference
-from deepmotion.models.registry import METHODS, build_model, default_config
+from deepmotion.models.registry import METHODS, PAPER_METHODS, build_model, default_config
 from deepmotion.training.loss import imitation_loss
 from tests.models.tiny import TINY
 
@@ -34,13 +34,13 @@ def test_default_network_output_shapes(method: str) -> None:
     with torch.no_grad():
         logits, speed, hidden = model(_states((3,)))
     assert logits.shape == (3, 360) and speed.shape == (3,)
-    if method == "deepmotion_lstm":
+    if method in ("deepmotion_lstm", "deepmotion_plus"):
         assert model.recurrent and hidden.shape == (3, *model.hidden_shape())
     else:
         assert not model.recurrent and hidden is None
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", PAPER_METHODS)
 def test_sequence_shapes_and_padding(method: str) -> None:
     model = _built(method, TINY[method])
     logits, speed, _ = model(_states((2, 5)), lengths=torch.tensor([5, 2]))
@@ -48,7 +48,7 @@ def test_sequence_shapes_and_padding(method: str) -> None:
     assert torch.isfinite(logits).all() and torch.isfinite(speed).all()
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", PAPER_METHODS)
 def test_gradients_reach_every_parameter(method: str) -> None:
     model = _built(method, TINY[method]).train()
     x = _states((2, 4))

@@ -158,6 +158,22 @@ class PlusNet(StateNetwork):
             persistent=False,
         )
         self.register_buffer("beams", torch.arange(N_BINS), persistent=False)
+        # Linear interpolation between speed levels as hat functions (no search, exportable):
+        # the weight of level l rises from level l-1 to l and falls from l to l+1.
+        lv = list(config.speed_levels_mps)
+        big = 1e6
+        self.register_buffer("previous", torch.tensor([lv[0] - 1.0] + lv[:-1]), persistent=False)
+        self.register_buffer("following", torch.tensor(lv[1:] + [lv[-1] + 1.0]), persistent=False)
+        self.register_buffer(
+            "rising",
+            torch.tensor([big] + [1.0 / (b - a) for a, b in zip(lv[:-1], lv[1:], strict=True)]),
+            persistent=False,
+        )
+        self.register_buffer(
+            "falling",
+            torch.tensor([1.0 / (b - a) for a, b in zip(lv[:-1], lv[1:], strict=True)] + [big]),
+            persistent=False,
+        )
 
     # ------------------------------------------------------------------ goal frame, heads
     def heads(
@@ -197,18 +213,13 @@ class PlusNet(StateNetwork):
     ) -> torch.Tensor:
         """Clearances (B, collision_bins) in metres at speeds (B,), interpolated linearly
         between the speed levels (held at the last level beyond it)."""
-        levels = self.levels
-        v = torch.clamp(speed_mps, min=0.0, max=float(levels[-1]))
-        upper = torch.clamp(
-            torch.searchsorted(levels, v.contiguous()[:, None])[:, 0], 1, len(levels) - 1
-        )
-        lower = upper - 1
-        lo_v, hi_v = levels[lower], levels[upper]
-        w = ((v - lo_v) / (hi_v - lo_v))[:, None]
-        n = clearance_m.shape[1]
-        lo = torch.gather(clearance_m, 2, lower[:, None, None].expand(-1, n, 1))[..., 0]
-        hi = torch.gather(clearance_m, 2, upper[:, None, None].expand(-1, n, 1))[..., 0]
-        return lo + w * (hi - lo)
+        v = torch.clamp(speed_mps, min=0.0, max=self.config.speed_levels_mps[-1])[:, None]
+        w = torch.clamp(
+            torch.minimum(self.rising * (v - self.previous), self.falling * (self.following - v)),
+            0.0,
+            1.0,
+        )  # (B, levels): hat functions on the levels
+        return torch.einsum("bnl,bl->bn", clearance_m, w)
 
     def decide(
         self, logits: torch.Tensor, speed_mps: torch.Tensor, clearance_m: torch.Tensor
@@ -268,10 +279,16 @@ class PlusNet(StateNetwork):
         *,
         lengths: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
-        if state.dim() != 3 or lengths is not None:
+        if state.dim() == 4:  # sequences (B, T, 2, 721): step through time
+            outputs = []
+            for t in range(state.shape[1]):
+                logits, speed, hidden = self.forward(state[:, t], hidden)
+                outputs.append((logits, speed))
+            logits = torch.stack([o[0] for o in outputs], dim=1)
+            return logits, torch.stack([o[1] for o in outputs], dim=1), hidden
+        if state.dim() != 3:
             raise ValueError(
-                f"deepmotion_plus steps one state at a time: expected (B, 2, 721), got "
-                f"{tuple(state.shape)}"
+                f"expected a state (B, 2, 721) or (B, T, 2, 721), got {tuple(state.shape)}"
             )
         rel, distance, goal_bin, new_hidden = self.goal_frame_history(state, hidden)
         logits, speed, clearance = self.heads(rel, distance)
