@@ -37,6 +37,7 @@ training uses :meth:`PlusNet.heads` on goal-frame inputs directly.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import torch
@@ -161,17 +162,18 @@ class PlusNet(StateNetwork):
         # Linear interpolation between speed levels as hat functions (no search, exportable):
         # the weight of level l rises from level l-1 to l and falls from l to l+1.
         lv = list(config.speed_levels_mps)
+        inverse_gaps = [1.0 / (b - a) for a, b in itertools.pairwise(lv)]
         big = 1e6
         self.register_buffer("previous", torch.tensor([lv[0] - 1.0] + lv[:-1]), persistent=False)
         self.register_buffer("following", torch.tensor(lv[1:] + [lv[-1] + 1.0]), persistent=False)
         self.register_buffer(
             "rising",
-            torch.tensor([big] + [1.0 / (b - a) for a, b in zip(lv[:-1], lv[1:], strict=True)]),
+            torch.tensor([big, *inverse_gaps]),
             persistent=False,
         )
         self.register_buffer(
             "falling",
-            torch.tensor([1.0 / (b - a) for a, b in zip(lv[:-1], lv[1:], strict=True)] + [big]),
+            torch.tensor([*inverse_gaps, big]),
             persistent=False,
         )
 

@@ -61,7 +61,9 @@ class PlusSamples:
     """S goal-frame training states with their labels."""
 
     scans_m: np.ndarray  # (S, history, 360) float32, goal frame (beam 0 at the goal), newest first
-    moves_m: np.ndarray  # (S, history - 1, 2) float32, the robot's last moves, goal frame, newest first
+    moves_m: (
+        np.ndarray
+    )  # (S, history - 1, 2) float32, the robot's last moves, goal frame, newest first
     goal_distance_m: np.ndarray  # (S,) float32
     direction_bin: np.ndarray  # (S,) int64, label relative to the goal bearing
     speed_mps: np.ndarray  # (S,) float32, label
