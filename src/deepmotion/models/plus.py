@@ -1,8 +1,9 @@
 """``deepmotion_plus``: our own learned planner, in the goal's frame, with a collision head.
 
 What it sees is what the paper's networks see (the 2 x 721 state: scans in raw metres and the
-target), plus the scans of its last ``history - 1`` steps, which it keeps itself as its
-recurrent state (explicit, so ONNX and the policies carry it like an LSTM state).
+target), plus what it keeps itself as its recurrent state (explicit, so ONNX and the policies
+carry it like an LSTM state): the scans of its last ``history - 1`` steps and the velocities
+it commanded after each (its own odometry).
 
 Per step:
 
@@ -11,10 +12,12 @@ Per step:
    this is exact, so a rotated scene gives the same input and a rotated action: the network
    never has to learn the 360 orientations of one situation.
 2. **Encoder.** The ``history`` scans are min-pooled by ``beam_pool`` (the nearest return of
-   each group of beams), encoded as ``1 / (1 + d / near_scale_m)`` (what is near is large, what
-   is far is small, and a 6 m LiDAR's empty beams differ little from a 30 m LiDAR's), and run
-   through a trunk of circular, dilated convolutions over beams (beam 359 is next to beam 0),
-   stride 1: every beam keeps its own features.
+   each group of beams) and encoded as ``1 / (1 + d / near_scale_m)`` (what is near is large,
+   what is far is small, and a 6 m LiDAR's empty beams differ little from a 30 m LiDAR's); the
+   robot's last ``history - 1`` velocities enter as two channels each, their components along
+   and across every beam (so the scans' apparent motion can be told from the people's own).
+   A trunk of circular, dilated convolutions over beams (beam 359 is next to beam 0), stride 1,
+   keeps features per beam.
 3. **Heads.** ``clearance``, fully convolutional on the trunk: for every pooled beam (a heading
    bin of ``beam_pool`` degrees) and each of ``speed_levels_mps``, the smallest gap (m, up to
    ``max_clearance_m``) to any person over the next steps when walking that way at that speed.
@@ -58,10 +61,10 @@ class PlusConfig:
     """Sizes and decision settings of ``deepmotion_plus``. Lengths in metres, speeds in m/s."""
 
     history: int = 4  # scans in the input: the current one and history - 1 before it
-    beam_pool: int = 2  # min-pool the 360 beams by this factor before the convolutions
-    trunk_channels: int = 24
-    trunk_dilations: tuple[int, ...] = (1, 2, 4, 8)  # circular conv layers, stride 1
-    head_channels: tuple[int, ...] = (24, 24, 24)  # direction branch: stride-2 conv layers
+    beam_pool: int = 4  # min-pool the 360 beams by this factor before the convolutions
+    trunk_channels: int = 64
+    trunk_dilations: tuple[int, ...] = (1, 2, 4, 8, 1)  # circular conv layers, stride 1
+    head_channels: tuple[int, ...] = (32, 32, 32)  # direction branch: stride-2 conv layers
     kernel_size: int = 5
     hidden_size: int = 128
     near_scale_m: float = 1.0  # range encoding 1 / (1 + d / near_scale_m)
@@ -69,6 +72,7 @@ class PlusConfig:
     max_clearance_m: float = 1.5  # the clearance head's outputs lie in [0, max_clearance_m]
     safety_margin_m: float = 0.3
     safety_weight: float = 1.0  # score penalty per 0.1 m of clearance below the margin
+    slow_down: bool = False  # drop to a safer speed level when the chosen heading is short
     max_speed_mps: float = 2.5
 
     def __post_init__(self) -> None:
@@ -113,6 +117,14 @@ def circular_pad(x: torch.Tensor, pad: int) -> torch.Tensor:
     return torch.cat([x[..., -pad:], x, x[..., :pad]], dim=-1)
 
 
+def _rotate(vectors: torch.Tensor, angle_deg: torch.Tensor) -> torch.Tensor:
+    """Vectors (B, K, 2) rotated counter-clockwise by ``angle_deg`` (B,) degrees."""
+    rad = torch.deg2rad(angle_deg.to(vectors.dtype))[:, None]
+    c, s = torch.cos(rad), torch.sin(rad)
+    x, y = vectors[..., 0], vectors[..., 1]
+    return torch.stack([c * x - s * y, s * x + c * y], dim=-1)
+
+
 class PlusNet(StateNetwork):
     """The ``deepmotion_plus`` network; see the module docstring."""
 
@@ -123,8 +135,9 @@ class PlusNet(StateNetwork):
         self.config = config = config or PlusConfig()
         width = N_BINS // config.beam_pool
         k, ch = config.kernel_size, config.trunk_channels
+        n_inputs = config.history + 2 * (config.history - 1)  # scans, velocity components
         self.trunk = nn.ModuleList(
-            nn.Conv1d(config.history if i == 0 else ch, ch, k, dilation=d)
+            nn.Conv1d(n_inputs if i == 0 else ch, ch, k, dilation=d)
             for i, d in enumerate(config.trunk_dilations)
         )
         self.clearance_out = nn.Conv1d(ch, config.n_levels, 1)
@@ -159,6 +172,12 @@ class PlusNet(StateNetwork):
             persistent=False,
         )
         self.register_buffer("beams", torch.arange(N_BINS), persistent=False)
+        angle = (torch.arange(width_in := N_BINS // config.beam_pool) + 0.5) * (
+            2 * torch.pi / width_in
+        )  # pooled beam centres (radians, goal frame)
+        self.register_buffer(
+            "beam_units", torch.stack([torch.cos(angle), torch.sin(angle)]), persistent=False
+        )
         # Linear interpolation between speed levels as hat functions (no search, exportable):
         # the weight of level l rises from level l-1 to l and falls from l to l+1.
         lv = list(config.speed_levels_mps)
@@ -179,17 +198,23 @@ class PlusNet(StateNetwork):
 
     # ------------------------------------------------------------------ goal frame, heads
     def heads(
-        self, scans_m: torch.Tensor, goal_distance_m: torch.Tensor
+        self, scans_m: torch.Tensor, velocities_mps: torch.Tensor, goal_distance_m: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Outputs on goal-frame inputs: ``scans_m`` (B, history, 360) raw metres, beam 0 at
-        the goal; ``goal_distance_m`` (B,). Returns direction logits (B, 360) relative to the
-        goal bearing, speed (B,) m/s (unclipped) and collision logits (B, collision_bins,
-        n_levels)."""
+        the goal, newest first; ``velocities_mps`` (B, history - 1, 2) the robot's velocities
+        after each earlier scan, newest first, goal frame; ``goal_distance_m`` (B,). Returns
+        direction logits (B, 360) relative to the goal bearing, the speed (B,) in m/s
+        (unclipped) and clearances (B, collision_bins, n_levels) in metres."""
         c = self.config
         x = scans_m
         if c.beam_pool > 1:
             x = -F.max_pool1d(-x, c.beam_pool)
         h = 1.0 / (1.0 + x / c.near_scale_m)
+        if c.history > 1:
+            along = torch.einsum("bkc,cn->bkn", velocities_mps, self.beam_units)
+            across_units = torch.stack([-self.beam_units[1], self.beam_units[0]])
+            across = torch.einsum("bkc,cn->bkn", velocities_mps, across_units)
+            h = torch.cat([h, along, across], dim=1)
         k = c.kernel_size
         for conv, dilation in zip(self.trunk, c.trunk_dilations, strict=True):
             h = torch.relu(conv(circular_pad(h, dilation * (k // 2))))
@@ -204,8 +229,9 @@ class PlusNet(StateNetwork):
         return self.direction_head(z), self.speed_head(z)[:, 0], clearance
 
     def hidden_shape(self) -> tuple[int, ...] | None:
-        # the previous history - 1 scans (world frame), each with a "filled" flag in column 360
-        return (max(self.config.history - 1, 1), N_BINS + 1)
+        # the previous history - 1 scans (world frame), each with a "filled" flag (column 360)
+        # and the velocity commanded after it (columns 361, 362: m/s, world frame)
+        return (max(self.config.history - 1, 1), N_BINS + 3)
 
     def speed_output(self) -> tuple[nn.Linear, int]:
         return self.speed_head, 0
@@ -233,7 +259,7 @@ class PlusNet(StateNetwork):
         score = torch.log_softmax(logits, dim=-1)
         if c.safety_weight > 0:
             score = score - c.safety_weight * torch.relu(c.safety_margin_m - at_speed) / 0.1
-        if c.safety_weight == 0:
+        if c.safety_weight == 0 or not c.slow_down:
             return score, speed
         best = torch.argmax(score, dim=-1)
         # Speed fallback: the fastest lower level that keeps the margin at the chosen heading.
@@ -251,28 +277,52 @@ class PlusNet(StateNetwork):
         return score, speed
 
     # ------------------------------------------------------------------ the policy step
-    def goal_frame_history(
+    def goal_frame_inputs(
         self, state: torch.Tensor, hidden: torch.Tensor | None
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """From the state (B, 2, 721) and the state kept: the goal-frame scans (B, history,
-        360), the goal distance (B,), the goal bin (B,) and the new hidden state."""
+        360) and velocities (B, history - 1, 2), the goal distance (B,) and the goal bin (B,).
+        A slot not yet filled (the first steps of an episode) repeats the oldest scan and has
+        zero velocity, as the paper's state repeats ``z_0``."""
         n = state.shape[0]
         current = state[:, 1, SCAN_COLUMNS]
         if hidden is None:
             hidden = self.initial_hidden(n)
         scans = [current]
+        velocities = []
         previous = current
         for k in range(self.config.history - 1):
-            filled = hidden[:, k, N_BINS:] > 0.5
+            filled = hidden[:, k, N_BINS : N_BINS + 1] > 0.5
             previous = torch.where(filled, hidden[:, k, :N_BINS], previous)
             scans.append(previous)
+            velocities.append(torch.where(filled, hidden[:, k, N_BINS + 1 :], 0.0))
         world = torch.stack(scans, dim=1)  # (B, history, 360), newest first
         goal_bin = torch.argmax(state[:, 1, TARGET_COLUMNS], dim=-1)
         index = torch.remainder(self.beams[None, :] + goal_bin[:, None], N_BINS)
         rel = torch.gather(world, 2, index[:, None, :].expand(-1, world.shape[1], -1))
-        newest = torch.cat([current, torch.ones_like(current[:, :1])], dim=1)[:, None]
-        new_hidden = torch.cat([newest, hidden[:, :-1]], dim=1) if hidden.shape[1] > 1 else newest
-        return rel, state[:, 1, DISTANCE_COLUMN], goal_bin, new_hidden
+        if velocities:
+            rel_velocities = _rotate(torch.stack(velocities, dim=1), -goal_bin)
+        else:
+            rel_velocities = current.new_zeros((n, 0, 2))
+        return rel, rel_velocities, state[:, 1, DISTANCE_COLUMN], goal_bin
+
+    def next_hidden(
+        self,
+        state: torch.Tensor,
+        hidden: torch.Tensor | None,
+        heading_deg: torch.Tensor,
+        speed_mps: torch.Tensor,
+    ) -> torch.Tensor:
+        """The state kept after this step: the current scan (filled) and the velocity
+        commanded now, in front of the older slots."""
+        n = state.shape[0]
+        if hidden is None:
+            hidden = self.initial_hidden(n)
+        rad = torch.deg2rad(heading_deg)
+        velocity = speed_mps[:, None] * torch.stack([torch.cos(rad), torch.sin(rad)], dim=1)
+        current = state[:, 1, SCAN_COLUMNS]
+        newest = torch.cat([current, torch.ones_like(current[:, :1]), velocity], dim=1)[:, None]
+        return torch.cat([newest, hidden[:, :-1]], dim=1) if hidden.shape[1] > 1 else newest
 
     def forward(
         self,
@@ -292,9 +342,11 @@ class PlusNet(StateNetwork):
             raise ValueError(
                 f"expected a state (B, 2, 721) or (B, T, 2, 721), got {tuple(state.shape)}"
             )
-        rel, distance, goal_bin, new_hidden = self.goal_frame_history(state, hidden)
-        logits, speed, clearance = self.heads(rel, distance)
+        rel, velocities, distance, goal_bin = self.goal_frame_inputs(state, hidden)
+        logits, speed, clearance = self.heads(rel, velocities, distance)
         score, speed = self.decide(logits, speed, clearance)
-        # world bin w holds the score of relative bin w - g
+        # world bin w holds the score of relative bin w - g; the heading is its centre
         index = torch.remainder(self.beams[None, :] - goal_bin[:, None], N_BINS)
-        return torch.gather(score, 1, index), speed, new_hidden
+        world = torch.gather(score, 1, index)
+        heading_deg = torch.argmax(world, dim=-1).to(world.dtype) + 0.5
+        return world, speed, self.next_hidden(state, hidden, heading_deg, speed)

@@ -61,9 +61,9 @@ class PlusSamples:
     """S goal-frame training states with their labels."""
 
     scans_m: np.ndarray  # (S, history, 360) float32, goal frame (beam 0 at the goal), newest first
-    moves_m: (
-        np.ndarray
-    )  # (S, history - 1, 2) float32, the robot's last moves, goal frame, newest first
+    # (S, history - 1, 2) float32: the robot's velocities after each earlier scan (its last
+    # moves / dt), goal frame, newest first
+    velocities_mps: np.ndarray
     goal_distance_m: np.ndarray  # (S,) float32
     direction_bin: np.ndarray  # (S,) int64, label relative to the goal bearing
     speed_mps: np.ndarray  # (S,) float32, label
@@ -195,7 +195,7 @@ def _finish(
     goal_bin = direction_bin(goal_xy - xy)
     return PlusSamples(
         scans_m=goal_frame(scans_world, goal_bin),
-        moves_m=rotate_to_goal_frame(moves_world, goal_bin),
+        velocities_mps=rotate_to_goal_frame(moves_world / scene.dt_s, goal_bin),
         goal_distance_m=np.linalg.norm(goal_xy - xy, axis=1).astype(np.float32),
         direction_bin=np.mod(direction_world - goal_bin, N_BINS).astype(np.int64),
         speed_mps=speed.astype(np.float32),

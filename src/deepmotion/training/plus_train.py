@@ -65,7 +65,7 @@ class PlusTrainConfig:
 
     method: str = METHOD
     seed: int = 0
-    round_epochs: tuple[int, ...] = (8, 4, 4)  # epochs of round 0, then of each rollout round
+    round_epochs: tuple[int, ...] = (8, 3, 3)  # epochs of round 0, then of each rollout round
     perturbed_copies: int = 2
     perturb_radius_m: float = 0.5
     lookahead_steps: int = 3
@@ -74,7 +74,9 @@ class PlusTrainConfig:
     weight_decay: float = 1e-5
     sigma_bins: float = 3.0
     speed_weight: float = 1.0
-    collision_weight: float = 1.0
+    collision_weight: float = 1.0  # the clearance head's loss (L1, m) relative to the others
+    close_weight: float = 2.0  # extra weight of clearance targets below close_m
+    close_m: float = 0.5
     near_weight: float = 1.0
     near_gap_m: float = 0.5
     turn_weight: float = 1.0
@@ -149,11 +151,13 @@ def _weights(samples: PlusSamples, config: PlusTrainConfig) -> np.ndarray:
 def _loss(
     model: PlusNet, batch: dict[str, torch.Tensor], config: PlusTrainConfig
 ) -> tuple[torch.Tensor, dict[str, float]]:
-    logits, speed, clearance = model.heads(batch["scans"], batch["distance"])
+    logits, speed, clearance = model.heads(batch["scans"], batch["velocities"], batch["distance"])
     target = gaussian_direction_target(batch["direction"], config.sigma_bins)
     direction = -(target * torch.log_softmax(logits, dim=-1)).sum(dim=-1)
     speed_err = (speed - batch["speed"]) ** 2
-    coll = F.l1_loss(clearance, batch["clearance"], reduction="none").mean(dim=(1, 2))
+    target_m = batch["clearance"]
+    close = 1.0 + config.close_weight * (target_m < config.close_m).to(target_m.dtype)
+    coll = (close * F.l1_loss(clearance, target_m, reduction="none")).mean(dim=(1, 2))
     w = batch["weight"]
     per_state = direction + config.speed_weight * speed_err + config.collision_weight * coll
     loss = (w * per_state).sum() / w.sum()
@@ -170,6 +174,7 @@ def _tensors(
 ) -> dict[str, torch.Tensor]:
     return {
         "scans": torch.from_numpy(samples.scans_m[rows]),
+        "velocities": torch.from_numpy(samples.velocities_mps[rows]),
         "distance": torch.from_numpy(samples.goal_distance_m[rows]),
         "direction": torch.from_numpy(samples.direction_bin[rows]),
         "speed": torch.from_numpy(samples.speed_mps[rows]),
