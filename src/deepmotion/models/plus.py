@@ -1,9 +1,10 @@
-"""``deepmotion_plus``: our own learned planner, in the goal's frame, with a collision head.
+"""``deepmotion_plus``: our own learned planner. It sees people, anticipates them, and keeps
+clear of them while walking the way people walk.
 
 What it sees is what the paper's networks see (the 2 x 721 state: scans in raw metres and the
 target), plus what it keeps itself as its recurrent state (explicit, so ONNX and the policies
-carry it like an LSTM state): the scans of its last ``history - 1`` steps and the velocities
-it commanded after each (its own odometry).
+carry it like an LSTM state): the scans of its last ``history - 1`` steps and the velocities it
+commanded after each (its own odometry).
 
 Per step:
 
@@ -12,30 +13,35 @@ Per step:
    this is exact, so a rotated scene gives the same input and a rotated action: the network
    never has to learn the 360 orientations of one situation.
 2. **Encoder.** The ``history`` scans are min-pooled by ``beam_pool`` (the nearest return of
-   each group of beams) and encoded as ``1 / (1 + d / near_scale_m)`` (what is near is large,
-   what is far is small, and a 6 m LiDAR's empty beams differ little from a 30 m LiDAR's); the
-   robot's last ``history - 1`` velocities enter as two channels each, their components along
-   and across every beam (so the scans' apparent motion can be told from the people's own).
-   A trunk of circular, dilated convolutions over beams (beam 359 is next to beam 0), stride 1,
-   keeps features per beam.
-3. **Heads.** ``clearance``, fully convolutional on the trunk: for every pooled beam (a heading
-   bin of ``beam_pool`` degrees) and each of ``speed_levels_mps``, the smallest gap (m, up to
-   ``max_clearance_m``) to any person over the next steps when walking that way at that speed.
-   It is trained on the recorded futures, which the robot never sees at run time: it has to
-   anticipate them from its scans. Being convolutional it is equivariant to rotations, as the
-   physics is: what lies ahead of a heading matters the same way for every heading.
-   ``direction`` and ``speed``, from strided convolutions on the trunk, flattened, and fully
-   connected layers with the goal distance: 360 logits of the heading relative to the goal
-   bearing (bin ``r`` covers ``[r, r + 1)`` degrees counter-clockwise from it) and m/s.
-4. **Decision** (eval mode). ``score(r) = log p(r) - safety_weight * max(0, safety_margin_m -
-   g(r, v)) / 0.1 m`` with ``g(r, v)`` the predicted clearance of heading ``r`` at the predicted
-   speed ``v`` (interpolated between speed levels); the heading is the best score. If even that
-   heading leaves less than ``safety_margin_m``, the speed drops to the fastest lower level that
-   keeps it (or to the level with the most clearance if none does).
+   each group of beams; a pooled beam points at the group's centre) and encoded twice, as
+   ``1 / (1 + d / near_scale_m)`` (what is near is large; a 6 m LiDAR's empty beams differ
+   little from a 30 m LiDAR's) and as ``min(d, linear_range_m) / linear_range_m`` (fine
+   ranges nearby). The robot's last ``history - 1`` velocities enter as two channels each,
+   their components along and across every beam (so the scans' apparent motion can be told
+   from the people's own). A trunk of circular, dilated convolutions over beams (beam 359 is
+   next to beam 0), stride 1, keeps features per beam.
+3. **Heads.** *Perception*, per pooled beam: the logit that its nearest return is a person, and
+   that person's velocity (m/s, along and across the beam). It is trained on the recording
+   (which beam hits whom, and how they move next), which the robot never sees at run time: it
+   has to recognise and track people from its scans. Being convolutional it is equivariant to
+   rotations, as the physics is. *Direction* and *speed*, from strided convolutions on the
+   trunk, flattened, and fully connected layers with the goal distance: 360 logits of the
+   heading relative to the goal bearing (bin ``r`` covers ``[r, r + 1)`` degrees
+   counter-clockwise from it) and m/s.
+4. **Clearance** (no parameters). Every beam the perception head calls a person is a person
+   (centre one radius behind the return) walking on at its estimated velocity; for each pooled
+   beam direction and each of ``speed_levels_mps``, the smallest gap between them and the
+   robot walking that way at that speed over the next ``horizon_steps`` steps, clipped to
+   ``[0, max_clearance_m]``.
+5. **Decision** (eval mode). ``score(r) = log p(r) - safety_weight * max(0, safety_margin_m -
+   c(r, v)) / 0.1 m``, ``c(r, v)`` the clearance of heading ``r`` at the predicted speed ``v``
+   (interpolated between levels); the heading is the best score. With ``slow_down`` the speed
+   also drops to the fastest lower level that keeps the margin when even the best heading is
+   short of it.
 
 ``forward(state, hidden)`` returns world-frame decision scores ``(B, 360)`` (argmax + 0.5
-degrees is the heading, as for every network), the speed ``(B,)`` in m/s and the new state;
-training uses :meth:`PlusNet.heads` on goal-frame inputs directly.
+degrees is the heading, as for every network), the speed ``(B,)`` in m/s and the new state.
+Training uses :meth:`PlusNet.heads` on goal-frame inputs directly.
 """
 
 from __future__ import annotations
@@ -54,6 +60,8 @@ from deepmotion.simulator.encoding import N_BINS
 SCAN_COLUMNS = slice(0, N_BINS)
 TARGET_COLUMNS = slice(N_BINS, 2 * N_BINS)
 DISTANCE_COLUMN = 2 * N_BINS
+DEG = torch.pi / 180.0  # radians per degree (torch.deg2rad does not export to ONNX)
+SCORE_PER_M = 10.0  # the safety penalty is counted per 0.1 m of missing clearance
 
 
 @dataclass(frozen=True)
@@ -68,11 +76,17 @@ class PlusConfig:
     kernel_size: int = 5
     hidden_size: int = 128
     near_scale_m: float = 1.0  # range encoding 1 / (1 + d / near_scale_m)
+    linear_range_m: float = 10.0  # range encoding min(d, linear_range_m) / linear_range_m
     speed_levels_mps: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0)
-    max_clearance_m: float = 1.5  # the clearance head's outputs lie in [0, max_clearance_m]
+    step_s: float = 0.4  # the simulator's step, for the clearance's prediction
+    horizon_steps: int = 3
+    person_radius_m: float = 0.2
+    contact_m: float = 0.4  # centre distance of a contact (robot radius + person radius)
+    person_threshold: float = 0.5  # perception probability above which a beam is a person
+    max_clearance_m: float = 1.5
     safety_margin_m: float = 0.3
-    safety_weight: float = 1.0  # score penalty per 0.1 m of clearance below the margin
-    slow_down: bool = False  # drop to a safer speed level when the chosen heading is short
+    safety_weight: float = 3.0  # score penalty per 0.1 m of clearance below the margin
+    slow_down: bool = False  # drop to a safer speed level when the best heading is short
     max_speed_mps: float = 2.5
 
     def __post_init__(self) -> None:
@@ -91,10 +105,14 @@ class PlusConfig:
             problems.append("positive head_channels")
         if self.kernel_size < 1 or self.kernel_size % 2 == 0:
             problems.append("an odd kernel_size")
-        if self.hidden_size < 1 or self.near_scale_m <= 0:
-            problems.append("hidden_size >= 1 and near_scale_m > 0")
+        if self.hidden_size < 1 or self.near_scale_m <= 0 or self.linear_range_m <= 0:
+            problems.append("hidden_size >= 1, near_scale_m > 0 and linear_range_m > 0")
         if len(levels) < 2 or list(levels) != sorted(set(levels)) or levels[0] != 0.0:
             problems.append("speed_levels_mps increasing from 0.0, at least two")
+        if self.step_s <= 0 or self.horizon_steps < 1:
+            problems.append("step_s > 0 and horizon_steps >= 1")
+        if self.person_radius_m < 0 or self.contact_m < 0 or not 0 < self.person_threshold < 1:
+            problems.append("radii >= 0 and person_threshold in (0, 1)")
         if self.safety_weight < 0 or not 0.0 <= self.safety_margin_m < self.max_clearance_m:
             problems.append("safety_weight >= 0 and 0 <= safety_margin_m < max_clearance_m")
         if problems:
@@ -105,9 +123,13 @@ class PlusConfig:
         return len(self.speed_levels_mps)
 
     @property
-    def collision_bins(self) -> int:
-        """Heading bins of the clearance head: one per pooled beam (``beam_pool`` degrees)."""
+    def n_beams(self) -> int:
+        """Pooled beams: the perception head's outputs and the clearance's heading bins."""
         return N_BINS // self.beam_pool
+
+    def beam_centres_deg(self) -> torch.Tensor:
+        """Directions (degrees, goal frame) of the pooled beams: the centre of each group."""
+        return torch.arange(self.n_beams) * self.beam_pool + (self.beam_pool - 1) / 2
 
 
 def circular_pad(x: torch.Tensor, pad: int) -> torch.Tensor:
@@ -117,9 +139,14 @@ def circular_pad(x: torch.Tensor, pad: int) -> torch.Tensor:
     return torch.cat([x[..., -pad:], x, x[..., :pad]], dim=-1)
 
 
+def min_pool(scans_m: torch.Tensor, pool: int) -> torch.Tensor:
+    """The nearest return of each group of ``pool`` beams: (..., 360) -> (..., 360 / pool)."""
+    return scans_m if pool == 1 else -F.max_pool1d(-scans_m, pool)
+
+
 def _rotate(vectors: torch.Tensor, angle_deg: torch.Tensor) -> torch.Tensor:
     """Vectors (B, K, 2) rotated counter-clockwise by ``angle_deg`` (B,) degrees."""
-    rad = torch.deg2rad(angle_deg.to(vectors.dtype))[:, None]
+    rad = (angle_deg.to(vectors.dtype) * DEG)[:, None]
     c, s = torch.cos(rad), torch.sin(rad)
     x, y = vectors[..., 0], vectors[..., 1]
     return torch.stack([c * x - s * y, s * x + c * y], dim=-1)
@@ -133,25 +160,23 @@ class PlusNet(StateNetwork):
     def __init__(self, config: PlusConfig | None = None):
         super().__init__()
         self.config = config = config or PlusConfig()
-        width = N_BINS // config.beam_pool
         k, ch = config.kernel_size, config.trunk_channels
-        n_inputs = config.history + 2 * (config.history - 1)  # scans, velocity components
+        n_inputs = 2 * config.history + 2 * (config.history - 1)  # two encodings, velocities
         self.trunk = nn.ModuleList(
             nn.Conv1d(n_inputs if i == 0 else ch, ch, k, dilation=d)
             for i, d in enumerate(config.trunk_dilations)
         )
-        self.clearance_out = nn.Conv1d(ch, config.n_levels, 1)
+        self.perception = nn.Conv1d(ch, 3, 1)  # person logit, velocity along, across
         branch = []
-        in_ch = ch
+        width, in_ch = config.n_beams, ch
         for out_ch in config.head_channels:
             branch.append(nn.Conv1d(in_ch, out_ch, k, stride=2))
             width = (width + 1) // 2
             in_ch = out_ch
         self.branch = nn.ModuleList(branch)
-        self.n_features = in_ch * width
         n_goal = 3
         self.fc = nn.Sequential(
-            nn.Linear(self.n_features + n_goal, config.hidden_size),
+            nn.Linear(in_ch * width + n_goal, config.hidden_size),
             nn.ReLU(),
             nn.Linear(config.hidden_size, config.hidden_size),
             nn.ReLU(),
@@ -162,63 +187,64 @@ class PlusNet(StateNetwork):
         with torch.no_grad():
             self.direction_head.bias.zero_()
             self.direction_head.bias[0] = 2.0
+        self._register_geometry(config)
+
+    def _register_geometry(self, config: PlusConfig) -> None:
+        """Constant tensors (not saved): beam directions, speed levels, interpolation."""
+        rad = config.beam_centres_deg() * DEG
+        units = torch.stack([torch.cos(rad), torch.sin(rad)], dim=-1)  # (nb, 2) goal frame
+        self.register_buffer("beam_units", units, persistent=False)
         self.register_buffer(
-            "levels", torch.tensor(config.speed_levels_mps, dtype=torch.float32), persistent=False
-        )
-        bins_per_collision_bin = N_BINS // config.collision_bins
-        self.register_buffer(
-            "collision_bin_of",
-            torch.arange(N_BINS) // bins_per_collision_bin,
-            persistent=False,
+            "across_units", torch.stack([-units[:, 1], units[:, 0]], dim=-1), persistent=False
         )
         self.register_buffer("beams", torch.arange(N_BINS), persistent=False)
-        angle = (torch.arange(width_in := N_BINS // config.beam_pool) + 0.5) * (
-            2 * torch.pi / width_in
-        )  # pooled beam centres (radians, goal frame)
         self.register_buffer(
-            "beam_units", torch.stack([torch.cos(angle), torch.sin(angle)]), persistent=False
+            "pooled_of", torch.arange(N_BINS) // config.beam_pool, persistent=False
         )
+        levels = list(config.speed_levels_mps)
+        self.register_buffer("levels", torch.tensor(levels), persistent=False)
         # Linear interpolation between speed levels as hat functions (no search, exportable):
         # the weight of level l rises from level l-1 to l and falls from l to l+1.
-        lv = list(config.speed_levels_mps)
-        inverse_gaps = [1.0 / (b - a) for a, b in itertools.pairwise(lv)]
+        inverse_gaps = [1.0 / (b - a) for a, b in itertools.pairwise(levels)]
         big = 1e6
-        self.register_buffer("previous", torch.tensor([lv[0] - 1.0] + lv[:-1]), persistent=False)
-        self.register_buffer("following", torch.tensor(lv[1:] + [lv[-1] + 1.0]), persistent=False)
         self.register_buffer(
-            "rising",
-            torch.tensor([big, *inverse_gaps]),
-            persistent=False,
+            "previous", torch.tensor([levels[0] - 1.0, *levels[:-1]]), persistent=False
         )
         self.register_buffer(
-            "falling",
-            torch.tensor([*inverse_gaps, big]),
-            persistent=False,
+            "following", torch.tensor([*levels[1:], levels[-1] + 1.0]), persistent=False
         )
+        self.register_buffer("rising", torch.tensor([big, *inverse_gaps]), persistent=False)
+        self.register_buffer("falling", torch.tensor([*inverse_gaps, big]), persistent=False)
 
     # ------------------------------------------------------------------ goal frame, heads
     def heads(
         self, scans_m: torch.Tensor, velocities_mps: torch.Tensor, goal_distance_m: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """Outputs on goal-frame inputs: ``scans_m`` (B, history, 360) raw metres, beam 0 at
         the goal, newest first; ``velocities_mps`` (B, history - 1, 2) the robot's velocities
-        after each earlier scan, newest first, goal frame; ``goal_distance_m`` (B,). Returns
-        direction logits (B, 360) relative to the goal bearing, the speed (B,) in m/s
-        (unclipped) and clearances (B, collision_bins, n_levels) in metres."""
+        after each earlier scan, newest first, goal frame; ``goal_distance_m`` (B,).
+
+        Returns direction logits (B, 360) relative to the goal bearing, the speed (B,) in m/s
+        (unclipped), person logits (B, n_beams) and person velocities (B, n_beams, 2) in m/s
+        (along and across each pooled beam).
+        """
         c = self.config
-        x = scans_m
-        if c.beam_pool > 1:
-            x = -F.max_pool1d(-x, c.beam_pool)
-        h = 1.0 / (1.0 + x / c.near_scale_m)
+        pooled = min_pool(scans_m, c.beam_pool)
+        h = torch.cat(
+            [
+                1.0 / (1.0 + pooled / c.near_scale_m),
+                torch.clamp(pooled, max=c.linear_range_m) / c.linear_range_m,
+            ],
+            dim=1,
+        )
         if c.history > 1:
-            along = torch.einsum("bkc,cn->bkn", velocities_mps, self.beam_units)
-            across_units = torch.stack([-self.beam_units[1], self.beam_units[0]])
-            across = torch.einsum("bkc,cn->bkn", velocities_mps, across_units)
+            along = torch.einsum("bkc,nc->bkn", velocities_mps, self.beam_units)
+            across = torch.einsum("bkc,nc->bkn", velocities_mps, self.across_units)
             h = torch.cat([h, along, across], dim=1)
         k = c.kernel_size
         for conv, dilation in zip(self.trunk, c.trunk_dilations, strict=True):
             h = torch.relu(conv(circular_pad(h, dilation * (k // 2))))
-        clearance = c.max_clearance_m * torch.sigmoid(self.clearance_out(h)).transpose(1, 2)
+        seen = self.perception(h)  # (B, 3, n_beams)
         for conv in self.branch:
             h = torch.relu(conv(circular_pad(h, k // 2)))
         d = goal_distance_m[:, None]
@@ -226,7 +252,78 @@ class PlusNet(StateNetwork):
             [torch.clamp(d, max=20.0) / 20.0, torch.log1p(d) / 3.0, 1.0 / (1.0 + d)], 1
         )
         z = self.fc(torch.cat([h.flatten(1), goal], dim=1))
-        return self.direction_head(z), self.speed_head(z)[:, 0], clearance
+        return (
+            self.direction_head(z),
+            self.speed_head(z)[:, 0],
+            seen[:, 0],
+            seen[:, 1:].transpose(1, 2),
+        )
+
+    def clearance(
+        self, person_prob: torch.Tensor, person_velocity_mps: torch.Tensor, pooled_m: torch.Tensor
+    ) -> torch.Tensor:
+        """Clearances (B, n_beams, n_levels) in metres: for each pooled beam direction and
+        speed level, the smallest gap over the horizon to the beams seen as people (centre
+        one radius behind the return, walking on at their velocity), clipped to
+        ``[0, max_clearance_m]``; ``person_prob`` (B, n_beams), velocities (B, n_beams, 2)
+        along/across, ``pooled_m`` (B, n_beams) the current pooled ranges."""
+        c = self.config
+        units = self.beam_units
+        centres = (pooled_m + c.person_radius_m)[..., None] * units  # (B, nb, 2)
+        velocity = (
+            person_velocity_mps[..., :1] * units + person_velocity_mps[..., 1:] * self.across_units
+        )
+        far = torch.full_like(pooled_m, 1e3)
+        out = torch.full(
+            (pooled_m.shape[0], c.n_beams, c.n_levels), c.max_clearance_m, dtype=pooled_m.dtype
+        )
+        is_person = person_prob > c.person_threshold
+        for step in range(1, c.horizon_steps + 1):
+            robot = (step * c.step_s * self.levels)[None, :, None] * units[:, None, :]  # (nb, L, 2)
+            people = centres + step * c.step_s * velocity  # (B, nb_people, 2)
+            gap = (
+                torch.linalg.norm(robot[None, :, :, None, :] - people[:, None, None, :, :], dim=-1)
+                - c.contact_m
+            )  # (B, nb, L, nb_people)
+            gap = torch.where(is_person[:, None, None, :], gap, far[:, None, None, :])
+            out = torch.minimum(out, gap.min(dim=-1).values)
+        return torch.clamp(out, 0.0, c.max_clearance_m)
+
+    def clearance_at_speed(
+        self, clearance_m: torch.Tensor, speed_mps: torch.Tensor
+    ) -> torch.Tensor:
+        """Clearances (B, n_beams) in metres at speeds (B,), interpolated linearly between
+        the speed levels (held at the last level beyond it)."""
+        v = torch.clamp(speed_mps, min=0.0, max=self.config.speed_levels_mps[-1])[:, None]
+        rise = self.rising * (v - self.previous)
+        fall = self.falling * (self.following - v)
+        weight = torch.clamp(torch.minimum(rise, fall), 0.0, 1.0)  # (B, levels)
+        return torch.einsum("bnl,bl->bn", clearance_m, weight)
+
+    def decide(
+        self, logits: torch.Tensor, speed_mps: torch.Tensor, clearance_m: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Decision scores (B, 360) relative to the goal bearing and the speed (B,) m/s."""
+        c = self.config
+        speed = torch.clamp(speed_mps, min=0.0, max=c.max_speed_mps)
+        at_speed = self.clearance_at_speed(clearance_m, speed)[:, self.pooled_of]  # (B, 360)
+        score = torch.log_softmax(logits, dim=-1)
+        if c.safety_weight == 0:
+            return score, speed
+        score = score - c.safety_weight * SCORE_PER_M * torch.relu(c.safety_margin_m - at_speed)
+        if not c.slow_down:
+            return score, speed
+        best = torch.argmax(score, dim=-1)
+        per_level = torch.gather(
+            clearance_m, 1, self.pooled_of[best][:, None, None].expand(-1, 1, c.n_levels)
+        )[:, 0]
+        short = torch.gather(at_speed, 1, best[:, None])[:, 0] < c.safety_margin_m
+        levels = self.levels[None, :]
+        usable = (levels < speed[:, None]) & (per_level >= c.safety_margin_m)
+        fastest = torch.where(usable, levels, torch.full_like(per_level, -1.0)).max(dim=1).values
+        roomiest = levels[0][torch.argmax(per_level, dim=1)]
+        fallback = torch.where(fastest >= 0, fastest, roomiest)
+        return score, torch.where(short, torch.minimum(fallback, speed), speed)
 
     def hidden_shape(self) -> tuple[int, ...] | None:
         # the previous history - 1 scans (world frame), each with a "filled" flag (column 360)
@@ -235,46 +332,6 @@ class PlusNet(StateNetwork):
 
     def speed_output(self) -> tuple[nn.Linear, int]:
         return self.speed_head, 0
-
-    def clearance_at_speed(
-        self, clearance_m: torch.Tensor, speed_mps: torch.Tensor
-    ) -> torch.Tensor:
-        """Clearances (B, collision_bins) in metres at speeds (B,), interpolated linearly
-        between the speed levels (held at the last level beyond it)."""
-        v = torch.clamp(speed_mps, min=0.0, max=self.config.speed_levels_mps[-1])[:, None]
-        w = torch.clamp(
-            torch.minimum(self.rising * (v - self.previous), self.falling * (self.following - v)),
-            0.0,
-            1.0,
-        )  # (B, levels): hat functions on the levels
-        return torch.einsum("bnl,bl->bn", clearance_m, w)
-
-    def decide(
-        self, logits: torch.Tensor, speed_mps: torch.Tensor, clearance_m: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Decision scores (B, 360) relative to the goal bearing and the speed (B,) m/s."""
-        c = self.config
-        speed = torch.clamp(speed_mps, min=0.0, max=c.max_speed_mps)
-        at_speed = self.clearance_at_speed(clearance_m, speed)[:, self.collision_bin_of]
-        score = torch.log_softmax(logits, dim=-1)
-        if c.safety_weight > 0:
-            score = score - c.safety_weight * torch.relu(c.safety_margin_m - at_speed) / 0.1
-        if c.safety_weight == 0 or not c.slow_down:
-            return score, speed
-        best = torch.argmax(score, dim=-1)
-        # Speed fallback: the fastest lower level that keeps the margin at the chosen heading.
-        chosen_bin = self.collision_bin_of[best]
-        per_level = torch.gather(
-            clearance_m, 1, chosen_bin[:, None, None].expand(-1, 1, c.n_levels)
-        )[:, 0]
-        short = torch.gather(at_speed, 1, best[:, None])[:, 0] < c.safety_margin_m
-        levels = self.levels[None, :]
-        usable = (levels < speed[:, None]) & (per_level >= c.safety_margin_m)
-        fastest = torch.where(usable, levels, torch.full_like(per_level, -1.0)).max(dim=1).values
-        roomiest = levels[0][torch.argmax(per_level, dim=1)]
-        fallback = torch.where(fastest >= 0, fastest, roomiest)
-        speed = torch.where(short, torch.minimum(fallback, speed), speed)
-        return score, speed
 
     # ------------------------------------------------------------------ the policy step
     def goal_frame_inputs(
@@ -315,14 +372,23 @@ class PlusNet(StateNetwork):
     ) -> torch.Tensor:
         """The state kept after this step: the current scan (filled) and the velocity
         commanded now, in front of the older slots."""
-        n = state.shape[0]
         if hidden is None:
-            hidden = self.initial_hidden(n)
-        rad = torch.deg2rad(heading_deg)
+            hidden = self.initial_hidden(state.shape[0])
+        rad = heading_deg * DEG
         velocity = speed_mps[:, None] * torch.stack([torch.cos(rad), torch.sin(rad)], dim=1)
         current = state[:, 1, SCAN_COLUMNS]
         newest = torch.cat([current, torch.ones_like(current[:, :1]), velocity], dim=1)[:, None]
         return torch.cat([newest, hidden[:, :-1]], dim=1) if hidden.shape[1] > 1 else newest
+
+    def step_goal_frame(
+        self, rel: torch.Tensor, velocities: torch.Tensor, distance: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Decision scores (B, 360) relative to the goal bearing and the speed, from goal-frame
+        inputs (the part of a step that does not depend on the world frame)."""
+        logits, speed, person_logit, person_velocity = self.heads(rel, velocities, distance)
+        pooled = min_pool(rel[:, 0], self.config.beam_pool)
+        clearance = self.clearance(torch.sigmoid(person_logit), person_velocity, pooled)
+        return self.decide(logits, speed, clearance)
 
     def forward(
         self,
@@ -343,8 +409,7 @@ class PlusNet(StateNetwork):
                 f"expected a state (B, 2, 721) or (B, T, 2, 721), got {tuple(state.shape)}"
             )
         rel, velocities, distance, goal_bin = self.goal_frame_inputs(state, hidden)
-        logits, speed, clearance = self.heads(rel, velocities, distance)
-        score, speed = self.decide(logits, speed, clearance)
+        score, speed = self.step_goal_frame(rel, velocities, distance)
         # world bin w holds the score of relative bin w - g; the heading is its centre
         index = torch.remainder(self.beams[None, :] - goal_bin[:, None], N_BINS)
         world = torch.gather(score, 1, index)

@@ -11,11 +11,12 @@ Three kinds of state, all ray-cast where the robot is (never copied from the rec
   the same recovery label from the nearest point of the person's path (DAgger without an
   expert: the recording is the expert).
 
-Every state also gets clearance labels: for each heading bin (relative to the goal bearing)
-and speed level, the smallest gap (centre distance minus both radii, clipped to
-``[0, max_clearance_m]``) between the robot walking straight that way at that speed and any
-replayed person over the next ``horizon_steps`` steps, read from the recording (the simulator
-replays exactly that).
+Every state also gets perception labels, read from the recording: for each pooled beam of the
+current scan (``beam_pool`` beams, their nearest return), whether that return lies on a person
+and that person's next velocity (the step the replay will take), along and across the beam.
+:func:`clearance_labels` gives what the clearance the network derives from them should be
+(the smallest gap to any replayed person over the next steps, for each heading and speed): it
+is for checks and diagnostics, not trained on.
 """
 
 from __future__ import annotations
@@ -42,7 +43,10 @@ class LabelConfig:
     robot_radius_m: float = 0.2
     radius_m: float = 0.5  # perturbations: the largest displacement
     lookahead_steps: int = 3  # recovery labels aim this many steps ahead on the path
-    collision_bins: int = 72
+    beam_pool: int = 4  # perception labels per group of this many beams
+    hit_tolerance_m: float = 0.05  # a return this close to a person's disc is on the person
+    # clearance_labels (checks only): heading bins, speed levels, horizon, clip
+    collision_bins: int = 90
     speed_levels_mps: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0)
     horizon_steps: int = 3
     max_clearance_m: float = 1.5
@@ -67,9 +71,15 @@ class PlusSamples:
     goal_distance_m: np.ndarray  # (S,) float32
     direction_bin: np.ndarray  # (S,) int64, label relative to the goal bearing
     speed_mps: np.ndarray  # (S,) float32, label
-    clearance_m: np.ndarray  # (S, collision_bins, levels) float16, in [0, max_clearance_m]
+    person: np.ndarray  # (S, 360 / beam_pool) bool: the pooled beam's return is on a person
+    person_velocity_mps: np.ndarray  # (S, 360 / beam_pool, 2) float32: along, across the beam
     nearest_gap_m: np.ndarray  # (S,) float32, gap to the nearest person now (inf: nobody)
     kind: np.ndarray  # (S,) int8: KIND_RECORDED, KIND_PERTURBED or KIND_ROLLOUT
+    xy_m: np.ndarray  # (S, 2) where the robot is (world frame)
+    goal_bin: np.ndarray  # (S,) int64 direction bin of the goal (world frame)
+    frame: np.ndarray  # (S,) int64 dataset frame
+    person_id: np.ndarray  # (S,) int64 the person the robot replaces
+    scene: np.ndarray  # (S,) scene names
 
     def __len__(self) -> int:
         return len(self.speed_mps)
@@ -142,6 +152,92 @@ def clearance_labels(
     return out
 
 
+def forward_velocities(scene: Scene) -> np.ndarray:
+    """(F, P, 2) velocities aligned with ``scene.frame_table``: each person's next step
+    ``(l_{t+1} - l_t) / dt`` (the last position keeps the step before; NaN as padding)."""
+    table = scene.frame_table
+    out = np.full(table.xy_m.shape, np.nan)
+    for pid, track in scene.tracks.items():
+        if len(track) < 2:
+            out_v = np.zeros((1, 2))
+        else:
+            dt = np.diff(track.frames) / scene.frame_step * scene.dt_s
+            steps = np.diff(track.xy_m, axis=0) / dt[:, None]
+            out_v = np.vstack([steps, steps[-1:]])
+        rows = np.searchsorted(table.frames, track.frames)
+        cols = np.argmax(table.ids[rows] == pid, axis=1)
+        out[rows, cols] = out_v
+    return out
+
+
+def _pooled_beam_units(goal_bin: np.ndarray, pool: int) -> tuple[np.ndarray, np.ndarray]:
+    """World unit vectors (S, nb, 2) along and across each pooled beam's centre direction."""
+    centre = np.arange(N_BINS // pool) * pool + (pool - 1) / 2
+    rad = np.radians(centre[None, :] + goal_bin[:, None])
+    along = np.stack([np.cos(rad), np.sin(rad)], axis=-1)
+    return along, np.stack([-along[..., 1], along[..., 0]], axis=-1)
+
+
+def perception_labels(
+    scene: Scene,
+    xy: np.ndarray,
+    frames: np.ndarray,
+    owner: np.ndarray,
+    scan_goal_frame_m: np.ndarray,
+    goal_bin: np.ndarray,
+    config: LabelConfig,
+    people_velocities: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per pooled beam of the current scans (S, 360), goal frame: whether its nearest return
+    lies on a person's disc (within ``hit_tolerance_m``), and that person's next velocity
+    (m/s) along and across the pooled beam's centre direction (0 where no person)."""
+    pool, nb = config.beam_pool, N_BINS // config.beam_pool
+    people_velocities = (
+        forward_velocities(scene) if people_velocities is None else people_velocities
+    )
+    groups = scan_goal_frame_m.reshape(len(xy), nb, pool)
+    nearest = np.argmin(groups, axis=2) + np.arange(nb)[None, :] * pool  # goal-frame beam
+    range_m = np.take_along_axis(scan_goal_frame_m, nearest, axis=1)
+    rad = np.radians(nearest + goal_bin[:, None])  # beam k points at k degrees (world)
+    ends = xy[:, None, :] + range_m[..., None] * np.stack([np.cos(rad), np.sin(rad)], axis=-1)
+    pos, found = scene.frame_table.rows(frames)
+    ids = np.where(found[:, None], scene.frame_table.ids[pos], -1)
+    present = (ids >= 0) & (ids != owner[:, None])
+    centres = np.nan_to_num(scene.frame_table.xy_m[pos], nan=1e9)
+    person = np.zeros((len(xy), nb), bool)
+    velocity = np.zeros((len(xy), nb, 2), np.float32)
+    if ids.shape[1] == 0:
+        return person, velocity
+    dist = np.linalg.norm(ends[:, :, None, :] - centres[:, None, :, :], axis=-1)  # (S, nb, P)
+    dist = np.where(present[:, None, :], dist, np.inf)
+    who = np.argmin(dist, axis=2)
+    closest = np.take_along_axis(dist, who[..., None], axis=2)[..., 0]
+    person = (closest <= config.person_radius_m + config.hit_tolerance_m) & (
+        range_m < config.lidar_range_m
+    )
+    v = np.nan_to_num(people_velocities[pos][np.arange(len(xy))[:, None], who])  # (S, nb, 2)
+    along, across = _pooled_beam_units(goal_bin, pool)
+    velocity[..., 0] = np.where(person, (v * along).sum(-1), 0.0)
+    velocity[..., 1] = np.where(person, (v * across).sum(-1), 0.0)
+    return person, velocity
+
+
+def _perception(
+    scene: Scene,
+    xy: np.ndarray,
+    frames: np.ndarray,
+    owner: np.ndarray,
+    scan_goal_frame_m: np.ndarray,
+    goal_bin: np.ndarray,
+    config: LabelConfig,
+    people_velocities: np.ndarray,
+) -> dict[str, np.ndarray]:
+    person, velocity = perception_labels(
+        scene, xy, frames, owner, scan_goal_frame_m, goal_bin, config, people_velocities
+    )
+    return {"person": person, "person_velocity_mps": velocity}
+
+
 def _labels_towards(
     xy: np.ndarray, target_xy: np.ndarray, speed_mps: np.ndarray, goal_bin: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -191,6 +287,7 @@ def _finish(
     speed: np.ndarray,
     kind: int,
     config: LabelConfig,
+    people_velocities: np.ndarray,
 ) -> PlusSamples:
     goal_bin = direction_bin(goal_xy - xy)
     return PlusSamples(
@@ -199,9 +296,23 @@ def _finish(
         goal_distance_m=np.linalg.norm(goal_xy - xy, axis=1).astype(np.float32),
         direction_bin=np.mod(direction_world - goal_bin, N_BINS).astype(np.int64),
         speed_mps=speed.astype(np.float32),
-        clearance_m=clearance_labels(scene, xy, frames, owner, goal_bin, config),
+        **_perception(
+            scene,
+            xy,
+            frames,
+            owner,
+            goal_frame(scans_world[:, :1], goal_bin)[:, 0],
+            goal_bin,
+            config,
+            people_velocities,
+        ),
         nearest_gap_m=nearest_gaps(scene, xy, frames, owner, config),
         kind=np.full(len(xy), kind, np.int8),
+        xy_m=np.asarray(xy, dtype=np.float64),
+        goal_bin=goal_bin.astype(np.int64),
+        frame=np.asarray(frames, dtype=np.int64),
+        person_id=np.asarray(owner, dtype=np.int64),
+        scene=np.full(len(xy), scene.name),
     )
 
 
@@ -209,6 +320,7 @@ def recorded_samples(scene: Scene, person_ids: list[int], config: LabelConfig) -
     """Every step of every person, on their recorded positions (people with < 2 positions give
     none). A still step keeps the previous step's direction (the goal's on a first step)."""
     tracks = [scene.track(p) for p in person_ids if p in set(scene.usable_people)]
+    people_velocities = forward_velocities(scene)
     parts = []
     for track in tracks:
         n = len(track) - 1
@@ -239,6 +351,7 @@ def recorded_samples(scene: Scene, person_ids: list[int], config: LabelConfig) -
                 speed,
                 KIND_RECORDED,
                 config,
+                people_velocities,
             )
         )
     return concatenate(parts)
@@ -253,6 +366,7 @@ def perturbed_samples(
     (up to 4 times, then the copy is dropped).
     """
     tracks = [scene.track(p) for p in person_ids if p in set(scene.usable_people)]
+    people_velocities = forward_velocities(scene)
     parts = []
     for track in tracks:
         n = len(track) - 1
@@ -300,6 +414,7 @@ def perturbed_samples(
                 speed,
                 KIND_PERTURBED,
                 config,
+                people_velocities,
             )
         )
     return concatenate(parts)
@@ -365,6 +480,7 @@ def rollout_samples(
     active = np.stack([s[0] for s in recorder.steps])  # (T, N)
     xy = np.stack([s[1] for s in recorder.steps])  # (T, N, 2)
     scans = np.stack([s[2] for s in recorder.steps])  # (T, N, 360)
+    people_velocities = forward_velocities(scene)
     parts = []
     for i, pid in enumerate(person_ids):
         track = scene.track(int(pid))
@@ -392,6 +508,23 @@ def rollout_samples(
                 speed,
                 KIND_ROLLOUT,
                 config,
+                people_velocities,
             )
         )
     return concatenate(parts)
+
+
+def future_scans(scene: Scene, samples: PlusSamples, steps: int, config: LabelConfig) -> np.ndarray:
+    """Scans (S', steps, 360) float32 in each state's goal frame, ray-cast from the state's
+    position at its next ``steps`` frames (the people moved, the robot did not), for the
+    states of ``scene`` (``samples.scene == scene.name``, in order)."""
+    rows = np.nonzero(samples.scene == scene.name)[0]
+    xy, frames, owner = samples.xy_m[rows], samples.frame[rows], samples.person_id[rows]
+    world = np.stack(
+        [
+            _scan(scene, xy, frames + k * scene.frame_step, owner, config)
+            for k in range(1, steps + 1)
+        ],
+        axis=1,
+    )
+    return goal_frame(world, samples.goal_bin[rows])

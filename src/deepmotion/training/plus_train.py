@@ -4,7 +4,7 @@ aggregation of the policy's own closed-loop states (DAgger with the recording as
 Round 0 trains on the recorded steps of the training people and ``perturbed_copies`` displaced
 copies of each (:mod:`deepmotion.training.plus_data`). Each later round first drives the
 current policy through the replay simulator on the training people, adds the states it reached
-(labelled with a recovery onto the person's path, and their collision labels), then trains on
+(labelled with a recovery onto the person's path, and their perception labels), then trains on
 everything so far. After every round the policy is run in closed loop on the validation people
 (a seeded slice of the TRAINING people) and the round with the best validation score is kept
 as ``best.pt``: ``10 * (1 - goal rate) + mean distance to the person's path (m) + contacts per
@@ -13,8 +13,10 @@ episode``.
 Loss per state, weighted (``1 + near_weight`` when a person is within ``near_gap_m``, ``1 +
 turn_weight`` when the label turns ``turn_deg`` or more away from the goal bearing):
 cross-entropy of the heading against a circular Gaussian (``sigma_bins``) + ``speed_weight``
-times the squared speed error + ``collision_weight`` times the collision head's binary
-cross-entropy over all headings and speed levels. Adam.
+times the squared speed error + ``perception_weight`` times the perception loss: the binary
+cross-entropy of "this pooled beam's return is a person" plus the absolute error of that
+person's velocity (m/s, on person beams only), both per beam, beams within
+``perception_near_m`` counting ``1 + perception_near_weight`` times. Adam.
 
 Outputs in ``out_dir``: ``best.pt``, ``split.json``, ``metrics.json`` (per round: samples,
 losses, validation figures, time), ``training_curve.png``; written atomically. Seeded: the same
@@ -39,7 +41,7 @@ from deepmotion.data.split import Split, split_people
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import write_json
 from deepmotion.models.checkpoint import save_checkpoint
-from deepmotion.models.plus import PlusConfig, PlusNet
+from deepmotion.models.plus import PlusConfig, PlusNet, min_pool
 from deepmotion.models.policy import NetworkPolicy
 from deepmotion.simulator.config import SimConfig
 from deepmotion.simulator.encoding import N_BINS
@@ -74,9 +76,9 @@ class PlusTrainConfig:
     weight_decay: float = 1e-5
     sigma_bins: float = 3.0
     speed_weight: float = 1.0
-    collision_weight: float = 1.0  # the clearance head's loss (L1, m) relative to the others
-    close_weight: float = 2.0  # extra weight of clearance targets below close_m
-    close_m: float = 0.5
+    perception_weight: float = 1.0
+    perception_near_weight: float = 3.0  # extra weight of beams whose return is near
+    perception_near_m: float = 5.0
     near_weight: float = 1.0
     near_gap_m: float = 0.5
     turn_weight: float = 1.0
@@ -109,8 +111,11 @@ class PlusTrainConfig:
             lidar_range_m=self.lidar_range_m,
             radius_m=self.perturb_radius_m,
             lookahead_steps=self.lookahead_steps,
-            collision_bins=model.collision_bins,
+            beam_pool=model.beam_pool,
+            person_radius_m=model.person_radius_m,
+            collision_bins=model.n_beams,
             speed_levels_mps=model.speed_levels_mps,
+            horizon_steps=model.horizon_steps,
             max_clearance_m=model.max_clearance_m,
         )
 
@@ -151,20 +156,30 @@ def _weights(samples: PlusSamples, config: PlusTrainConfig) -> np.ndarray:
 def _loss(
     model: PlusNet, batch: dict[str, torch.Tensor], config: PlusTrainConfig
 ) -> tuple[torch.Tensor, dict[str, float]]:
-    logits, speed, clearance = model.heads(batch["scans"], batch["velocities"], batch["distance"])
+    logits, speed, person_logit, person_velocity = model.heads(
+        batch["scans"], batch["velocities"], batch["distance"]
+    )
     target = gaussian_direction_target(batch["direction"], config.sigma_bins)
     direction = -(target * torch.log_softmax(logits, dim=-1)).sum(dim=-1)
     speed_err = (speed - batch["speed"]) ** 2
-    target_m = batch["clearance"]
-    close = 1.0 + config.close_weight * (target_m < config.close_m).to(target_m.dtype)
-    coll = (close * F.l1_loss(clearance, target_m, reduction="none")).mean(dim=(1, 2))
+    pooled = min_pool(batch["scans"][:, 0], model.config.beam_pool)
+    beam_w = 1.0 + config.perception_near_weight * (pooled < config.perception_near_m).float()
+    person = batch["person"]
+    seen = (
+        F.binary_cross_entropy_with_logits(person_logit, person, reduction="none") * beam_w
+    ).mean(dim=1)
+    velocity_err = (person_velocity - batch["person_velocity"]).abs().sum(dim=-1)
+    moving = (velocity_err * person * beam_w).sum(dim=1) / (person * beam_w).sum(dim=1).clamp(
+        min=1.0
+    )
+    perception = seen + moving
     w = batch["weight"]
-    per_state = direction + config.speed_weight * speed_err + config.collision_weight * coll
+    per_state = direction + config.speed_weight * speed_err + config.perception_weight * perception
     loss = (w * per_state).sum() / w.sum()
     parts = {
         "direction": float((w * direction).detach().sum() / w.sum()),
         "speed": float((w * speed_err).detach().sum() / w.sum()),
-        "collision": float((w * coll).detach().sum() / w.sum()),
+        "perception": float((w * perception).detach().sum() / w.sum()),
     }
     return loss, parts
 
@@ -178,7 +193,8 @@ def _tensors(
         "distance": torch.from_numpy(samples.goal_distance_m[rows]),
         "direction": torch.from_numpy(samples.direction_bin[rows]),
         "speed": torch.from_numpy(samples.speed_mps[rows]),
-        "clearance": torch.from_numpy(samples.clearance_m[rows].astype(np.float32)),
+        "person": torch.from_numpy(samples.person[rows].astype(np.float32)),
+        "person_velocity": torch.from_numpy(samples.person_velocity_mps[rows]),
         "weight": torch.from_numpy(weights[rows]),
     }
 
@@ -194,7 +210,7 @@ def train_epoch(
     model.train()
     weights = _weights(samples, config)
     order = rng.permutation(len(samples))
-    totals: dict[str, float] = {"loss": 0.0, "direction": 0.0, "speed": 0.0, "collision": 0.0}
+    totals: dict[str, float] = {"loss": 0.0, "direction": 0.0, "speed": 0.0, "perception": 0.0}
     count = 0
     for lo in range(0, len(order), config.batch_size):
         rows = np.sort(order[lo : lo + config.batch_size])
