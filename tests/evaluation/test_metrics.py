@@ -79,9 +79,11 @@ def test_bootstrap_ci_contains_the_mean_and_is_seeded() -> None:
         bootstrap_ci([1.0, np.inf])
 
 
-def record(contacts: int, min_gap: float, end: str = "goal") -> EpisodeRecord:
+def record(contacts: int, min_gap: float, end: str = "goal", close: int = 0) -> EpisodeRecord:
     path = line(4)
-    return EpisodeRecord("s", 1, path, path.copy(), contacts, 0, min_gap, end, 3)
+    return EpisodeRecord(
+        "s", 1, path, path.copy(), contacts, 0, min_gap, end, 3, close_contacts=close
+    )
 
 
 def test_proximity_is_zero_after_a_collision_and_inf_without_people_is_left_out() -> None:

@@ -17,6 +17,7 @@ from deepmotion.evaluation.results import (
     format_markdown,
     load_results,
     validate_results,
+    write_episodes,
     write_results,
 )
 from deepmotion.evaluation.runner import evaluate
@@ -72,3 +73,20 @@ def test_invalid_results_are_clear_errors(results: dict) -> None:
     del bad["methods"]["sfm"]["dtw"]
     with pytest.raises(DeepMotionError, match="lacks dtw"):
         validate_results(bad)
+
+
+def test_close_collisions_are_summarised_and_listed(synthetic_scene: Scene, tmp_path: Path) -> None:
+    split = split_people([synthetic_scene], seed=0)
+    ev = evaluate(baseline_method("human_replay"), [synthetic_scene], split, n_resamples=200)
+    close = [r.close_contacts for r in ev.records]
+    assert ev.summary["collisions_close"] == pytest.approx(sum(close) / len(close))
+    low, high = ev.summary["ci95"]["collisions_close"]
+    assert low <= ev.summary["collisions_close"] <= high
+    # Closer than the body contact: never more steps in contact, and here strictly fewer events.
+    assert ev.summary["collisions_close"] < ev.summary["collisions"]
+    results = build_results({"human_replay": ev.summary}, config={}, split=split.to_json())
+    _, md = write_results(tmp_path, results)
+    assert "Collisions (0.2 m)" in md.read_text()
+    path = write_episodes(tmp_path, {"human_replay": ev.records})
+    rows = json.loads(path.read_text())["human_replay"]
+    assert [row["collisions_close"] for row in rows] == close

@@ -14,7 +14,9 @@ Conventions decided here (the spec is silent):
   bias it), and the number of episodes that do count is reported as ``proximity_n``.
 - **Collisions.** A contact event starts when the robot-person gap becomes <= 0 and lasts while it
   stays <= 0; it counts once per person (the simulator's convention). Proximity is 0 for an
-  episode with any people collision.
+  episode with any people collision. **Close collisions** (``collisions_close``) are the same
+  events at TrajNet++'s threshold: centres within ``SimConfig.close_contact_m`` (0.2 m), counted
+  by the simulator's accounting like the others.
 """
 
 from __future__ import annotations
@@ -82,6 +84,11 @@ def collisions(record: EpisodeRecord) -> int:
     return int(record.contacts)
 
 
+def close_collisions(record: EpisodeRecord) -> int:
+    """Close contact events with people (centres within ``SimConfig.close_contact_m``)."""
+    return int(record.close_contacts)
+
+
 def wall_collisions(record: EpisodeRecord) -> int:
     """Contact events with static obstacles."""
     return int(record.wall_contacts)
@@ -112,7 +119,8 @@ def bootstrap_ci(
 
 
 def per_episode(records: Sequence[EpisodeRecord]) -> dict[str, np.ndarray]:
-    """Per-episode metric arrays: spd, dtw, proximity (inf kept), collisions, wall, target."""
+    """Per-episode metric arrays: spd, dtw, proximity (inf kept), collisions, wall, target,
+    close collisions."""
     return {
         "spd": np.array([spd(r.path_xy_m, r.human_xy_m) for r in records]),
         "dtw": np.array([dtw(r.path_xy_m, r.human_xy_m) for r in records]),
@@ -120,17 +128,29 @@ def per_episode(records: Sequence[EpisodeRecord]) -> dict[str, np.ndarray]:
         "collisions": np.array([collisions(r) for r in records], dtype=np.float64),
         "wall_collisions": np.array([wall_collisions(r) for r in records], dtype=np.float64),
         "target": np.array([target_reached(r) for r in records], dtype=np.float64),
+        "collisions_close": np.array([close_collisions(r) for r in records], dtype=np.float64),
     }
 
 
-METRIC_KEYS = ("spd", "dtw", "proximity", "collisions", "wall_collisions", "target")
+# Order matters: metric ``i`` is bootstrapped with ``seed + i`` (new metrics go at the end, so
+# the intervals of the others do not change).
+METRIC_KEYS = (
+    "spd",
+    "dtw",
+    "proximity",
+    "collisions",
+    "wall_collisions",
+    "target",
+    "collisions_close",
+)
 
 
 def summarize(records: Sequence[EpisodeRecord], *, seed: int = 0, n_resamples: int = 2000) -> dict:
     """Mean of every metric over the episodes, its 95 % bootstrap interval and the counts.
 
-    Returns ``{"spd", "dtw", "proximity", "collisions", "wall_collisions", "target", "n",
-    "proximity_n", "steps", "ci95": {metric: [low, high]}}``; ``target`` is a fraction in [0, 1].
+    Returns ``{"spd", "dtw", "proximity", "collisions", "wall_collisions", "target",
+    "collisions_close", "n", "proximity_n", "steps", "ci95": {metric: [low, high]}}``;
+    ``target`` is a fraction in [0, 1].
     Proximity averages only the episodes in which somebody was present (``proximity_n``).
     """
     if not records:

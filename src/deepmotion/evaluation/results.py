@@ -130,13 +130,15 @@ def _cell(entry: dict, metric: str, digits: int, *, percent: bool = False) -> st
 def format_table(results: dict) -> str:
     """Markdown table of our figures: mean [95 % CI] per metric, and n."""
     lines = [
-        "| method | SPD (m²) | DTW (m) | Proximity (m) | Collisions | Wall collisions | Target | n | eval time (s) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| method | SPD (m²) | DTW (m) | Proximity (m) | Collisions | Collisions (0.2 m) "
+        "| Wall collisions | Target | n | eval time (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for key, e in results["methods"].items():
         lines.append(
             f"| `{key}` | {_cell(e, 'spd', 1)} | {_cell(e, 'dtw', 1)} | {_cell(e, 'proximity', 2)} "
-            f"| {_cell(e, 'collisions', 2)} | {_cell(e, 'wall_collisions', 2)} "
+            f"| {_cell(e, 'collisions', 2)} | {_cell(e, 'collisions_close', 3)} "
+            f"| {_cell(e, 'wall_collisions', 2)} "
             f"| {_cell(e, 'target', 1, percent=True)} | {e['n']} | {_fmt(e.get('seconds'), 1)} |"
         )
     return "\n".join(lines)
@@ -209,8 +211,9 @@ def format_markdown(results: dict, *, title: str, paper: bool = False) -> str:
         "Means over the test people with 95 % bootstrap intervals. SPD: sum of squared distances "
         "to the person's path at the same steps (m²); DTW: dynamic time warping with Euclidean "
         "costs (m); proximity: closest robot-person gap, 0 after any collision, over the episodes "
-        "in which somebody was present; collisions: people contact events per episode; target: "
-        "goal reached within the step limit.",
+        "in which somebody was present; collisions: people contact events per episode (centres "
+        "within both radii, 0.4 m); collisions (0.2 m): the same events with centres within "
+        "0.2 m (TrajNet++'s threshold); target: goal reached within the step limit.",
         "",
         format_table(results),
         "",
@@ -261,6 +264,7 @@ def episode_rows(records: list) -> list[dict]:
                 "dtw": dtw(r.path_xy_m, r.human_xy_m),
                 "proximity": prox if math.isfinite(prox) else None,
                 "collisions": r.contacts,
+                "collisions_close": r.close_contacts,
                 "wall_collisions": r.wall_contacts,
             }
         )

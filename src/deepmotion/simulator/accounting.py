@@ -3,7 +3,9 @@
 * the gap between a robot and each person present: centre distance minus both radii (<= 0 is
   a contact), and the nearest gap of a step, floored at 0 (``inf`` when nobody is there);
 * contact events with people: a contact that lasts several consecutive steps counts once per
-  person (:class:`ContactEvents`);
+  person (:class:`ContactEvents`), at two thresholds (:func:`people_nearby`): the body contact
+  (centre distance <= both radii, 0.4 m by default) and the close contact (centre distance <=
+  ``SimConfig.close_contact_m``, 0.2 m by default: TrajNet++'s collision threshold);
 * wall contact events: a stretch of consecutive stopped moves counts once (:class:`WallEvents`);
 * :class:`EpisodeRecord`, what one episode leaves behind for the metrics.
 
@@ -23,6 +25,42 @@ from deepmotion.simulator.config import SimConfig
 END_RUNNING, END_GOAL, END_TIMEOUT = "running", "goal", "timeout"
 
 
+@dataclass(frozen=True)
+class Nearby:
+    """The people around N robots at one step, one column per person slot (P).
+
+    ``ids`` (N, P), -1 where nobody is; ``centre_m`` (N, P) centre distances and ``gap_m``
+    (N, P) centre distance minus both radii (not floored), both ``inf`` where nobody is;
+    ``touching`` (N, P) the body contacts (``gap_m <= 0``) and ``close`` (N, P) the close
+    contacts (``centre_m <= config.close_contact_m``).
+    """
+
+    ids: np.ndarray
+    centre_m: np.ndarray
+    gap_m: np.ndarray
+    touching: np.ndarray
+    close: np.ndarray
+
+
+def people_nearby(
+    scene: Scene, frames: np.ndarray, xy_m: np.ndarray, exclude: np.ndarray, config: SimConfig
+) -> Nearby:
+    """Who is near robots at ``xy_m`` (N, 2) at ``frames`` (N,), leaving out ``exclude`` (N,),
+    and which of them touch the robot at either contact threshold (:class:`Nearby`)."""
+    ids, people_xy = scene.frame_table.lookup(frames)
+    present = (ids >= 0) & (ids != np.asarray(exclude)[:, None])
+    centre = np.linalg.norm(people_xy - xy_m[:, None, :], axis=-1)
+    gap = np.where(present, centre - config.robot_radius_m - config.person_radius_m, np.inf)
+    centre = np.where(present, centre, np.inf)
+    return Nearby(
+        ids=np.where(present, ids, -1),
+        centre_m=centre,
+        gap_m=gap,
+        touching=gap <= 0,
+        close=centre <= config.close_contact_m,
+    )
+
+
 def people_gaps_m(
     scene: Scene, frames: np.ndarray, xy_m: np.ndarray, exclude: np.ndarray, config: SimConfig
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -31,11 +69,8 @@ def people_gaps_m(
     Returns ids (N, P) with -1 where nobody is, and gaps (N, P) in metres: centre distance minus
     both radii (<= 0 is a contact), ``inf`` where nobody is. Not floored at 0.
     """
-    ids, people_xy = scene.frame_table.lookup(frames)
-    present = (ids >= 0) & (ids != np.asarray(exclude)[:, None])
-    centre = np.linalg.norm(people_xy - xy_m[:, None, :], axis=-1)
-    gap = np.where(present, centre - config.robot_radius_m - config.person_radius_m, np.inf)
-    return np.where(present, ids, -1), gap
+    near = people_nearby(scene, frames, xy_m, exclude, config)
+    return near.ids, near.gap_m
 
 
 def nearest_gap_m(gaps_m: np.ndarray) -> np.ndarray:
@@ -68,6 +103,20 @@ class ContactEvents:
         self._touching = {p for p in self._touching if p[0] not in stepped} | now
 
 
+class PeopleContacts:
+    """Both people contact counts of ``n`` episodes: ``body`` (centre distance <= both radii)
+    and ``close`` (centre distance <= ``close_contact_m``), each a :class:`ContactEvents` (a
+    lasting contact counts once per person)."""
+
+    def __init__(self, n: int):
+        self.body = ContactEvents(n)
+        self.close = ContactEvents(n)
+
+    def update(self, rows: np.ndarray, nearby: Nearby) -> None:
+        self.body.update(rows, nearby.ids, nearby.touching)
+        self.close.update(rows, nearby.ids, nearby.close)
+
+
 class WallEvents:
     """Counts wall contact events of ``n`` episodes: consecutive stopped moves count once."""
 
@@ -96,6 +145,8 @@ class EpisodeRecord:
     end: str  # "goal" or "timeout"
     steps: int
     gaps_m: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    # Close contact events: centres within SimConfig.close_contact_m (0.2 m), same event rule.
+    close_contacts: int = field(kw_only=True)
 
 
 def smallest_gap_m(gaps_m: np.ndarray) -> float:

@@ -27,17 +27,25 @@ class SimConfig:
     # False: the LiDAR sees the static map only (the people-blind ablation, rows METHOD@blind);
     # contacts, gaps and the privileged people fields of the observation are unchanged.
     lidar_sees_people: bool = True
+    # Centre distance at or below which a people contact is also a close contact (the second
+    # contact count, TrajNet++'s collision threshold); the body contact stays at both radii.
+    close_contact_m: float = 0.2
 
     def __post_init__(self) -> None:
-        lengths = (self.robot_radius_m, self.goal_tolerance_m, self.wall_margin_m)
+        lengths = (
+            self.robot_radius_m,
+            self.goal_tolerance_m,
+            self.wall_margin_m,
+            self.close_contact_m,
+        )
         if (
             self.max_steps <= 0
             or not all(math.isfinite(v) and v >= 0 for v in lengths)
             or not (math.isfinite(self.max_speed_mps) and self.max_speed_mps > 0)
         ):
             raise DeepMotionError(
-                "SimConfig needs max_steps > 0, finite radii, goal_tolerance_m and "
-                f"wall_margin_m >= 0 and a finite max_speed_mps > 0: {self}"
+                "SimConfig needs max_steps > 0, finite radii, goal_tolerance_m, wall_margin_m "
+                f"and close_contact_m >= 0 and a finite max_speed_mps > 0: {self}"
             )
         self.lidar  # noqa: B018 - checks the LiDAR settings now, not at the first scan
 

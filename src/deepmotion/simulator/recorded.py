@@ -9,6 +9,7 @@ the step limit (``"timeout"``; the whole track is still kept as the path).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 
 import numpy as np
@@ -17,16 +18,22 @@ from deepmotion.data.scene import Scene
 from deepmotion.simulator.accounting import (
     END_GOAL,
     END_TIMEOUT,
-    ContactEvents,
     EpisodeRecord,
+    Nearby,
+    PeopleContacts,
     WallEvents,
     nearest_gap_m,
-    people_gaps_m,
+    people_nearby,
     smallest_gap_m,
 )
 from deepmotion.simulator.config import SimConfig
 from deepmotion.simulator.replay import check_episode_people
 from deepmotion.simulator.walls import wall_stop
+
+
+def _row(near: Nearby, t: int) -> Nearby:
+    """Step ``t`` of a track's (T, P) :class:`Nearby` as a batch of one episode."""
+    return Nearby(*(getattr(near, f.name)[t : t + 1] for f in dataclasses.fields(near)))
 
 
 def recorded_episodes(
@@ -39,10 +46,10 @@ def recorded_episodes(
     for track in tracks:
         pid = track.person_id
         n = len(track)
-        ids, gap = people_gaps_m(scene, track.frames, track.xy_m, np.full(n, pid), config)
-        contacts = ContactEvents(1)
+        near = people_nearby(scene, track.frames, track.xy_m, np.full(n, pid), config)
+        contacts = PeopleContacts(1)
         for t in range(n):
-            contacts.update(np.zeros(1, np.int64), ids[t : t + 1], gap[t : t + 1] <= 0)
+            contacts.update(np.zeros(1, np.int64), _row(near, t))
         move = np.diff(track.xy_m, axis=0)
         length = np.linalg.norm(move, axis=1)
         direction = move / np.maximum(length, 1e-12)[:, None]
@@ -52,7 +59,7 @@ def recorded_episodes(
         walls = WallEvents(1)
         for t in range(n - 1):
             walls.update(np.zeros(1, np.int64), blocked[t : t + 1])
-        gaps = nearest_gap_m(gap)
+        gaps = nearest_gap_m(near.gap_m)
         steps = n - 1
         out.append(
             EpisodeRecord(
@@ -60,12 +67,13 @@ def recorded_episodes(
                 person_id=int(pid),
                 path_xy_m=track.xy_m.copy(),
                 human_xy_m=track.xy_m.copy(),
-                contacts=int(contacts.count[0]),
+                contacts=int(contacts.body.count[0]),
                 wall_contacts=int(walls.count[0]),
                 min_gap_m=smallest_gap_m(gaps),
                 end=END_GOAL if steps <= config.max_steps else END_TIMEOUT,
                 steps=steps,
                 gaps_m=gaps,
+                close_contacts=int(contacts.close.count[0]),
             )
         )
     return out

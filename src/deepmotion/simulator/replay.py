@@ -18,11 +18,11 @@ from deepmotion.simulator.accounting import (
     END_GOAL,
     END_RUNNING,
     END_TIMEOUT,
-    ContactEvents,
     EpisodeRecord,
+    PeopleContacts,
     WallEvents,
     nearest_gap_m,
-    people_gaps_m,
+    people_nearby,
     smallest_gap_m,
 )
 from deepmotion.simulator.config import SimConfig
@@ -94,7 +94,7 @@ class ReplayBatch:
         self.active = np.ones(n, dtype=bool)
         self.end = np.full(n, END_RUNNING, dtype=object)
         self.steps = np.zeros(n, dtype=np.int64)
-        self._contacts = ContactEvents(n)
+        self._contacts = PeopleContacts(n)
         self._walls_hit = WallEvents(n)
         self._paths = [[xy.copy()] for xy in self.xy_m]
         self._gaps = [[] for _ in range(n)]
@@ -174,17 +174,22 @@ class ReplayBatch:
         return self.observation()
 
     def _record_contacts(self, idx: np.ndarray) -> None:
-        ids, gap = people_gaps_m(
+        near = people_nearby(
             self.scene, self.frames()[idx], self.xy_m[idx], self.person_ids[idx], self.config
         )
-        self._contacts.update(idx, ids, gap <= 0)
-        for row, gap_m in zip(idx, nearest_gap_m(gap), strict=True):
+        self._contacts.update(idx, near)
+        for row, gap_m in zip(idx, nearest_gap_m(near.gap_m), strict=True):
             self._gaps[row].append(float(gap_m))
 
     @property
     def contacts(self) -> np.ndarray:
-        """(N,) people contact events so far."""
-        return self._contacts.count
+        """(N,) people contact events so far (centres within both radii)."""
+        return self._contacts.body.count
+
+    @property
+    def close_contacts(self) -> np.ndarray:
+        """(N,) close contact events so far (centres within ``config.close_contact_m``)."""
+        return self._contacts.close.count
 
     @property
     def wall_contacts(self) -> np.ndarray:
@@ -222,6 +227,7 @@ class ReplayBatch:
                     end=str(self.end[i]),
                     steps=int(self.steps[i]),
                     gaps_m=gaps,
+                    close_contacts=int(self.close_contacts[i]),
                 )
             )
         return out
