@@ -20,6 +20,7 @@ ROWS = {
     "deepmotion_conv",
     "grp",
     "emp",
+    "dwa",
     "sfm",
     "straight_line",
     "straight_line_oracle",

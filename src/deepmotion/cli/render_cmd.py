@@ -9,6 +9,7 @@ from pathlib import Path
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import Scene, load_scenes
 from deepmotion.errors import DeepMotionError
+from deepmotion.evaluation.baselines import BASELINES
 from deepmotion.io import output_file
 from deepmotion.simulator.config import SimConfig
 from deepmotion.simulator.policy import Policy
@@ -24,10 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     who = p.add_mutually_exclusive_group(required=True)
     who.add_argument("--checkpoint", help="a trained network's checkpoint (.pt)")
-    who.add_argument(
-        "--method",
-        help="a baseline: sfm, straight_line, straight_line_oracle or human_replay",
-    )
+    who.add_argument("--method", help=f"a baseline: {', '.join(BASELINES)}")
     p.add_argument(
         "--data", nargs="*", default=None, help="scene folder(s) (default: $DEEPMOTION_DATA)"
     )
@@ -81,7 +79,7 @@ def make_policy(args: argparse.Namespace, scene: Scene) -> Policy:
         from deepmotion.models.checkpoint import load_policy
 
         return load_policy(args.checkpoint)
-    from deepmotion.evaluation.baselines import BASELINES, make_baseline
+    from deepmotion.evaluation.baselines import make_baseline
 
     if args.method not in BASELINES:
         raise DeepMotionError(

@@ -1,8 +1,9 @@
-"""Non-learned rows of the results table (SPEC section 3): SFM, straight lines, human replay.
+"""Non-learned rows of the results table (SPEC section 3): SFM, straight lines, human replay,
+and our sampling planner ``dwa`` (:mod:`deepmotion.evaluation.dwa`).
 
 All are :class:`~deepmotion.simulator.policy.Policy` objects acting on a whole batch at once.
-``sfm``, ``straight_line_oracle`` and ``human_replay`` are privileged: they read the true
-positions and velocities of the people, the static map, or the replaced person's own track.
+``dwa``, ``sfm``, ``straight_line_oracle`` and ``human_replay`` are privileged: they read the
+true positions and velocities of the people, the static map, or the replaced person's own track.
 ``human_replay`` is not simulated at all (:class:`HumanReplay`); :func:`baseline_method` gives
 each key's results-table row.
 """
@@ -17,6 +18,8 @@ from scipy.spatial import cKDTree
 
 from deepmotion.data.scene import Scene
 from deepmotion.errors import DeepMotionError
+from deepmotion.evaluation.dwa import DWAPolicy
+from deepmotion.evaluation.person_speed import PersonSpeeds
 from deepmotion.evaluation.runner import ClosedLoop, EpisodeSource, StepCallback
 from deepmotion.simulator.accounting import EpisodeRecord
 from deepmotion.simulator.config import SimConfig
@@ -25,7 +28,7 @@ from deepmotion.simulator.lidar import scene_walls
 from deepmotion.simulator.policy import Action, Observation, Policy
 from deepmotion.simulator.recorded import recorded_episodes
 
-BASELINES = ("sfm", "straight_line", "straight_line_oracle", "human_replay")
+BASELINES = ("dwa", "sfm", "straight_line", "straight_line_oracle", "human_replay")
 
 
 def _toward_goal(obs: Observation, speed_mps: np.ndarray) -> Action:
@@ -34,21 +37,6 @@ def _toward_goal(obs: Observation, speed_mps: np.ndarray) -> Action:
     dist_m = np.linalg.norm(offset, axis=1)
     speed = np.minimum(speed_mps, dist_m / obs.dt_s)
     return Action(heading_deg=direction_deg(offset), speed_mps=speed)
-
-
-class _PerPersonSpeed:
-    """The replaced people's own mean speeds, looked up once per batch."""
-
-    def __init__(self) -> None:
-        self._key: tuple | None = None
-        self._speed = np.zeros(0)
-
-    def __call__(self, obs: Observation) -> np.ndarray:
-        key = (obs.scene.name, tuple(int(p) for p in obs.person_ids))
-        if key != self._key:
-            self._speed = np.array([obs.scene.person_speed_mps(int(p)) for p in obs.person_ids])
-            self._key = key
-        return self._speed
 
 
 class StraightLinePolicy:
@@ -72,7 +60,7 @@ class StraightLineOraclePolicy:
 
     def __init__(self, *, name: str = "straight_line_oracle"):
         self.name = name
-        self._speeds = _PerPersonSpeed()
+        self._speeds = PersonSpeeds()
 
     def reset(self, n_episodes: int) -> None:
         pass
@@ -169,7 +157,7 @@ class SocialForcePolicy:
         self.config = config or SocialForceConfig()
         if self.config.substeps < 1:
             raise DeepMotionError("SocialForceConfig.substeps must be >= 1")
-        self._speeds = _PerPersonSpeed()
+        self._speeds = PersonSpeeds()
 
     def reset(self, n_episodes: int) -> None:
         pass
@@ -254,6 +242,8 @@ def make_baseline(key: str, *, train_speed_mps: float | None = None) -> Policy:
     ``human_replay`` gives the :class:`TrackFollowerPolicy` (for animations; its results-table
     row is :class:`HumanReplay`, see :func:`baseline_method`).
     """
+    if key == "dwa":
+        return DWAPolicy()
     if key == "sfm":
         return SocialForcePolicy()
     if key == "straight_line":

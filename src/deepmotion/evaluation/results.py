@@ -49,6 +49,7 @@ ROW_ORDER = (
     "deepmotion_conv",
     "grp",
     "emp",
+    "dwa",
     "sfm",
     "straight_line",
     "straight_line_oracle",
