@@ -3,7 +3,8 @@
 ``results.json`` is ``{"methods": {KEY: {"spd", "dtw", "proximity", "collisions",
 "wall_collisions", "target", "n", "ci95": {metric: [low, high]}, ...}}, "config": {...},
 "split": {...}}`` with ``target`` a fraction in [0, 1]; a method entry may carry extras
-(``proximity_n``, ``steps``, ``seconds``). ``results.md`` is the same table for people, and for
+(``collisions_close``, ``proximity_n``, ``steps``, ``seconds``, ``vs_straight_line`` and
+``interaction``: :mod:`deepmotion.evaluation.comparison`). ``results.md`` is the same table for people, and for
 ``reproduce`` the paper's Table I beside it with the ratios between rows.
 """
 
@@ -188,18 +189,58 @@ def format_paper_comparison(results: dict, *, reference: str = "deepmotion_lstm"
     return "\n".join(lines)
 
 
+def _paired_cell(entry: dict, metric: str, digits: int) -> str:
+    """``mean [low, high]`` of a row's paired difference to straight_line, or –."""
+    paired = entry.get("vs_straight_line")
+    if not paired or paired.get(metric) is None:
+        return "–"
+    lo, hi = paired.get("ci95", {}).get(metric) or [None, None]
+    return f"{_fmt(paired[metric], digits)} [{_fmt(lo, digits)}, {_fmt(hi, digits)}]"
+
+
 def format_floors(results: dict) -> str:
-    """Each row's SPD and DTW relative to the ``straight_line`` floor (below 1 beats it)."""
-    floor = results["methods"].get("straight_line")
-    if not floor:
+    """Each row's SPD and DTW relative to the ``straight_line`` floor (below 1 beats it) and
+    its paired difference to it on the same episodes (an interval below 0 beats it reliably)."""
+    floor = results["methods"].get("straight_line") or {}
+    if not floor and not any("vs_straight_line" in e for e in results["methods"].values()):
         return ""
-    lines = ["| method | SPD ÷ straight_line | DTW ÷ straight_line |", "|---|---|---|"]
+    lines = [
+        "| method | SPD ÷ straight_line | DTW ÷ straight_line | SPD - straight_line (m²) "
+        "| DTW - straight_line (m) |",
+        "|---|---|---|---|---|",
+    ]
     for key, e in results["methods"].items():
         cells = []
         for metric in ("spd", "dtw"):
             x, y = e.get(metric), floor.get(metric)
             cells.append("–" if x is None or not y else f"{x / y:.3g}")
-        lines.append(f"| `{key}` | {cells[0]} | {cells[1]} |")
+        lines.append(
+            f"| `{key}` | {cells[0]} | {cells[1]} | {_paired_cell(e, 'spd', 1)} "
+            f"| {_paired_cell(e, 'dtw', 2)} |"
+        )
+    return "\n".join(lines)
+
+
+def format_interaction(results: dict) -> str:
+    """Each row on the interaction subset: n, SPD, DTW, both collision counts, and the paired
+    differences to straight_line on the same subset; empty if no row has the subset."""
+    rows = {k: e["interaction"] for k, e in results["methods"].items() if e.get("interaction")}
+    if not rows:
+        return ""
+    lines = [
+        "| method | n | SPD (m²) | DTW (m) | Collisions | Collisions (0.2 m) "
+        "| SPD - straight_line (m²) | DTW - straight_line (m) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for key, sub in rows.items():
+        if not sub.get("n"):
+            lines.append(f"| `{key}` | 0 | – | – | – | – | – | – |")
+            continue
+        lines.append(
+            f"| `{key}` | {sub['n']} | {_cell(sub, 'spd', 1)} | {_cell(sub, 'dtw', 1)} "
+            f"| {_cell(sub, 'collisions', 2)} | {_cell(sub, 'collisions_close', 3)} "
+            f"| {_paired_cell(sub, 'spd', 1)} | {_paired_cell(sub, 'dtw', 2)} |"
+        )
     return "\n".join(lines)
 
 
@@ -221,7 +262,36 @@ def format_markdown(results: dict, *, title: str, paper: bool = False) -> str:
     ]
     floors = format_floors(results)
     if floors:
-        parts += ["## Against the straight-line floor", "", floors, ""]
+        parts += [
+            "## Against the straight-line floor",
+            "",
+            "Ratios of the means, and the paired differences: per episode, the row's value minus "
+            "straight_line's on the same person, mean and 95 % paired bootstrap interval (an "
+            "interval below 0: reliably better than walking straight at the goal).",
+            "",
+            floors,
+            "",
+        ]
+    interaction = format_interaction(results)
+    if interaction:
+        within = next(
+            (
+                e["interaction"].get("within_m")
+                for e in results["methods"].values()
+                if e.get("interaction")
+            ),
+            None,
+        )
+        parts += [
+            "## Interaction subset",
+            "",
+            f"The episodes whose recorded person came within {_fmt(within, 1)} m (centre distance) "
+            "of somebody else: the same people for every row. Means with 95 % bootstrap "
+            "intervals; the differences to straight_line are paired, on the same subset.",
+            "",
+            interaction,
+            "",
+        ]
     if paper:
         parts += [
             "## Next to the paper's Table I (ETH BIWI, 30 m LiDAR)",
@@ -248,8 +318,9 @@ def write_results(
     return js, md
 
 
-def episode_rows(records: list) -> list[dict]:
-    """Per-episode figures of a method (for ``episodes.json``): who, how it ended, the metrics."""
+def episode_rows(records: list, interaction: set | None = None) -> list[dict]:
+    """Per-episode figures of a method (for ``episodes.json``): who, how it ended, the metrics,
+    and (given the interaction subset's ``(scene, person)`` pairs) whether it belongs to it."""
     from deepmotion.evaluation.metrics import dtw, proximity_m, spd
 
     rows = []
@@ -269,12 +340,17 @@ def episode_rows(records: list) -> list[dict]:
                 "wall_collisions": r.wall_contacts,
             }
         )
+        if interaction is not None:
+            rows[-1]["interaction"] = (r.scene, int(r.person_id)) in interaction
     return rows
 
 
-def write_episodes(out_dir: str | Path, records_by_method: Mapping[str, list]) -> Path:
-    """``episodes.json``: ``{method: [per-episode row, ...]}`` next to results.json."""
+def write_episodes(
+    out_dir: str | Path, records_by_method: Mapping[str, list], interaction: set | None = None
+) -> Path:
+    """``episodes.json``: ``{method: [per-episode row, ...]}`` next to results.json (each row
+    flagged ``interaction`` when the subset is given)."""
     return write_json(
         Path(out_dir) / "episodes.json",
-        {key: episode_rows(list(recs)) for key, recs in records_by_method.items()},
+        {key: episode_rows(list(recs), interaction) for key, recs in records_by_method.items()},
     )

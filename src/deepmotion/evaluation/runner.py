@@ -125,6 +125,25 @@ class Evaluation:
     seconds: float
 
 
+def run_method(
+    method: EpisodeSource,
+    scenes: Sequence[Scene],
+    people: Split | Mapping[str, Sequence[int]],
+    sim_config: SimConfig | None = None,
+    *,
+    on_step: StepCallback | None = None,
+) -> list[EpisodeRecord]:
+    """The records of ``method`` on every test person of ``scenes``, scene by scene in name
+    order (``people`` as for :func:`evaluate`), without a summary."""
+    config = sim_config or SimConfig()
+    chosen = people_per_scene(scenes, people)
+    records: list[EpisodeRecord] = []
+    for scene in sorted(scenes, key=lambda s: s.name):
+        if chosen[scene.name]:
+            records += method.episodes(scene, chosen[scene.name], config, on_step=on_step)
+    return records
+
+
 def evaluate(
     method: EpisodeSource,
     scenes: Sequence[Scene],
@@ -141,13 +160,8 @@ def evaluate(
     ``people`` is a :class:`Split` (its test side is used) or ``{scene name: [ids]}``.
     The bootstrap intervals are seeded with ``seed``. ``seconds`` is the wall time taken.
     """
-    config = sim_config or SimConfig()
-    chosen = people_per_scene(scenes, people)
     start = time.perf_counter()
-    records: list[EpisodeRecord] = []
-    for scene in sorted(scenes, key=lambda s: s.name):
-        if chosen[scene.name]:
-            records += method.episodes(scene, chosen[scene.name], config, on_step=on_step)
+    records = run_method(method, scenes, people, sim_config, on_step=on_step)
     seconds = time.perf_counter() - start
     summary = summarize(records, seed=seed, n_resamples=n_resamples)
     summary["seconds"] = round(seconds, 3)

@@ -12,8 +12,15 @@ from deepmotion.data.scene import Scene, pooled_mean_speed_mps
 from deepmotion.data.split import Split, split_people
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.baselines import baseline_method
+from deepmotion.evaluation.comparison import REFERENCE, add_comparisons
 from deepmotion.evaluation.results import build_results, write_episodes, write_results
-from deepmotion.evaluation.runner import ClosedLoop, EpisodeSource, Evaluation, evaluate
+from deepmotion.evaluation.runner import (
+    ClosedLoop,
+    EpisodeSource,
+    Evaluation,
+    evaluate,
+    run_method,
+)
 from deepmotion.pipeline.policies import network_policy, torch_threads
 from deepmotion.simulator.config import SimConfig
 
@@ -83,9 +90,15 @@ def _what_to_run(
         policy = OnnxPolicy(request.onnx)
         return policy.name, ClosedLoop(policy), seeded
     key = str(request.method)
-    train = list(seeded.train) if seeded else [(s.name, p) for s in scenes for p in s.usable_people]
-    speed = pooled_mean_speed_mps(scenes, train)
+    speed = straight_line_speed_mps(scenes, seeded)
     return key, baseline_method(key, train_speed_mps=speed), seeded
+
+
+def straight_line_speed_mps(scenes: list[Scene], split: Split | None) -> float:
+    """The ``straight_line`` speed: the mean speed of the split's training people (of every
+    usable person without a split)."""
+    train = list(split.train) if split else [(s.name, p) for s in scenes for p in s.usable_people]
+    return pooled_mean_speed_mps(scenes, train)
 
 
 def run_evaluate(
@@ -109,6 +122,15 @@ def run_evaluate(
         people, split_json = split, split.to_json()
     with torch_threads(1):
         ev = evaluate(method, scenes, people, request.sim, key=key, seed=request.seed)
+    # The straight-line floor on the same people, for the paired differences.
+    speed = straight_line_speed_mps(scenes, split)
+    reference = None
+    if key != REFERENCE:
+        floor = baseline_method(REFERENCE, train_speed_mps=speed)
+        reference = run_method(floor, scenes, people, request.sim)
+    interaction = add_comparisons(
+        {key: ev.summary}, {key: ev.records}, scenes, reference_records=reference, seed=request.seed
+    )
     results = build_results(
         {key: ev.summary},
         config={
@@ -120,12 +142,13 @@ def run_evaluate(
             "split_side": request.split_side,
             "seed": request.seed,
             "sim": dataclasses.asdict(request.sim),
+            "straight_line_speed_mps": speed,
             "data": [str(f) for f in data_folders or []],
         },
         split=split_json,
     )
     write_results(out, results, title=f"deepmotion evaluate: {key}")
-    write_episodes(out, {key: ev.records})
+    write_episodes(out, {key: ev.records}, interaction)
     if request.figures:
         from deepmotion.report.figures import pick_figure_people, plot_paths
 

@@ -30,6 +30,7 @@ from deepmotion import __version__
 from deepmotion.data.scene import Scene, pooled_mean_speed_mps
 from deepmotion.data.split import Split, split_people
 from deepmotion.evaluation.baselines import BASELINES, baseline_method
+from deepmotion.evaluation.comparison import add_comparisons
 from deepmotion.evaluation.results import build_results, write_episodes, write_results
 from deepmotion.evaluation.runner import ClosedLoop, EpisodeSource, Evaluation, evaluate
 from deepmotion.pipeline.policies import network_policy, torch_threads
@@ -287,6 +288,13 @@ def run_reproduce(
     methods[range_key(SHORT_RANGE_METHOD, short_sim.lidar_range_m)]["lidar_range_m"] = (
         short_sim.lidar_range_m
     )
+    interaction = add_comparisons(
+        methods,
+        {k: e.records for k, e in evaluations.items()},
+        scenes,
+        seed=config.seed,
+        n_resamples=config.n_resamples,
+    )
     results = build_results(
         methods,
         config={
@@ -304,7 +312,7 @@ def run_reproduce(
         split=split.to_json(),
     )
     write_results(out, results, title="deepmotion reproduce: Table I", paper=True)
-    write_episodes(out, {k: e.records for k, e in evaluations.items()})
+    write_episodes(out, {k: e.records for k, e in evaluations.items()}, interaction)
     write_figures(out, scenes, evaluations, trained, config)
     advance("figures")
     bar.close()
