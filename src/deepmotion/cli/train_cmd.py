@@ -1,15 +1,27 @@
-"""``deepmotion train``: train one learned method on the people of the training split."""
+"""``deepmotion train``: train one learned method on the people of the training split.
+
+The paper networks train by epochs with early stopping (``TrainConfig``); ``deepmotion_plus``
+trains in rounds (``--round-epochs``: round 0 on the recorded and perturbed states, then each
+round adds the policy's own closed-loop states) with its own trainer. Flags that only mean
+something for one of the two are refused for the other, in one line.
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import load_scenes
 from deepmotion.data.split import Split
+from deepmotion.errors import DeepMotionError
 from deepmotion.models.registry import METHODS, is_recurrent
 from deepmotion.training.train import TrainConfig, train_run
+
+PLUS = "deepmotion_plus"
+# Flags of the epoch trainer that deepmotion_plus's round trainer has no use for.
+EPOCH_ONLY = (("epochs", "--epochs"), ("patience", "--patience"), ("resume", "--resume"))
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -18,7 +30,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "train",
         help="train a network by imitation (writes best.pt, last.pt, metrics.json, split.json)",
         description="Train one network on a seeded 2/3 of the people (pooled over the scenes) "
-        "and report open-loop test figures every epoch.",
+        "and report open-loop test figures every epoch. deepmotion_plus trains in rounds "
+        "instead (--round-epochs) and reports closed-loop validation figures every round; "
+        "--epochs, --patience, --no-rotate and --resume are for the paper networks only.",
     )
     p.add_argument("--method", required=True, choices=METHODS, help="the network to train")
     p.add_argument(
@@ -27,14 +41,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--out", required=True, help="run folder (must not hold another run unless --resume)"
     )
+    p.add_argument("--epochs", type=int, default=None, help=f"at most (default {defaults.epochs})")
     p.add_argument(
-        "--epochs", type=int, default=defaults.epochs, help=f"at most (default {defaults.epochs})"
+        "--round-epochs",
+        type=int,
+        nargs="+",
+        metavar="E",
+        help="deepmotion_plus only: the epochs of round 0, then of each rollout round "
+        "(default: its trainer's, PlusTrainConfig.round_epochs)",
     )
     p.add_argument(
         "--patience",
         type=int,
-        default=defaults.patience,
-        help="stop after this many epochs without a better validation loss",
+        default=None,
+        help=f"stop after this many epochs without a better validation loss "
+        f"(default {defaults.patience})",
     )
     p.add_argument(
         "--seed", type=int, default=defaults.seed, help="split, initialisation and order seed"
@@ -42,15 +63,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--sigma",
         type=float,
-        default=defaults.sigma_bins,
-        help="std of the Gaussian direction target, in bins (degrees)",
+        default=None,
+        help=f"std of the Gaussian direction target, in bins (degrees; default "
+        f"{defaults.sigma_bins:g}, deepmotion_plus: its trainer's)",
     )
     p.add_argument(
         "--batch",
         type=int,
         default=None,
-        help=f"batch size: tracks for recurrent networks (default {defaults.batch_tracks}), "
-        f"steps for the others (default {defaults.batch_steps})",
+        help=f"batch size: tracks for recurrent paper networks (default {defaults.batch_tracks}), "
+        f"steps for the others (default {defaults.batch_steps}), states for deepmotion_plus",
     )
     p.add_argument(
         "--max-people",
@@ -67,15 +89,22 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.method == PLUS:
+        return run_plus(args)
+    if args.round_epochs is not None:
+        raise DeepMotionError(
+            f"--round-epochs is for deepmotion_plus; {args.method} trains by --epochs"
+        )
+    defaults = TrainConfig()
     batch = {}
     if args.batch is not None:
         batch = {"batch_tracks" if is_recurrent(args.method) else "batch_steps": args.batch}
     config = TrainConfig(
         method=args.method,
-        epochs=args.epochs,
-        patience=args.patience,
+        epochs=defaults.epochs if args.epochs is None else args.epochs,
+        patience=defaults.patience if args.patience is None else args.patience,
         seed=args.seed,
-        sigma_bins=args.sigma,
+        sigma_bins=defaults.sigma_bins if args.sigma is None else args.sigma,
         max_people=args.max_people,
         threads=args.threads,
         rotate=not args.no_rotate,
@@ -86,5 +115,40 @@ def run(args: argparse.Namespace) -> int:
     best = train_run(
         config, scenes, Path(args.out), split=split, progress=not args.quiet, resume=args.resume
     )
+    print(best)
+    return 0
+
+
+def run_plus(args: argparse.Namespace) -> int:
+    """``train --method deepmotion_plus``: the round trainer, with the flags that apply to it
+    (--round-epochs, --seed, --sigma, --batch, --max-people, --split, --threads, --quiet)."""
+    from deepmotion.pipeline.plus import plus_train_config, train_plus_run
+
+    given = [flag for name, flag in EPOCH_ONLY if getattr(args, name) not in (None, False)]
+    if args.no_rotate:
+        given.append("--no-rotate")
+    if given:
+        raise DeepMotionError(
+            f"{', '.join(given)}: not for deepmotion_plus, which trains in rounds "
+            "(--round-epochs E0 E1 ...) with no early stopping, rotation switch or resume"
+        )
+    values: dict = {"seed": args.seed, "threads": args.threads, "max_people": args.max_people}
+    if args.round_epochs is not None:
+        if min(args.round_epochs) < 0 or sum(args.round_epochs) < 1:
+            raise DeepMotionError(
+                "--round-epochs needs epochs >= 0 and at least one in all, got "
+                f"{' '.join(map(str, args.round_epochs))}"
+            )
+        values["round_epochs"] = tuple(args.round_epochs)
+    if args.sigma is not None:
+        if not (math.isfinite(args.sigma) and args.sigma > 0):
+            raise DeepMotionError(f"--sigma must be finite and > 0, got {args.sigma}")
+        values["sigma_bins"] = args.sigma
+    if args.batch is not None:
+        values["batch_size"] = args.batch
+    config = plus_train_config(**values)
+    scenes = load_scenes(resolve_data(args.data))
+    split = Split.load(args.split) if args.split else None
+    best = train_plus_run(config, scenes, Path(args.out), split=split, progress=not args.quiet)
     print(best)
     return 0

@@ -1,0 +1,66 @@
+"""``deepmotion_plus`` in the commands: its training config from command-line values, and its
+run folder under the same rules as the paper networks' (``train`` and ``reproduce``).
+
+The trainer itself (:func:`deepmotion.training.plus_train.train_plus`) is used as it is: it
+trains in rounds (``round_epochs``: the epochs of round 0, then of each rollout round) and keeps
+the round with the best closed-loop validation score as ``best.pt``; it has no ``last.pt`` and
+no resume.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from deepmotion.data.scene import Scene
+from deepmotion.data.split import Split
+from deepmotion.errors import DeepMotionError
+from deepmotion.io import output_dir
+from deepmotion.locking import folder_lock
+from deepmotion.training.plus_train import METHOD, PlusTrainConfig, train_plus
+from deepmotion.training.run_folder import check_new_run_folder
+
+PLUS = METHOD
+# ``on_round_end(round, row)``; returning False stops the run after that round.
+RoundCallback = Callable[[int, dict[str, Any]], "bool | None"]
+
+
+def plus_train_config(**values: Any) -> PlusTrainConfig:
+    """A :class:`PlusTrainConfig` of ``values`` over its defaults; a value for a field the
+    trainer does not have is one error naming it (its fields are the trainer's to change)."""
+    names = {f.name for f in dataclasses.fields(PlusTrainConfig)}
+    unknown = sorted(set(values) - names)
+    if unknown:
+        raise DeepMotionError(
+            f"the deepmotion_plus trainer has no setting {', '.join(unknown)} "
+            f"(PlusTrainConfig has {', '.join(sorted(names))})"
+        )
+    return PlusTrainConfig(**values)
+
+
+def train_plus_run(
+    config: PlusTrainConfig,
+    scenes: list[Scene],
+    out_dir: str | Path,
+    *,
+    split: Split | None = None,
+    progress: bool = True,
+    on_round_end: RoundCallback | None = None,
+) -> Path:
+    """Train ``deepmotion_plus`` into ``out_dir`` (created, probed for writing and locked while
+    the run writes it, as ``train_run`` does); the path of ``best.pt``. A folder holding a run
+    already, or files that are not a run's own, is refused before any work."""
+    out_dir = Path(out_dir)
+    with output_dir(out_dir, what="--out"), folder_lock(out_dir):
+        if (out_dir / "best.pt").exists() or (out_dir / "metrics.json").exists():
+            raise DeepMotionError(
+                "a training run is already here (deepmotion_plus has no --resume); choose "
+                "another --out",
+                file=out_dir,
+            )
+        check_new_run_folder(out_dir)
+        return train_plus(
+            config, scenes, out_dir, split=split, progress=progress, on_round_end=on_round_end
+        )
