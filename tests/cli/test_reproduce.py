@@ -14,18 +14,27 @@ from deepmotion.cli.main import main
 from deepmotion.evaluation.results import load_results
 from deepmotion.pipeline.reproduce import ReproduceConfig
 
-ROWS = {
+# Every row of the table, in table order: ours first, each network's variants right after it.
+ROW_ORDER = [
+    "deepmotion_plus",
+    "deepmotion_plus@6m",
+    "deepmotion_plus@blind",
     "deepmotion_lstm",
     "deepmotion_lstm@6m",
+    "deepmotion_lstm@blind",
     "deepmotion_conv",
+    "deepmotion_conv@blind",
     "grp",
+    "grp@blind",
     "emp",
+    "emp@blind",
     "dwa",
     "sfm",
     "straight_line",
     "straight_line_oracle",
     "human_replay",
-}
+]
+ROWS = set(ROW_ORDER)
 
 
 def test_reproduce_without_data_exits_nonzero_with_the_download_hint(tmp_path: Path) -> None:
@@ -80,8 +89,18 @@ def quick_run(synthetic_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> 
 
 def test_reproduce_quick_writes_results_and_figures(quick_run: Path) -> None:
     results = load_results(quick_run / "results.json")
-    assert set(results["methods"]) == ROWS
+    assert list(results["methods"]) == ROW_ORDER
     assert results["methods"]["deepmotion_lstm@6m"]["lidar_range_m"] == 6.0
+    assert results["methods"]["deepmotion_plus@6m"]["lidar_range_m"] == 6.0
+    for key, entry in results["methods"].items():
+        assert entry.get("lidar_sees_people", True) is not key.endswith("@blind"), key
+        # Every row is paired with straight_line on the same people and has the subset.
+        assert entry["vs_straight_line"]["n"] == entry["n"], key
+        assert entry["interaction"]["within_m"] == 1.0, key
+        assert "collisions_close" in entry["ci95"], key
+    assert results["methods"]["straight_line"]["vs_straight_line"]["dtw"] == 0.0
+    assert results["config"]["blind_sim"]["lidar_sees_people"] is False
+    assert results["config"]["training"]["deepmotion_plus"]["rounds"] == 2
     assert results["methods"]["human_replay"]["dtw"] == 0.0
     n = {e["n"] for e in results["methods"].values()}
     assert len(n) == 1  # every row on the same test people
@@ -91,8 +110,13 @@ def test_reproduce_quick_writes_results_and_figures(quick_run: Path) -> None:
         assert (quick_run / "figures" / name).stat().st_size > 10_000
     split = json.loads((quick_run / "split.json").read_text())
     assert split["test"] == results["split"]["test"]
-    for method in ("deepmotion_lstm", "deepmotion_conv", "grp", "emp"):
+    for method in ("deepmotion_lstm", "deepmotion_conv", "grp", "emp", "deepmotion_plus"):
         assert (quick_run / "runs" / method / "metrics.json").is_file()
+    assert "| `deepmotion_plus@blind` |" in md and "## Interaction subset" in md
+    episodes = json.loads((quick_run / "episodes.json").read_text())
+    assert set(episodes) == ROWS
+    flags = {key: [e["interaction"] for e in rows] for key, rows in episodes.items()}
+    assert len({tuple(f) for f in flags.values()}) == 1  # the same subset for every row
 
 
 def test_evaluate_a_checkpoint_uses_its_saved_split(
@@ -125,7 +149,11 @@ def test_evaluate_a_checkpoint_uses_its_saved_split(
 
 def test_demo_runs(tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch) -> None:
     small = dataclasses.replace(
-        ReproduceConfig.quick_config(0), max_test_people=3, max_steps=30, n_resamples=100
+        ReproduceConfig.quick_config(0),
+        max_test_people=3,
+        max_steps=30,
+        n_resamples=100,
+        plus_round_epochs=(1,),
     )
     monkeypatch.setattr(ReproduceConfig, "quick_config", classmethod(lambda cls, seed=0: small))
     out = tmp_path / "demo"

@@ -16,8 +16,8 @@ from deepmotion.pipeline.reproduce import ReproduceConfig, run_reproduce
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "demo",
-        help="try everything on a small synthetic scene (no download needed, about a minute)",
-        description="Writes a synthetic corridor scene, trains the four networks briefly, "
+        help="try everything on a small synthetic scene (no download needed, a minute or two)",
+        description="Writes a synthetic corridor scene, trains the five networks briefly, "
         "evaluates every method and prints the table. For the real experiment use "
         "'deepmotion data download' then 'deepmotion reproduce'.",
     )
@@ -57,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
         f"  figures/paths.png          robot paths next to the people's (start green, goal red)\n"
         f"  figures/scan.png           one LiDAR scan around the robot\n"
         f"  runs/METHOD/               each network's checkpoint and training curve\n"
-        f"These are 1-epoch networks on a toy scene; for the paper's experiment run\n"
+        f"These are networks of 1 epoch (deepmotion_plus: 2 short rounds) on a toy scene; for\n"
+        f"the paper's experiment run\n"
         f"  deepmotion data download && deepmotion reproduce --out runs/reproduce"
     )
     return 0

@@ -17,11 +17,13 @@ from deepmotion.pipeline.reproduce import ReproduceConfig, run_reproduce
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "reproduce",
-        help="train the four networks and evaluate every method (the paper's Table I)",
-        description="Trains deepmotion_lstm, deepmotion_conv, grp and emp on a seeded 2/3 split, "
-        "evaluates them and the baselines (sfm, straight_line, straight_line_oracle, "
-        "human_replay) at 30 m and deepmotion_lstm again at 6 m, and writes results.json, "
-        "results.md and figures into --out.",
+        help="train the networks and evaluate every method (the paper's Table I and ours)",
+        description="Trains deepmotion_lstm, deepmotion_conv, grp, emp and deepmotion_plus on a "
+        "seeded 2/3 split, evaluates them and the baselines (dwa, sfm, straight_line, "
+        "straight_line_oracle, human_replay) at 30 m, deepmotion_plus and deepmotion_lstm again "
+        "at 6 m and every network with a people-blind LiDAR (rows METHOD@blind), compares every "
+        "row with straight_line episode by episode and on the interaction subset, and writes "
+        "results.json, results.md and figures into --out.",
     )
     p.add_argument(
         "--data",
@@ -33,16 +35,30 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--quick",
         action="store_true",
-        help="1 epoch on a subset of people: a smoke run of the whole pipeline",
+        help="1 epoch per paper network, rounds of 3 and 2 epochs for deepmotion_plus, on a "
+        "subset of people: a smoke run of the whole pipeline",
     )
     p.add_argument(
         "--seed", type=int, default=ReproduceConfig.seed, help="split, training and bootstrap seed"
     )
-    p.add_argument("--epochs", type=int, help="training epochs per network (default: training's)")
+    p.add_argument(
+        "--epochs",
+        type=int,
+        help="training epochs per paper network (default: training's; deepmotion_plus trains "
+        "in rounds, see --plus-round-epochs)",
+    )
+    p.add_argument(
+        "--plus-round-epochs",
+        type=int,
+        nargs="+",
+        metavar="E",
+        help="deepmotion_plus: the epochs of round 0, then of each rollout round "
+        "(default: its trainer's)",
+    )
     p.add_argument(
         "--train-minutes",
         type=float,
-        help="optional wall-clock cap for the four trainings together, for slow machines "
+        help="optional wall-clock cap for the five trainings together, for slow machines "
         "(default: none, so that the same seed gives the same numbers)",
     )
     p.add_argument(
@@ -72,6 +88,13 @@ def run(args: argparse.Namespace) -> int:
             if value < 1:
                 raise DeepMotionError(f"{flag} must be >= 1, got {value}")
             config = dataclasses.replace(config, **{field: value})
+    if args.plus_round_epochs is not None:
+        if min(args.plus_round_epochs) < 0 or sum(args.plus_round_epochs) < 1:
+            raise DeepMotionError(
+                f"--plus-round-epochs needs epochs >= 0 and at least one in all, got "
+                f"{' '.join(map(str, args.plus_round_epochs))}"
+            )
+        config = dataclasses.replace(config, plus_round_epochs=tuple(args.plus_round_epochs))
     if args.train_minutes is not None:
         if args.train_minutes < 0:
             raise DeepMotionError(f"--train-minutes must be >= 0, got {args.train_minutes}")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -43,10 +44,12 @@ PAPER_TABLE: dict[str, dict[str, float]] = {
     "deepmotion_lstm@6m": {"dtw": 47, "collisions": 0.51, "target": 0.97},
 }
 
-# Row order of the table: learned methods, classical baseline, floors and references.
+# Row order of the table: learned methods (ours first), classical baselines, floors and
+# references. A row ``KEY@VARIANT`` follows row ``KEY``: the short-range LiDAR rows (``@6m``)
+# first, then the people-blind one (``@blind``), then any other.
 ROW_ORDER = (
+    "deepmotion_plus",
     "deepmotion_lstm",
-    "deepmotion_lstm@6m",
     "deepmotion_conv",
     "grp",
     "emp",
@@ -94,14 +97,26 @@ def _clean(value: object) -> object:
 
 def build_results(methods: Mapping[str, dict], config: dict, split: dict) -> dict:
     """The results object, methods in table order."""
-    ordered = {k: dict(methods[k]) for k in sorted(methods, key=_row_rank)}
+    ordered = {k: dict(methods[k]) for k in sorted(methods, key=row_rank)}
     return validate_results(
         _clean({"methods": ordered, "config": config, "split": split}), source="results"
     )
 
 
-def _row_rank(key: str) -> tuple[int, str]:
-    return (ROW_ORDER.index(key) if key in ROW_ORDER else len(ROW_ORDER), key)
+def row_rank(key: str) -> tuple[int, str, int, str]:
+    """Sort key of a row: its method's place in :data:`ROW_ORDER` (unknown methods after, by
+    name), then the plain row, its ``@<range>m`` rows, its ``@blind`` row, other variants."""
+    base, _, variant = key.partition("@")
+    place = ROW_ORDER.index(base) if base in ROW_ORDER else len(ROW_ORDER)
+    if not variant:
+        kind = 0
+    elif re.fullmatch(r"[0-9.]+m", variant):
+        kind = 1
+    elif variant == "blind":
+        kind = 2
+    else:
+        kind = 3
+    return (place, base, kind, variant)
 
 
 def load_results(path: str | Path) -> dict:
@@ -167,7 +182,7 @@ def format_paper_comparison(results: dict, *, reference: str = "deepmotion_lstm"
             return "–"
         return f"{x / y:.3g}"
 
-    for key in sorted(set(ours) | set(PAPER_TABLE), key=_row_rank):
+    for key in sorted(set(ours) | set(PAPER_TABLE), key=row_rank):
         o, p = ours.get(key, {}), PAPER_TABLE.get(key, {})
         if not o:
             continue

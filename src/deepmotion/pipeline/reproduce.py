@@ -1,11 +1,16 @@
-"""The whole experiment of the paper's Table I: train four networks, evaluate every row, report.
+"""The whole experiment of the paper's Table I: train the networks, evaluate every row, report.
 
 ``run_reproduce`` trains ``deepmotion_lstm``, ``deepmotion_conv``, ``grp`` and ``emp`` on one
-shared, seeded split (:func:`deepmotion.training.train.train_run`), evaluates them and the
-non-learned rows on the split's test people with a 30 m LiDAR, evaluates ``deepmotion_lstm``
-again with a short-range LiDAR without retraining (row ``deepmotion_lstm@6m`` for the default
-6 m), and writes ``results.json``, ``results.md``, ``split.json``, ``episodes.json`` and
-``figures/`` into the output folder.
+shared, seeded split (:func:`deepmotion.training.train.train_run`) and our ``deepmotion_plus``
+on the same split (:func:`deepmotion.training.plus_train.train_plus`), evaluates them and the
+non-learned rows on the split's test people with a 30 m LiDAR, evaluates ``deepmotion_plus``
+and ``deepmotion_lstm`` again with a short-range LiDAR without retraining (rows
+``deepmotion_plus@6m`` and ``deepmotion_lstm@6m`` for the default 6 m) and every network again
+with a LiDAR that sees the static map only (rows ``METHOD@blind``: the same checkpoint, people
+left out of the scans, contacts still counted against them), adds the paired differences to
+``straight_line`` and the interaction subset to every row
+(:mod:`deepmotion.evaluation.comparison`), and writes ``results.json``, ``results.md``,
+``split.json``, ``episodes.json`` and ``figures/`` into the output folder.
 
 Output folder layout::
 
@@ -31,16 +36,27 @@ from deepmotion.data.scene import Scene, pooled_mean_speed_mps
 from deepmotion.data.split import Split, split_people
 from deepmotion.evaluation.baselines import BASELINES, baseline_method
 from deepmotion.evaluation.comparison import add_comparisons
-from deepmotion.evaluation.results import build_results, write_episodes, write_results
+from deepmotion.evaluation.results import build_results, row_rank, write_episodes, write_results
 from deepmotion.evaluation.runner import ClosedLoop, EpisodeSource, Evaluation, evaluate
 from deepmotion.pipeline.policies import network_policy, torch_threads
 from deepmotion.simulator.config import SimConfig
 
-LEARNED = ("deepmotion_lstm", "deepmotion_conv", "grp", "emp")
-# Share of the optional training time budget each network gets: the paper's network the most.
-BUDGET_SHARE = {"deepmotion_lstm": 0.5, "deepmotion_conv": 1 / 6, "grp": 1 / 6, "emp": 1 / 6}
-# The network evaluated again with the short-range LiDAR (the paper's 6 m experiment).
-SHORT_RANGE_METHOD = "deepmotion_lstm"
+PAPER_LEARNED = ("deepmotion_lstm", "deepmotion_conv", "grp", "emp")
+PLUS = "deepmotion_plus"
+# Trained in this order (the paper's four first, as before); every one gets an @blind row.
+LEARNED = (*PAPER_LEARNED, PLUS)
+# Share of the optional training time budget each network gets: deepmotion_plus a quarter, the
+# paper's networks the rest in their former proportions (the LSTM half of it, the others 1/6).
+BUDGET_SHARE = {
+    "deepmotion_lstm": 3 / 8,
+    "deepmotion_conv": 1 / 8,
+    "grp": 1 / 8,
+    "emp": 1 / 8,
+    PLUS: 1 / 4,
+}
+# The networks evaluated again with the short-range LiDAR (the paper's 6 m experiment).
+SHORT_RANGE_METHODS = (PLUS, "deepmotion_lstm")
+BLIND = "blind"
 
 
 def range_key(method: str, range_m: float) -> str:
@@ -48,22 +64,30 @@ def range_key(method: str, range_m: float) -> str:
     return f"{method}@{range_m:g}m"
 
 
+def blind_key(method: str) -> str:
+    """The row key of ``method`` evaluated with a people-blind LiDAR (``emp@blind``)."""
+    return f"{method}@{BLIND}"
+
+
 @dataclass(frozen=True)
 class ReproduceConfig:
     """Settings of one reproduction. Lengths in metres.
 
-    ``epochs`` None keeps the training defaults (``TrainConfig``); ``max_people`` limits the
-    people trained on per run and ``max_test_people`` the test people evaluated (None: all).
-    ``train_minutes`` is an optional wall-clock budget for all four trainings together (None, the
-    default: none), shared out by :data:`BUDGET_SHARE`; a run stops after the epoch at which its
-    next epoch (estimated as long as its last) would overrun its share, and keeps its best
-    checkpoint so far. With a budget the number of epochs depends on the machine's speed
+    ``epochs`` None keeps the training defaults of the paper networks (``TrainConfig``);
+    ``plus_round_epochs`` None keeps ``deepmotion_plus``'s (``PlusTrainConfig.round_epochs``:
+    the epochs of round 0, then of each rollout round); ``max_people`` limits the people trained
+    on per run and ``max_test_people`` the test people evaluated (None: all).
+    ``train_minutes`` is an optional wall-clock budget for all five trainings together (None, the
+    default: none), shared out by :data:`BUDGET_SHARE`; a run stops after the epoch (round, for
+    ``deepmotion_plus``) at which its next one (estimated as long as its last) would overrun its
+    share, and keeps its best checkpoint so far. With a budget the number of epochs depends on the machine's speed
     (results.json records it), so the default has none: the same command and seed give the same
     numbers. ``quick_config()`` gives the few-epochs, few-people settings of the tests and demo.
     """
 
     seed: int = 0
     epochs: int | None = None
+    plus_round_epochs: tuple[int, ...] | None = None
     max_people: int | None = None
     max_test_people: int | None = None
     lidar_range_m: float = SimConfig.lidar_range_m
@@ -78,10 +102,24 @@ class ReproduceConfig:
     n_figure_people: int = 6
     quick: bool = False
 
+    def __post_init__(self) -> None:
+        if self.plus_round_epochs is not None:
+            object.__setattr__(
+                self, "plus_round_epochs", tuple(int(e) for e in self.plus_round_epochs)
+            )
+
     @classmethod
     def quick_config(cls, seed: int = 0) -> ReproduceConfig:
+        """1 epoch per paper network and two short rounds (3 and 2 epochs) of deepmotion_plus,
+        on 24 training people; 12 test people."""
         return cls(
-            seed=seed, epochs=1, max_people=24, max_test_people=12, n_resamples=500, quick=True
+            seed=seed,
+            epochs=1,
+            plus_round_epochs=(3, 2),
+            max_people=24,
+            max_test_people=12,
+            n_resamples=500,
+            quick=True,
         )
 
 
@@ -123,45 +161,90 @@ def train_networks(
     advance: Callable[[str], None],
 ) -> dict[str, TrainedRun]:
     """Train every network of :data:`LEARNED` on ``split`` into ``out/runs/METHOD``."""
-    from deepmotion.training.train import TrainConfig, train_run
-
     trained = {}
     for method in LEARNED:
-        fields: dict[str, Any] = {"method": method, "seed": config.seed}
-        if config.epochs is not None:
-            fields["epochs"] = config.epochs
-        if config.max_people is not None:
-            fields["max_people"] = config.max_people
         budget = None
         if config.train_minutes:
             budget = TimeBudget(60.0 * config.train_minutes * BUDGET_SHARE[method])
         run_dir = out / "runs" / method
         t0 = time.perf_counter()
-        train_run(
-            TrainConfig(**fields),
-            list(scenes),
-            run_dir,
-            split=split,
-            progress=False,
-            on_epoch_end=budget,
-        )
+        if method == PLUS:
+            _train_plus(scenes, split, run_dir, config, budget)
+        else:
+            _train_paper_network(method, scenes, split, run_dir, config, budget)
         run = TrainedRun(method, run_dir, round(time.perf_counter() - t0, 1))
+        unit = "round" if method == PLUS else "epoch"
         run.notes["stopped"] = (
             "training finished"
             if budget is None or budget.stopped_after is None
-            else f"time budget ({budget.budget_s:.0f} s) reached after epoch {budget.stopped_after}"
+            else f"time budget ({budget.budget_s:.0f} s) reached after {unit} "
+            f"{budget.stopped_after}"
         )
         run.notes["train_seconds"] = run.train_seconds
         network_policy(run.checkpoint, method, run.notes)  # fail early, not after the others
         metrics_file = run_dir / "metrics.json"
         if metrics_file.is_file():
             metrics = json.loads(metrics_file.read_text())
-            run.notes.update(
-                epochs=len(metrics.get("epochs", [])), best_epoch=metrics.get("best_epoch")
-            )
+            if method == PLUS:
+                run.notes.update(
+                    rounds=len(metrics.get("rounds", [])), best_round=metrics.get("best_round")
+                )
+            else:
+                run.notes.update(
+                    epochs=len(metrics.get("epochs", [])), best_epoch=metrics.get("best_epoch")
+                )
         trained[method] = run
         advance(f"trained {method}")
     return trained
+
+
+def _train_paper_network(
+    method: str,
+    scenes: Sequence[Scene],
+    split: Split,
+    run_dir: Path,
+    config: ReproduceConfig,
+    budget: TimeBudget | None,
+) -> None:
+    from deepmotion.training.train import TrainConfig, train_run
+
+    fields: dict[str, Any] = {"method": method, "seed": config.seed}
+    if config.epochs is not None:
+        fields["epochs"] = config.epochs
+    if config.max_people is not None:
+        fields["max_people"] = config.max_people
+    train_run(
+        TrainConfig(**fields),
+        list(scenes),
+        run_dir,
+        split=split,
+        progress=False,
+        on_epoch_end=budget,
+    )
+
+
+def _train_plus(
+    scenes: Sequence[Scene],
+    split: Split,
+    run_dir: Path,
+    config: ReproduceConfig,
+    budget: TimeBudget | None,
+) -> None:
+    from deepmotion.pipeline.plus import plus_train_config, train_plus_run
+
+    fields: dict[str, Any] = {"seed": config.seed, "lidar_range_m": config.lidar_range_m}
+    if config.plus_round_epochs is not None:
+        fields["round_epochs"] = config.plus_round_epochs
+    if config.max_people is not None:
+        fields["max_people"] = config.max_people
+    train_plus_run(
+        plus_train_config(**fields),
+        list(scenes),
+        run_dir,
+        split=split,
+        progress=False,
+        on_round_end=budget,
+    )
 
 
 def table_rows(
@@ -169,17 +252,22 @@ def table_rows(
     train_speed_mps: float,
     sim: SimConfig,
     short_sim: SimConfig,
+    blind_sim: SimConfig | None = None,
 ) -> list[tuple[str, EpisodeSource, SimConfig]]:
-    """Every row of the table as ``(key, method, simulator settings)``."""
-    rows: list[tuple[str, EpisodeSource, SimConfig]] = [
-        (m, ClosedLoop(network_policy(run.checkpoint, m)), sim) for m, run in trained.items()
-    ]
+    """Every row of the table as ``(key, method, simulator settings)``, in table order: each
+    network, then its short-range row (:data:`SHORT_RANGE_METHODS`) and its people-blind row
+    (``blind_sim``; default ``sim`` with ``lidar_sees_people=False``), then the baselines.
+    Every row of a network loads its checkpoint afresh (a fresh recurrent state)."""
+    blind_sim = blind_sim or dataclasses.replace(sim, lidar_sees_people=False)
+    rows: list[tuple[str, EpisodeSource, SimConfig]] = []
+    for m, run in trained.items():
+        variants = [(m, sim)]
+        if m in SHORT_RANGE_METHODS:
+            variants.append((range_key(m, short_sim.lidar_range_m), short_sim))
+        variants.append((blind_key(m), blind_sim))
+        rows += [(key, ClosedLoop(network_policy(run.checkpoint, key)), s) for key, s in variants]
     rows += [(k, baseline_method(k, train_speed_mps=train_speed_mps), sim) for k in BASELINES]
-    # The same trained network, reloaded (fresh recurrent state), with a short-range LiDAR.
-    short = range_key(SHORT_RANGE_METHOD, short_sim.lidar_range_m)
-    checkpoint = trained[SHORT_RANGE_METHOD].checkpoint
-    rows.append((short, ClosedLoop(network_policy(checkpoint, short)), short_sim))
-    return rows
+    return sorted(rows, key=lambda row: row_rank(row[0]))
 
 
 def evaluate_rows(
@@ -265,7 +353,9 @@ def run_reproduce(
     test = split.test_subset(config.max_test_people, config.seed)
     sim = SimConfig(lidar_range_m=config.lidar_range_m, max_steps=config.max_steps)
     short_sim = dataclasses.replace(sim, lidar_range_m=config.short_lidar_range_m)
-    n_tasks = 2 * len(LEARNED) + len(BASELINES) + 2
+    blind_sim = dataclasses.replace(sim, lidar_sees_people=False)
+    n_rows = 2 * len(LEARNED) + len(SHORT_RANGE_METHODS) + len(BASELINES)
+    n_tasks = len(LEARNED) + n_rows + 1
     bar = tqdm(total=n_tasks, desc="reproduce", unit="task", disable=not progress)
 
     def advance(what: str) -> None:
@@ -275,7 +365,7 @@ def run_reproduce(
     # Train the networks, then evaluate every row on the same test people.
     trained = train_networks(scenes, split, out, config, advance)
     speed = pooled_mean_speed_mps(scenes, list(split.train))
-    rows = table_rows(trained, speed, sim, short_sim)
+    rows = table_rows(trained, speed, sim, short_sim, blind_sim)
     with torch_threads(config.eval_threads):
         evaluations = evaluate_rows(
             rows, scenes, test, seed=config.seed, n_resamples=config.n_resamples, advance=advance
@@ -285,9 +375,11 @@ def run_reproduce(
     methods = {k: e.summary for k, e in evaluations.items()}
     for method, run in trained.items():
         methods[method]["train_seconds"] = run.train_seconds
-    methods[range_key(SHORT_RANGE_METHOD, short_sim.lidar_range_m)]["lidar_range_m"] = (
-        short_sim.lidar_range_m
-    )
+    for method in trained:
+        methods[blind_key(method)]["lidar_sees_people"] = False
+        short = range_key(method, short_sim.lidar_range_m)
+        if short in methods:
+            methods[short]["lidar_range_m"] = short_sim.lidar_range_m
     interaction = add_comparisons(
         methods,
         {k: e.records for k, e in evaluations.items()},
@@ -303,6 +395,7 @@ def run_reproduce(
             "reproduce": dataclasses.asdict(config),
             "sim": dataclasses.asdict(sim),
             "short_range_sim": dataclasses.asdict(short_sim),
+            "blind_sim": dataclasses.asdict(blind_sim),
             "straight_line_speed_mps": speed,
             "data": [str(f) for f in data_folders],
             "scenes": [s.name for s in scenes],

@@ -34,6 +34,7 @@ COLOURS = (
     "tab:olive",
     "tab:gray",
     "gold",
+    "navy",
 )
 
 
