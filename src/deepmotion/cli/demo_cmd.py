@@ -1,4 +1,4 @@
-"""``deepmotion demo``: the whole pipeline in a minute on the built-in synthetic scene."""
+"""``deepmotion demo``: the whole pipeline in a minute or two on the built-in synthetic scene."""
 
 from __future__ import annotations
 

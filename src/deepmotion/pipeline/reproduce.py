@@ -46,7 +46,8 @@ PLUS = "deepmotion_plus"
 # Trained in this order (the paper's four first, as before); every one gets an @blind row.
 LEARNED = (*PAPER_LEARNED, PLUS)
 # Share of the optional training time budget each network gets: deepmotion_plus a quarter, the
-# paper's networks the rest in their former proportions (the LSTM half of it, the others 1/6).
+# paper's networks the other three quarters in their former proportions (the LSTM half of
+# those, the others a sixth each).
 BUDGET_SHARE = {
     "deepmotion_lstm": 3 / 8,
     "deepmotion_conv": 1 / 8,
