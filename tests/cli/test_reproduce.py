@@ -80,9 +80,11 @@ def test_evaluate_needs_a_checkpoint_or_a_method(tmp_path: Path) -> None:
 @pytest.fixture(scope="module")
 def quick_run(synthetic_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("reproduce") / "out"
-    # The smallest settings: --quick (1 epoch, few people), 4 test people, 20-step episodes.
+    # The smallest settings: --quick (1 epoch, few people), 4 test people, 20-step episodes,
+    # two rounds of one epoch for deepmotion_plus.
     args = ["reproduce", "--data", str(synthetic_dir), "--out", str(out), "--quick"]
-    code = main([*args, "--no-progress", "--test-people", "4", "--max-steps", "20"])
+    small = ["--test-people", "4", "--max-steps", "20", "--plus-round-epochs", "1", "1"]
+    code = main([*args, "--no-progress", *small])
     assert code == 0
     return out
 
@@ -101,6 +103,7 @@ def test_reproduce_quick_writes_results_and_figures(quick_run: Path) -> None:
     assert results["methods"]["straight_line"]["vs_straight_line"]["dtw"] == 0.0
     assert results["config"]["blind_sim"]["lidar_sees_people"] is False
     assert results["config"]["training"]["deepmotion_plus"]["rounds"] == 2
+    assert results["config"]["reproduce"]["plus_round_epochs"] == [1, 1]
     assert results["methods"]["human_replay"]["dtw"] == 0.0
     n = {e["n"] for e in results["methods"].values()}
     assert len(n) == 1  # every row on the same test people
