@@ -3,7 +3,8 @@
 ``results.json`` is ``{"methods": {KEY: {"spd", "dtw", "proximity", "collisions",
 "wall_collisions", "target", "n", "ci95": {metric: [low, high]}, ...}}, "config": {...},
 "split": {...}}`` with ``target`` a fraction in [0, 1]; a method entry may carry extras
-(``proximity_n``, ``steps``, ``seconds``). ``results.md`` is the same table for people, and for
+(``collisions_close``, ``proximity_n``, ``steps``, ``seconds``, ``vs_straight_line`` and
+``interaction``: :mod:`deepmotion.evaluation.comparison`). ``results.md`` is the same table for people, and for
 ``reproduce`` the paper's Table I beside it with the ratios between rows.
 """
 
@@ -11,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -42,13 +44,16 @@ PAPER_TABLE: dict[str, dict[str, float]] = {
     "deepmotion_lstm@6m": {"dtw": 47, "collisions": 0.51, "target": 0.97},
 }
 
-# Row order of the table: learned methods, classical baseline, floors and references.
+# Row order of the table: learned methods (ours first), classical baselines, floors and
+# references. A row ``KEY@VARIANT`` follows row ``KEY``: the short-range LiDAR rows (``@6m``)
+# first, then the people-blind one (``@blind``), then any other.
 ROW_ORDER = (
+    "deepmotion_plus",
     "deepmotion_lstm",
-    "deepmotion_lstm@6m",
     "deepmotion_conv",
     "grp",
     "emp",
+    "dwa",
     "sfm",
     "straight_line",
     "straight_line_oracle",
@@ -92,14 +97,26 @@ def _clean(value: object) -> object:
 
 def build_results(methods: Mapping[str, dict], config: dict, split: dict) -> dict:
     """The results object, methods in table order."""
-    ordered = {k: dict(methods[k]) for k in sorted(methods, key=_row_rank)}
+    ordered = {k: dict(methods[k]) for k in sorted(methods, key=row_rank)}
     return validate_results(
         _clean({"methods": ordered, "config": config, "split": split}), source="results"
     )
 
 
-def _row_rank(key: str) -> tuple[int, str]:
-    return (ROW_ORDER.index(key) if key in ROW_ORDER else len(ROW_ORDER), key)
+def row_rank(key: str) -> tuple[int, str, int, str]:
+    """Sort key of a row: its method's place in :data:`ROW_ORDER` (unknown methods after, by
+    name), then the plain row, its ``@<range>m`` rows, its ``@blind`` row, other variants."""
+    base, _, variant = key.partition("@")
+    place = ROW_ORDER.index(base) if base in ROW_ORDER else len(ROW_ORDER)
+    if not variant:
+        kind = 0
+    elif re.fullmatch(r"[0-9.]+m", variant):
+        kind = 1
+    elif variant == "blind":
+        kind = 2
+    else:
+        kind = 3
+    return (place, base, kind, variant)
 
 
 def load_results(path: str | Path) -> dict:
@@ -130,13 +147,15 @@ def _cell(entry: dict, metric: str, digits: int, *, percent: bool = False) -> st
 def format_table(results: dict) -> str:
     """Markdown table of our figures: mean [95 % CI] per metric, and n."""
     lines = [
-        "| method | SPD (m²) | DTW (m) | Proximity (m) | Collisions | Wall collisions | Target | n | eval time (s) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| method | SPD (m²) | DTW (m) | Proximity (m) | Collisions | Collisions (0.2 m) "
+        "| Wall collisions | Target | n | eval time (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for key, e in results["methods"].items():
         lines.append(
             f"| `{key}` | {_cell(e, 'spd', 1)} | {_cell(e, 'dtw', 1)} | {_cell(e, 'proximity', 2)} "
-            f"| {_cell(e, 'collisions', 2)} | {_cell(e, 'wall_collisions', 2)} "
+            f"| {_cell(e, 'collisions', 2)} | {_cell(e, 'collisions_close', 3)} "
+            f"| {_cell(e, 'wall_collisions', 2)} "
             f"| {_cell(e, 'target', 1, percent=True)} | {e['n']} | {_fmt(e.get('seconds'), 1)} |"
         )
     return "\n".join(lines)
@@ -163,7 +182,7 @@ def format_paper_comparison(results: dict, *, reference: str = "deepmotion_lstm"
             return "–"
         return f"{x / y:.3g}"
 
-    for key in sorted(set(ours) | set(PAPER_TABLE), key=_row_rank):
+    for key in sorted(set(ours) | set(PAPER_TABLE), key=row_rank):
         o, p = ours.get(key, {}), PAPER_TABLE.get(key, {})
         if not o:
             continue
@@ -185,18 +204,58 @@ def format_paper_comparison(results: dict, *, reference: str = "deepmotion_lstm"
     return "\n".join(lines)
 
 
+def _paired_cell(entry: dict, metric: str, digits: int) -> str:
+    """``mean [low, high]`` of a row's paired difference to straight_line, or –."""
+    paired = entry.get("vs_straight_line")
+    if not paired or paired.get(metric) is None:
+        return "–"
+    lo, hi = paired.get("ci95", {}).get(metric) or [None, None]
+    return f"{_fmt(paired[metric], digits)} [{_fmt(lo, digits)}, {_fmt(hi, digits)}]"
+
+
 def format_floors(results: dict) -> str:
-    """Each row's SPD and DTW relative to the ``straight_line`` floor (below 1 beats it)."""
-    floor = results["methods"].get("straight_line")
-    if not floor:
+    """Each row's SPD and DTW relative to the ``straight_line`` floor (below 1 beats it) and
+    its paired difference to it on the same episodes (an interval below 0 beats it reliably)."""
+    floor = results["methods"].get("straight_line") or {}
+    if not floor and not any("vs_straight_line" in e for e in results["methods"].values()):
         return ""
-    lines = ["| method | SPD ÷ straight_line | DTW ÷ straight_line |", "|---|---|---|"]
+    lines = [
+        "| method | SPD ÷ straight_line | DTW ÷ straight_line | SPD - straight_line (m²) "
+        "| DTW - straight_line (m) |",
+        "|---|---|---|---|---|",
+    ]
     for key, e in results["methods"].items():
         cells = []
         for metric in ("spd", "dtw"):
             x, y = e.get(metric), floor.get(metric)
             cells.append("–" if x is None or not y else f"{x / y:.3g}")
-        lines.append(f"| `{key}` | {cells[0]} | {cells[1]} |")
+        lines.append(
+            f"| `{key}` | {cells[0]} | {cells[1]} | {_paired_cell(e, 'spd', 1)} "
+            f"| {_paired_cell(e, 'dtw', 2)} |"
+        )
+    return "\n".join(lines)
+
+
+def format_interaction(results: dict) -> str:
+    """Each row on the interaction subset: n, SPD, DTW, both collision counts, and the paired
+    differences to straight_line on the same subset; empty if no row has the subset."""
+    rows = {k: e["interaction"] for k, e in results["methods"].items() if e.get("interaction")}
+    if not rows:
+        return ""
+    lines = [
+        "| method | n | SPD (m²) | DTW (m) | Collisions | Collisions (0.2 m) "
+        "| SPD - straight_line (m²) | DTW - straight_line (m) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for key, sub in rows.items():
+        if not sub.get("n"):
+            lines.append(f"| `{key}` | 0 | – | – | – | – | – | – |")
+            continue
+        lines.append(
+            f"| `{key}` | {sub['n']} | {_cell(sub, 'spd', 1)} | {_cell(sub, 'dtw', 1)} "
+            f"| {_cell(sub, 'collisions', 2)} | {_cell(sub, 'collisions_close', 3)} "
+            f"| {_paired_cell(sub, 'spd', 1)} | {_paired_cell(sub, 'dtw', 2)} |"
+        )
     return "\n".join(lines)
 
 
@@ -209,15 +268,45 @@ def format_markdown(results: dict, *, title: str, paper: bool = False) -> str:
         "Means over the test people with 95 % bootstrap intervals. SPD: sum of squared distances "
         "to the person's path at the same steps (m²); DTW: dynamic time warping with Euclidean "
         "costs (m); proximity: closest robot-person gap, 0 after any collision, over the episodes "
-        "in which somebody was present; collisions: people contact events per episode; target: "
-        "goal reached within the step limit.",
+        "in which somebody was present; collisions: people contact events per episode (centres "
+        "within both radii, 0.4 m); collisions (0.2 m): the same events with centres within "
+        "0.2 m (TrajNet++'s threshold); target: goal reached within the step limit.",
         "",
         format_table(results),
         "",
     ]
     floors = format_floors(results)
     if floors:
-        parts += ["## Against the straight-line floor", "", floors, ""]
+        parts += [
+            "## Against the straight-line floor",
+            "",
+            "Ratios of the means, and the paired differences: per episode, the row's value minus "
+            "straight_line's on the same person, mean and 95 % paired bootstrap interval (an "
+            "interval below 0: reliably better than walking straight at the goal).",
+            "",
+            floors,
+            "",
+        ]
+    interaction = format_interaction(results)
+    if interaction:
+        within = next(
+            (
+                e["interaction"].get("within_m")
+                for e in results["methods"].values()
+                if e.get("interaction")
+            ),
+            None,
+        )
+        parts += [
+            "## Interaction subset",
+            "",
+            f"The episodes whose recorded person came within {_fmt(within, 1)} m (centre distance) "
+            "of somebody else: the same people for every row. Means with 95 % bootstrap "
+            "intervals; the differences to straight_line are paired, on the same subset.",
+            "",
+            interaction,
+            "",
+        ]
     if paper:
         parts += [
             "## Next to the paper's Table I (ETH BIWI, 30 m LiDAR)",
@@ -244,8 +333,9 @@ def write_results(
     return js, md
 
 
-def episode_rows(records: list) -> list[dict]:
-    """Per-episode figures of a method (for ``episodes.json``): who, how it ended, the metrics."""
+def episode_rows(records: list, interaction: set | None = None) -> list[dict]:
+    """Per-episode figures of a method (for ``episodes.json``): who, how it ended, the metrics,
+    and (given the interaction subset's ``(scene, person)`` pairs) whether it belongs to it."""
     from deepmotion.evaluation.metrics import dtw, proximity_m, spd
 
     rows = []
@@ -261,15 +351,21 @@ def episode_rows(records: list) -> list[dict]:
                 "dtw": dtw(r.path_xy_m, r.human_xy_m),
                 "proximity": prox if math.isfinite(prox) else None,
                 "collisions": r.contacts,
+                "collisions_close": r.close_contacts,
                 "wall_collisions": r.wall_contacts,
             }
         )
+        if interaction is not None:
+            rows[-1]["interaction"] = (r.scene, int(r.person_id)) in interaction
     return rows
 
 
-def write_episodes(out_dir: str | Path, records_by_method: Mapping[str, list]) -> Path:
-    """``episodes.json``: ``{method: [per-episode row, ...]}`` next to results.json."""
+def write_episodes(
+    out_dir: str | Path, records_by_method: Mapping[str, list], interaction: set | None = None
+) -> Path:
+    """``episodes.json``: ``{method: [per-episode row, ...]}`` next to results.json (each row
+    flagged ``interaction`` when the subset is given)."""
     return write_json(
         Path(out_dir) / "episodes.json",
-        {key: episode_rows(list(recs)) for key, recs in records_by_method.items()},
+        {key: episode_rows(list(recs), interaction) for key, recs in records_by_method.items()},
     )
