@@ -50,7 +50,6 @@ import itertools
 from dataclasses import dataclass
 
 import torch
-import torch.nn.functional as F
 from torch import nn
 
 from deepmotion.errors import DeepMotionError
@@ -141,7 +140,9 @@ def circular_pad(x: torch.Tensor, pad: int) -> torch.Tensor:
 
 def min_pool(scans_m: torch.Tensor, pool: int) -> torch.Tensor:
     """The nearest return of each group of ``pool`` beams: (..., 360) -> (..., 360 / pool)."""
-    return scans_m if pool == 1 else -F.max_pool1d(-scans_m, pool)
+    if pool == 1:
+        return scans_m
+    return scans_m.reshape(*scans_m.shape[:-1], scans_m.shape[-1] // pool, pool).amin(dim=-1)
 
 
 def _rotate(vectors: torch.Tensor, angle_deg: torch.Tensor) -> torch.Tensor:
