@@ -274,21 +274,24 @@ class PlusNet(StateNetwork):
         velocity = (
             person_velocity_mps[..., :1] * units + person_velocity_mps[..., 1:] * self.across_units
         )
-        far = torch.full_like(pooled_m, 1e3)
-        out = torch.full(
-            (pooled_m.shape[0], c.n_beams, c.n_levels), c.max_clearance_m, dtype=pooled_m.dtype
-        )
-        is_person = person_prob > c.person_threshold
+        # squared distances as |r|^2 + |p|^2 - 2 r.p (one small matrix product per step);
+        # beams that are not people are pushed far away
+        not_person = (person_prob <= c.person_threshold).to(pooled_m.dtype) * 1e6  # (B, nb)
+        nearest_sq = None
         for step in range(1, c.horizon_steps + 1):
-            robot = (step * c.step_s * self.levels)[None, :, None] * units[:, None, :]  # (nb, L, 2)
+            robot = ((step * c.step_s * self.levels)[None, :, None] * units[:, None, :]).reshape(
+                -1, 2
+            )  # (nb * L, 2)
             people = centres + step * c.step_s * velocity  # (B, nb_people, 2)
-            gap = (
-                torch.linalg.norm(robot[None, :, :, None, :] - people[:, None, None, :, :], dim=-1)
-                - c.contact_m
-            )  # (B, nb, L, nb_people)
-            gap = torch.where(is_person[:, None, None, :], gap, far[:, None, None, :])
-            out = torch.minimum(out, gap.min(dim=-1).values)
-        return torch.clamp(out, 0.0, c.max_clearance_m)
+            sq = (
+                (robot * robot).sum(-1)[None, :, None]
+                + (people * people).sum(-1)[:, None, :]
+                - 2.0 * torch.einsum("rc,bpc->brp", robot, people)
+                + not_person[:, None, :]
+            ).amin(dim=-1)  # (B, nb * L)
+            nearest_sq = sq if nearest_sq is None else torch.minimum(nearest_sq, sq)
+        gap = torch.sqrt(torch.clamp(nearest_sq, min=0.0)) - c.contact_m
+        return torch.clamp(gap.reshape(-1, c.n_beams, c.n_levels), 0.0, c.max_clearance_m)
 
     def clearance_at_speed(
         self, clearance_m: torch.Tensor, speed_mps: torch.Tensor
