@@ -29,10 +29,12 @@ Per step:
    heading relative to the goal bearing (bin ``r`` covers ``[r, r + 1)`` degrees
    counter-clockwise from it) and m/s.
 4. **Clearance** (no parameters). Every beam the perception head calls a person is a person
-   (centre one radius behind the return) walking on at its estimated velocity; for each pooled
-   beam direction and each of ``speed_levels_mps``, the smallest gap between them and the
-   robot walking that way at that speed over the next ``horizon_steps`` steps, clipped to
-   ``[0, max_clearance_m]``.
+   (centre one radius behind the return) walking on at its estimated velocity, every other
+   return a static point; for each pooled beam direction and each of ``speed_levels_mps``, the
+   smallest gap between them and the robot walking that way at that speed over the next
+   ``horizon_steps`` steps, clipped to ``[0, max_clearance_m]`` (static points are kept at a
+   smaller margin, ``wall_margin_m``: people's recorded centres come within a body radius of
+   walls).
 5. **Decision** (eval mode). ``score(r) = log p(r) - safety_weight * max(0, safety_margin_m -
    c(r, v)) / 0.1 m``, ``c(r, v)`` the clearance of heading ``r`` at the predicted speed ``v``
    (interpolated between levels); the heading is the best score. With ``slow_down`` the speed
@@ -81,6 +83,8 @@ class PlusConfig:
     horizon_steps: int = 3
     person_radius_m: float = 0.2
     contact_m: float = 0.4  # centre distance of a contact (robot radius + person radius)
+    wall_contact_m: float = 0.2  # distance from the robot's centre to a static return (radius)
+    wall_margin_m: float = 0.05  # the clearance kept from static returns
     person_threshold: float = 0.5  # perception probability above which a beam is a person
     max_clearance_m: float = 1.5
     safety_margin_m: float = 0.3
@@ -112,6 +116,8 @@ class PlusConfig:
             problems.append("step_s > 0 and horizon_steps >= 1")
         if self.person_radius_m < 0 or self.contact_m < 0 or not 0 < self.person_threshold < 1:
             problems.append("radii >= 0 and person_threshold in (0, 1)")
+        if self.wall_contact_m < 0 or not 0.0 <= self.wall_margin_m <= self.safety_margin_m:
+            problems.append("wall_contact_m >= 0 and 0 <= wall_margin_m <= safety_margin_m")
         if self.safety_weight < 0 or not 0.0 <= self.safety_margin_m < self.max_clearance_m:
             problems.append("safety_weight >= 0 and 0 <= safety_margin_m < max_clearance_m")
         if problems:
@@ -143,6 +149,16 @@ def min_pool(scans_m: torch.Tensor, pool: int) -> torch.Tensor:
     if pool == 1:
         return scans_m
     return scans_m.reshape(*scans_m.shape[:-1], scans_m.shape[-1] // pool, pool).amin(dim=-1)
+
+
+def _squared_distances(robot: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+    """(B, R, P) squared distances between robot positions (R, 2) and points (B, P, 2), as
+    ``|r|^2 + |p|^2 - 2 r.p`` (one small matrix product)."""
+    return (
+        (robot * robot).sum(-1)[None, :, None]
+        + (points * points).sum(-1)[:, None, :]
+        - 2.0 * torch.einsum("rc,bpc->brp", robot, points)
+    )
 
 
 def _rotate(vectors: torch.Tensor, angle_deg: torch.Tensor) -> torch.Tensor:
@@ -263,34 +279,39 @@ class PlusNet(StateNetwork):
     def clearance(
         self, person_prob: torch.Tensor, person_velocity_mps: torch.Tensor, pooled_m: torch.Tensor
     ) -> torch.Tensor:
-        """Clearances (B, n_beams, n_levels) in metres: for each pooled beam direction and
-        speed level, the smallest gap over the horizon to the beams seen as people (centre
-        one radius behind the return, walking on at their velocity), clipped to
-        ``[0, max_clearance_m]``; ``person_prob`` (B, n_beams), velocities (B, n_beams, 2)
-        along/across, ``pooled_m`` (B, n_beams) the current pooled ranges."""
+        """Clearances (B, n_beams, n_levels) in metres, clipped to ``[0, max_clearance_m]``: for
+        each pooled beam direction and speed level, the smallest gap over the horizon to the
+        beams seen as people (centre one radius behind the return, walking on at their
+        velocity: gap = centre distance - ``contact_m``) and to the other returns (static:
+        gap = distance - ``wall_contact_m``, counted with its own margin ``wall_margin_m``:
+        a static gap ``g`` counts as ``g + safety_margin_m - wall_margin_m``).
+
+        ``person_prob`` (B, n_beams), ``person_velocity_mps`` (B, n_beams, 2) along/across,
+        ``pooled_m`` (B, n_beams) the current pooled ranges, goal frame."""
         c = self.config
         units = self.beam_units
+        is_person = person_prob > c.person_threshold
         centres = (pooled_m + c.person_radius_m)[..., None] * units  # (B, nb, 2)
         velocity = (
             person_velocity_mps[..., :1] * units + person_velocity_mps[..., 1:] * self.across_units
         )
-        # squared distances as |r|^2 + |p|^2 - 2 r.p (one small matrix product per step);
-        # beams that are not people are pushed far away
-        not_person = (person_prob <= c.person_threshold).to(pooled_m.dtype) * 1e6  # (B, nb)
-        nearest_sq = None
+        walls = pooled_m[..., None] * units  # (B, nb, 2): the returns themselves
+        far = 1e6  # squared metres added to the points of the other kind
+        hide_people = (~is_person).to(pooled_m.dtype) * far
+        hide_walls = is_person.to(pooled_m.dtype) * far
+        people_sq, walls_sq = None, None
         for step in range(1, c.horizon_steps + 1):
             robot = ((step * c.step_s * self.levels)[None, :, None] * units[:, None, :]).reshape(
                 -1, 2
             )  # (nb * L, 2)
-            people = centres + step * c.step_s * velocity  # (B, nb_people, 2)
-            sq = (
-                (robot * robot).sum(-1)[None, :, None]
-                + (people * people).sum(-1)[:, None, :]
-                - 2.0 * torch.einsum("rc,bpc->brp", robot, people)
-                + not_person[:, None, :]
-            ).amin(dim=-1)  # (B, nb * L)
-            nearest_sq = sq if nearest_sq is None else torch.minimum(nearest_sq, sq)
-        gap = torch.sqrt(torch.clamp(nearest_sq, min=0.0)) - c.contact_m
+            people = centres + step * c.step_s * velocity  # (B, nb, 2)
+            p_sq = (_squared_distances(robot, people) + hide_people[:, None, :]).amin(dim=-1)
+            w_sq = (_squared_distances(robot, walls) + hide_walls[:, None, :]).amin(dim=-1)
+            people_sq = p_sq if people_sq is None else torch.minimum(people_sq, p_sq)
+            walls_sq = w_sq if walls_sq is None else torch.minimum(walls_sq, w_sq)
+        people_gap = torch.sqrt(torch.clamp(people_sq, min=0.0)) - c.contact_m
+        walls_gap = torch.sqrt(torch.clamp(walls_sq, min=0.0)) - c.wall_contact_m
+        gap = torch.minimum(people_gap, walls_gap + (c.safety_margin_m - c.wall_margin_m))
         return torch.clamp(gap.reshape(-1, c.n_beams, c.n_levels), 0.0, c.max_clearance_m)
 
     def clearance_at_speed(
