@@ -129,9 +129,11 @@ def clearance_labels(
 ) -> np.ndarray:
     """(S, collision_bins, levels) float16: the smallest gap (m, clipped to
     ``[0, max_clearance_m]``) to a replayed person over the next ``horizon_steps`` steps when
-    walking straight along each relative heading bin's centre at each speed level."""
+    walking straight along each pooled beam's direction (its centre, goal frame) at each speed
+    level."""
     n_bins, levels = config.collision_bins, np.asarray(config.speed_levels_mps)
-    rel_deg = (np.arange(n_bins) + 0.5) * (360.0 / n_bins)
+    pool = N_BINS // n_bins
+    rel_deg = np.arange(n_bins) * pool + (pool - 1) / 2  # the pooled beams' centres
     out = np.empty((len(xy), n_bins, len(levels)), dtype=np.float16)
     for lo in range(0, len(xy), chunk):
         sl = slice(lo, lo + chunk)
@@ -528,3 +530,14 @@ def future_scans(scene: Scene, samples: PlusSamples, steps: int, config: LabelCo
         axis=1,
     )
     return goal_frame(world, samples.goal_bin[rows])
+
+
+def perceived(
+    probability: np.ndarray, truth: np.ndarray, threshold: float = 0.5
+) -> dict[str, float]:
+    """Recall and precision of person beams: ``probability`` and ``truth`` (S, nb)."""
+    said = np.asarray(probability) > threshold
+    truth = np.asarray(truth, dtype=bool)
+    recall = float(said[truth].mean()) if truth.any() else float("nan")
+    precision = float(truth[said].mean()) if said.any() else float("nan")
+    return {"recall": recall, "precision": precision}

@@ -53,6 +53,7 @@ from deepmotion.training.plus_data import (
     PlusSamples,
     RolloutRecorder,
     concatenate,
+    perceived,
     perturbed_samples,
     recorded_samples,
     rollout_samples,
@@ -83,7 +84,9 @@ class PlusTrainConfig:
     near_gap_m: float = 0.5
     turn_weight: float = 1.0
     turn_deg: float = 15.0
-    rollout_steps_per_episode: int = 40
+    rollout_steps_per_episode: int = 40  # states kept per rollout episode (a seeded pick)
+    rollout_max_steps: int = 150  # a rollout episode stops here (later states are of no use)
+    validation_max_steps: int = 400  # the validation episodes run to the simulator's limit
     validation_fraction: float = 0.2
     max_people: int | None = None
     lidar_range_m: float = 30.0
@@ -95,6 +98,11 @@ class PlusTrainConfig:
             raise DeepMotionError(f"PlusTrainConfig trains {METHOD}, not {self.method!r}")
         if not self.round_epochs or min(self.round_epochs) < 0 or sum(self.round_epochs) < 1:
             raise DeepMotionError(f"round_epochs needs at least one epoch: {self.round_epochs}")
+        if (
+            min(self.rollout_max_steps, self.validation_max_steps, self.rollout_steps_per_episode)
+            < 1
+        ):
+            raise DeepMotionError(f"rollout and validation step limits must be >= 1: {self}")
         if self.batch_size < 2 or self.perturbed_copies < 0 or self.threads < 1:
             raise DeepMotionError(f"batch_size >= 2, perturbed_copies >= 0, threads >= 1: {self}")
         if not 0.0 <= self.validation_fraction < 1.0:
@@ -244,6 +252,22 @@ def closed_loop(
     return batch.records(), driver if recorder else None
 
 
+@torch.no_grad()
+def _perception_quality(model: PlusNet, samples: PlusSamples) -> dict[str, float]:
+    """Open-loop diagnostic: person-beam recall and precision on recorded states."""
+    model.eval()
+    probs = []
+    for lo in range(0, len(samples), 1024):
+        rows = np.arange(lo, min(lo + 1024, len(samples)))
+        _, _, logit, _ = model.heads(
+            torch.from_numpy(samples.scans_m[rows]),
+            torch.from_numpy(samples.velocities_mps[rows]),
+            torch.from_numpy(samples.goal_distance_m[rows]),
+        )
+        probs.append(torch.sigmoid(logit).numpy())
+    return perceived(np.concatenate(probs), samples.person, model.config.person_threshold)
+
+
 def path_deviation_m(path_xy_m: np.ndarray, human_xy_m: np.ndarray) -> float:
     """Mean distance (m) of the robot's path points to the nearest point of the person's."""
     d = np.linalg.norm(path_xy_m[:, None, :] - human_xy_m[None, :, :], axis=-1)
@@ -312,7 +336,8 @@ def _run(
     labels = config.label_config(model_config)
     by_name = {s.name: s for s in scenes}
     train_people, val_people = _people(scenes, split, config)
-    sim = SimConfig(lidar_range_m=config.lidar_range_m)
+    sim = SimConfig(lidar_range_m=config.lidar_range_m, max_steps=config.validation_max_steps)
+    rollout_sim = dataclasses.replace(sim, max_steps=config.rollout_max_steps)
     rng = np.random.default_rng(seeds["epochs"])
     t_start = time.perf_counter()
 
@@ -326,6 +351,8 @@ def _run(
                     perturbed_samples(by_name[name], ids, config.perturbed_copies, rng, labels)
                 )
     samples = concatenate(parts)
+    val_states = [recorded_samples(by_name[n], ids, labels) for n, ids in val_people.items() if ids]
+    val_states = concatenate(val_states) if val_states else None
 
     # Model and optimiser, seeded.
     with torch.random.fork_rng(devices=[]):
@@ -347,7 +374,7 @@ def _run(
             for name, ids in train_people.items():
                 if not ids:
                     continue
-                _, recorder = closed_loop(model, by_name[name], ids, sim, recorder=True)
+                _, recorder = closed_loop(model, by_name[name], ids, rollout_sim, recorder=True)
                 added.append(
                     rollout_samples(
                         by_name[name],
@@ -369,6 +396,10 @@ def _run(
             if ids:
                 records += closed_loop(model, by_name[name], ids, sim)[0]
         val = validation_figures(records)
+        if val_states is not None and len(val_states):
+            val.update(
+                {f"perception_{k}": v for k, v in _perception_quality(model, val_states).items()}
+            )
         row = {
             "round": rnd,
             "epochs": epochs,
@@ -392,6 +423,9 @@ def _run(
             print(_round_line(row, best[1] == rnd))
         if on_round_end is not None and on_round_end(rnd, row) is False:
             break
+    from deepmotion.training.curve import plot_plus_curve
+
+    plot_plus_curve(history, out_dir / "training_curve.png", title=METHOD)
     return best_path
 
 
@@ -416,8 +450,6 @@ def _write_metrics(
     best_round: int,
     train_time_s: float,
 ) -> None:
-    from deepmotion.training.curve import plot_plus_curve
-
     write_json(
         out_dir / "metrics.json",
         {
@@ -430,4 +462,3 @@ def _write_metrics(
             "train_time_s": train_time_s,
         },
     )
-    plot_plus_curve(history, out_dir / "training_curve.png", title=METHOD)

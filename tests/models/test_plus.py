@@ -1,0 +1,191 @@
+"""deepmotion_plus: the goal frame is an exact symmetry, the state it keeps, the clearance and
+the decision."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from deepmotion.errors import DeepMotionError
+from deepmotion.models.plus import PlusConfig, PlusNet, min_pool
+from tests.models.tiny import TINY
+
+
+def _net(seed: int = 0, **changes) -> PlusNet:
+    torch.manual_seed(seed)
+    net = PlusNet(dataclasses.replace(TINY["deepmotion_plus"], **changes)).eval()
+    with torch.no_grad():  # random weights everywhere, so every input matters
+        for p in net.parameters():
+            p.normal_(0.0, 0.3)
+    return net
+
+
+def _state(rng: np.random.Generator, goal_bin: int, batch: int = 1) -> torch.Tensor:
+    state = np.zeros((batch, 2, 721), np.float32)
+    state[:, :, :360] = rng.uniform(0.3, 12.0, (batch, 2, 360))
+    state[:, :, 360 + goal_bin] = 1.0
+    state[:, :, 720] = 7.5
+    return torch.from_numpy(state)
+
+
+def _rotate_state(state: torch.Tensor, k: int) -> torch.Tensor:
+    """The state of the scene rotated by k degrees: scans and target shifted by k bins."""
+    out = state.clone()
+    out[..., :360] = torch.roll(state[..., :360], k, dims=-1)
+    out[..., 360:720] = torch.roll(state[..., 360:720], k, dims=-1)
+    return out
+
+
+def _rotate_hidden(hidden: torch.Tensor, k: int) -> torch.Tensor:
+    out = hidden.clone()
+    out[..., :360] = torch.roll(hidden[..., :360], k, dims=-1)
+    a = np.radians(k)
+    vx, vy = hidden[..., 361], hidden[..., 362]
+    out[..., 361] = np.cos(a) * vx - np.sin(a) * vy
+    out[..., 362] = np.sin(a) * vx + np.cos(a) * vy
+    return out
+
+
+@pytest.mark.parametrize("k", [1, 37, 90, 359])
+def test_a_rotated_scene_gives_the_rotated_action(k: int) -> None:
+    """Rotating the world by k whole degrees rotates the decision by k bins, exactly, and
+    leaves the speed unchanged, over several steps with the state the network keeps."""
+    net = _net()
+    rng = np.random.default_rng(k)
+    hidden, hidden_rot = None, None
+    for step in range(4):
+        state = _state(rng, goal_bin=int(rng.integers(360)))
+        with torch.no_grad():
+            scores, speed, hidden = net(state, hidden)
+            scores_rot, speed_rot, hidden_rot = net(_rotate_state(state, k), hidden_rot)
+        torch.testing.assert_close(scores_rot, torch.roll(scores, k, dims=-1), atol=1e-4, rtol=0)
+        torch.testing.assert_close(speed_rot, speed, atol=1e-5, rtol=0)
+        assert int(scores_rot.argmax()) == (int(scores.argmax()) + k) % 360, step
+        torch.testing.assert_close(hidden_rot, _rotate_hidden(hidden, k), atol=1e-4, rtol=0)
+
+
+def test_the_kept_state_holds_the_scans_and_the_commanded_velocities() -> None:
+    net = _net()
+    rng = np.random.default_rng(0)
+    history = net.config.history
+    first = _state(rng, goal_bin=10)
+    rel, velocities, distance, goal_bin = net.goal_frame_inputs(first, None)
+    # At the first step every slot repeats the current scan (the paper's z_0 twice) and the
+    # robot has not moved yet.
+    for k in range(history):
+        torch.testing.assert_close(rel[:, k], torch.roll(first[:, 1, :360], -10, dims=-1))
+    assert torch.count_nonzero(velocities) == 0 and int(goal_bin) == 10
+    assert float(distance) == pytest.approx(7.5)
+    with torch.no_grad():
+        scores, speed, hidden = net(first)
+    heading = np.radians(int(scores.argmax()) + 0.5)
+    torch.testing.assert_close(hidden[0, 0, :360], first[0, 1, :360])
+    assert float(hidden[0, 0, 360]) == 1.0
+    expected = float(speed) * np.array([np.cos(heading), np.sin(heading)])
+    np.testing.assert_allclose(hidden[0, 0, 361:].numpy(), expected, atol=1e-5)
+    assert torch.count_nonzero(hidden[0, 1:]) == 0  # older slots still empty
+    # Next step: the previous scan comes back in slot 1, the velocity is the one commanded.
+    second = _state(rng, goal_bin=10)
+    rel, velocities, _, _ = net.goal_frame_inputs(second, hidden)
+    torch.testing.assert_close(rel[:, 1], torch.roll(first[:, 1, :360], -10, dims=-1))
+    a = np.radians(-10)
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    np.testing.assert_allclose(velocities[0, 0].numpy(), rot @ expected, atol=1e-5)
+
+
+def _quiet_world(config: PlusConfig, person_at_m: float | None) -> tuple[torch.Tensor, ...]:
+    """Perception outputs for one robot in empty space (all returns at 30 m) with, optionally,
+    a person straight ahead (goal frame, pooled beam 0) walking towards the robot at 1 m/s."""
+    nb = config.n_beams
+    pooled = torch.full((1, nb), 30.0)
+    prob = torch.zeros(1, nb)
+    velocity = torch.zeros(1, nb, 2)
+    if person_at_m is not None:
+        pooled[0, 0] = person_at_m
+        prob[0, 0] = 1.0
+        velocity[0, 0, 0] = -1.0  # along the beam, towards the robot
+    return prob, velocity, pooled
+
+
+def test_clearance_of_a_person_walking_head_on_is_the_closed_form() -> None:
+    config = PlusConfig(beam_pool=4, horizon_steps=3, step_s=0.4)
+    net = PlusNet(config)
+    prob, velocity, pooled = _quiet_world(config, person_at_m=2.8)  # centre at 3.0 m
+    clearance = net.clearance(prob, velocity, pooled)
+    # Walking at the person at 1 m/s: after 3 steps the centres are 3.0 - 2 * 1.2 = 0.6 m
+    # apart (the beam points 1.5 degrees off the person's bearing: a few mm), gap 0.2 m.
+    level_1mps = config.speed_levels_mps.index(1.0)
+    assert float(clearance[0, 0, level_1mps]) == pytest.approx(0.2, abs=0.01)
+    # Standing still: the person comes to 3.0 - 1.2 = 1.8 m, gap 1.4 m.
+    assert float(clearance[0, 0, 0]) == pytest.approx(1.4, abs=0.01)
+    # Walking away (beam half-way round) keeps the full clearance.
+    assert float(clearance[0, config.n_beams // 2, level_1mps]) == config.max_clearance_m
+    # Nobody there: everything clear.
+    empty = net.clearance(*_quiet_world(config, person_at_m=None))
+    assert torch.all(empty == config.max_clearance_m)
+
+
+def test_static_returns_are_kept_at_their_own_margin() -> None:
+    config = PlusConfig()
+    net = PlusNet(config)
+    prob, velocity, pooled = _quiet_world(config, person_at_m=None)
+    pooled[0, 0] = 0.6  # a wall 0.6 m ahead
+    clearance = net.clearance(prob, velocity, pooled)
+    level_1mps = config.speed_levels_mps.index(1.0)
+    # Walking into it: after 1 step the robot is 0.2 m from the wall, gap 0, which counts as
+    # 0 + safety_margin - wall_margin = 0.25: short of the margin by the wall's own margin.
+    assert float(clearance[0, 0, level_1mps]) == pytest.approx(0.25, abs=1e-5)
+    # Standing still 0.6 m from a wall leaves 0.4 m, which counts as 0.4 + 0.3 - 0.05.
+    assert float(clearance[0, 0, 0]) == pytest.approx(0.65, abs=1e-4)
+
+
+def test_the_decision_steps_aside_for_a_person_ahead_and_not_without() -> None:
+    config = PlusConfig()
+    net = PlusNet(config).eval()
+    logits = torch.zeros(1, 360)
+    logits[0, 0] = 3.0  # the direction head wants the goal bearing
+    speed = torch.tensor([1.2])
+    clear = net.clearance(*_quiet_world(config, person_at_m=None))
+    score, _ = net.decide(logits, speed, clear)
+    assert int(score.argmax()) == 0
+    blocked = net.clearance(*_quiet_world(config, person_at_m=1.5))
+    score, _ = net.decide(logits, speed, blocked)
+    chosen = int(score.argmax())
+    assert chosen != 0 and min(chosen, 360 - chosen) >= 4  # at least one pooled beam aside
+    # Without the safety term the decision is the direction head's.
+    unsafe = PlusNet(dataclasses.replace(config, safety_weight=0.0))
+    assert int(unsafe.decide(logits, speed, blocked)[0].argmax()) == 0
+
+
+def test_slowing_down_drops_to_a_safe_speed_level() -> None:
+    config = PlusConfig(slow_down=True, safety_weight=0.5)
+    net = PlusNet(config)
+    logits = torch.full((1, 360), -10.0)
+    logits[0, 0] = 10.0  # so sure of the goal bearing that no safety penalty turns it
+    # A person 3.2 m ahead walking towards the robot: at 1.5 m/s the centres come to 0.2 m
+    # within 3 steps; at 1 m/s they stay 0.8 m apart (gap 0.4 m, above the margin).
+    blocked = net.clearance(*_quiet_world(config, person_at_m=3.0))
+    _, speed = net.decide(logits, torch.tensor([1.5]), blocked)
+    assert float(speed) == pytest.approx(1.0)
+    clear = net.clearance(*_quiet_world(config, person_at_m=None))
+    _, speed = net.decide(logits, torch.tensor([1.5]), clear)
+    assert float(speed) == pytest.approx(1.5)
+
+
+def test_min_pool_keeps_the_nearest_return_of_each_group() -> None:
+    scans = torch.arange(360, dtype=torch.float32).flip(0)[None, None]
+    pooled = min_pool(scans, 4)
+    assert pooled.shape == (1, 1, 90)
+    assert float(pooled[0, 0, 0]) == 356.0 and float(pooled[0, 0, -1]) == 0.0
+
+
+def test_bad_config_is_a_clear_error() -> None:
+    with pytest.raises(DeepMotionError, match="beam_pool"):
+        PlusConfig(beam_pool=7)
+    with pytest.raises(DeepMotionError, match="speed_levels"):
+        PlusConfig(speed_levels_mps=(0.5, 1.0))
+    with pytest.raises(DeepMotionError, match="wall_margin"):
+        PlusConfig(wall_margin_m=0.5, safety_margin_m=0.3)
