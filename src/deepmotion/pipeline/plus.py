@@ -19,6 +19,7 @@ from deepmotion.data.split import Split
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import output_dir
 from deepmotion.locking import folder_lock
+from deepmotion.models.plus import PlusConfig
 from deepmotion.training.plus_train import METHOD, PlusTrainConfig, train_plus
 from deepmotion.training.run_folder import check_new_run_folder
 
@@ -46,10 +47,12 @@ def train_plus_run(
     out_dir: str | Path,
     *,
     split: Split | None = None,
+    model_config: PlusConfig | None = None,
     progress: bool = True,
     on_round_end: RoundCallback | None = None,
 ) -> Path:
-    """Train ``deepmotion_plus`` into ``out_dir`` (created, probed for writing and locked while
+    """Train ``deepmotion_plus`` (``model_config``: its sizes and decision settings, default
+    ``PlusConfig()``) into ``out_dir`` (created, probed for writing and locked while
     the run writes it, as ``train_run`` does); the path of ``best.pt``. A folder holding a run
     already, or files that are not a run's own, is refused before any work."""
     out_dir = Path(out_dir)
@@ -62,5 +65,11 @@ def train_plus_run(
             )
         check_new_run_folder(out_dir)
         return train_plus(
-            config, scenes, out_dir, split=split, progress=progress, on_round_end=on_round_end
+            config,
+            scenes,
+            out_dir,
+            split=split,
+            model_config=model_config,
+            progress=progress,
+            on_round_end=on_round_end,
         )
