@@ -1,4 +1,5 @@
-"""Shared fixtures: a synthetic scene (no data needed) and the real ETH sequences (if given)."""
+"""Shared fixtures: a synthetic scene (no data needed), the real ETH sequences (through
+``DEEPMOTION_DATA``) and the two UCY scenes (through ``DEEPMOTION_UCY_DATA``), if given."""
 
 from __future__ import annotations
 
@@ -55,3 +56,30 @@ def seq_eth(ewap_root: Path) -> Scene:
 @pytest.fixture(scope="session")
 def seq_hotel(ewap_root: Path) -> Scene:
     return load_scene(ewap_root / "seq_hotel")
+
+
+def _ucy_root() -> Path | None:
+    root = os.environ.get("DEEPMOTION_UCY_DATA")
+    if root and (Path(root) / "zara01" / "obsmat.txt").is_file():
+        return Path(root)
+    return None
+
+
+@pytest.fixture(scope="session")
+def ucy_root() -> Path:
+    root = _ucy_root()
+    if root is None:
+        pytest.skip(
+            "DEEPMOTION_UCY_DATA does not point at the UCY scenes (zara01/, students001.txt)"
+        )
+    return root
+
+
+@pytest.fixture(scope="session")
+def zara01(ucy_root: Path) -> Scene:
+    return load_scene(ucy_root / "zara01")
+
+
+@pytest.fixture(scope="session")
+def students001(ucy_root: Path) -> Scene:
+    return load_scene(ucy_root / "students001.txt")

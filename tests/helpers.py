@@ -10,13 +10,14 @@ from PIL import Image
 
 def write_scene(
     folder: Path,
-    occupied: np.ndarray,
+    occupied: np.ndarray | None,
     homography: np.ndarray,
     rows: list[tuple[int, int, float, float]],
     *,
     newline: str = "\n",
 ) -> Path:
-    """Write obsmat.txt (frame, id, x, y; velocities from positions), H.txt and map.png."""
+    """Write obsmat.txt (frame, id, x, y; velocities 0), H.txt and map.png (none if
+    ``occupied`` is None: a scene without a map)."""
     folder.mkdir(parents=True, exist_ok=True)
     lines = []
     for frame, pid, x, y in rows:
@@ -25,8 +26,23 @@ def write_scene(
     (folder / "H.txt").write_text(
         "\n".join(" ".join(repr(float(v)) for v in r) for r in homography)
     )
-    Image.fromarray(occupied.astype(np.uint8) * 255).save(folder / "map.png")
+    if occupied is not None:
+        Image.fromarray(occupied.astype(np.uint8) * 255).save(folder / "map.png")
     return folder
+
+
+def write_four_column(
+    path: Path, rows: list[tuple[int, int, float, float]], *, sep: str = "\t"
+) -> Path:
+    """Write ``frame person x y`` rows as a four-column file, frames and ids as floats
+    (``10.0``), the way the Social-GAN and Trajectron++ copies of ETH/UCY are written."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = "".join(
+        sep.join([f"{float(f)!r}", f"{float(p)!r}", f"{float(x)!r}", f"{float(y)!r}"]) + "\n"
+        for f, p, x, y in rows
+    )
+    path.write_text(text)
+    return path
 
 
 def metric_homography(pixel_m: float, rows: int) -> np.ndarray:

@@ -111,9 +111,12 @@ def test_malformed_homography_names_line(tmp_path: Path) -> None:
 
 def test_missing_files_are_named(tmp_path: Path) -> None:
     folder = _tiny(tmp_path / "s")
+    (folder / "H.txt").unlink()
+    _expect_error(folder, "H.txt", None, "a scene folder with a map.png needs it")
+    (folder / "obsmat.txt").unlink()
     (folder / "map.png").unlink()
-    _expect_error(folder, "map.png", None, "not found")
-    with pytest.raises(DeepMotionError, match="scene folder not found"):
+    _expect_error(folder, "obsmat.txt", None, "not found")
+    with pytest.raises(DeepMotionError, match="scene not found; expected a folder in the EWAP"):
         load_scene(tmp_path / "nowhere")
 
 
@@ -173,3 +176,25 @@ def test_swapped_homography_convention_is_worse_on_seq_eth(seq_eth) -> None:
     swapped = ObstacleMap(occupied=seq_eth.obstacle_map.occupied.T, homography=h)
     xy = np.concatenate([t.xy_m for t in seq_eth.tracks.values()])
     assert swapped.is_occupied(xy).mean() > 0.005 > seq_eth.positions_on_obstacles()
+
+
+def test_an_ewap_folder_without_map_png_has_no_map(tmp_path: Path) -> None:
+    with_map = load_scene(_tiny(tmp_path / "with"))
+    folder = _tiny(tmp_path / "without")
+    (folder / "map.png").unlink()
+    scene = load_scene(folder)
+    assert with_map.has_map and not scene.has_map and scene.obstacle_map.is_empty
+    assert scene.people == with_map.people and scene.frame_step == with_map.frame_step
+    np.testing.assert_array_equal(scene.track(1).xy_m, with_map.track(1).xy_m)
+    # The wall column of the map is free now, and the scene's box is the tracks' box.
+    assert not scene.obstacle_map.is_occupied(np.array([[0.1, 1.0]])).any()
+    assert len(scene.obstacle_map.boundary_discs) == 0
+    lo, hi = scene.world_bounds_m()
+    np.testing.assert_allclose(lo, [1.0, 1.0])
+    np.testing.assert_allclose(hi, [2.5, 1.6])
+    np.testing.assert_allclose(with_map.world_bounds_m()[1], [5.95, 3.95])
+    # H.txt is optional without a map, but still checked when it is there.
+    (folder / "H.txt").write_text("1 0 0\n0 1\n0 0 1\n")
+    _expect_error(folder, "H.txt", 2, "expected 3 numbers")
+    (folder / "H.txt").unlink()
+    assert not load_scene(folder).has_map

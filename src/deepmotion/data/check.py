@@ -1,10 +1,24 @@
-"""Per-scene statistics, as printed by ``deepmotion data check``."""
+"""Per-scene statistics, as printed by ``deepmotion data check``.
+
+For each scene: people (every annotated id), annotated frames, duration (s), mean speed (m/s,
+the mean over the usable people of each one's path length over duration), density (people
+present per annotated frame: mean and max), the fraction of people who ever come within
+:data:`NEAR_M` (1 m, centre distance) of somebody else present at the same annotated frame (the
+interaction subset's rule), and the fraction of annotated positions on obstacle pixels, or "no
+map" for a scene without one.
+"""
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+import numpy as np
+
 from deepmotion.data.scene import Scene
+
+NEAR_M = 1.0
+# Frames per chunk of the pairwise distances are chosen to keep a chunk below this many pairs.
+PAIRS_PER_CHUNK = 4_000_000
 
 
 @dataclass(frozen=True)
@@ -14,29 +28,66 @@ class SceneSummary:
     frames: int
     duration_s: float
     mean_speed_mps: float
-    on_obstacles: float  # fraction of annotated positions on obstacle pixels
+    density_mean: float  # people present per annotated frame, mean
+    density_max: int  # ... and max
+    near_fraction: float  # fraction of people ever within NEAR_M of another (centre distance)
+    has_map: bool
+    on_obstacles: float | None  # fraction of annotated positions on obstacle pixels; None: no map
 
     def as_dict(self) -> dict:
         return asdict(self)
 
 
+def people_near_others(scene: Scene, within_m: float = NEAR_M) -> set[int]:
+    """The ids of the people who, at some annotated frame, stand within ``within_m`` (centre
+    distance, metres) of somebody else present at that frame."""
+    table = scene.frame_table
+    n_frames, width = table.ids.shape
+    found: set[int] = set()
+    if n_frames == 0 or width < 2:
+        return found
+    step = max(1, PAIRS_PER_CHUNK // (width * width))
+    for lo in range(0, n_frames, step):
+        ids = table.ids[lo : lo + step]
+        xy = table.xy_m[lo : lo + step]
+        gap = np.linalg.norm(xy[:, :, None, :] - xy[:, None, :, :], axis=-1)  # (F, P, P)
+        present = ids >= 0
+        pair = present[:, :, None] & present[:, None, :] & ~np.eye(width, dtype=bool)
+        near = (np.where(pair, gap, np.inf) <= within_m).any(axis=2)
+        found.update(int(p) for p in ids[near])
+    return found
+
+
 def summarize(scene: Scene) -> SceneSummary:
+    """The statistics of one scene (see the module docstring)."""
+    present = (scene.frame_table.ids >= 0).sum(axis=1)
     return SceneSummary(
         name=scene.name,
         people=len(scene.people),
         frames=len(scene.frames),
         duration_s=scene.duration_s,
         mean_speed_mps=scene.mean_speed_mps(),
-        on_obstacles=scene.positions_on_obstacles(),
+        density_mean=float(present.mean()) if len(present) else 0.0,
+        density_max=int(present.max()) if len(present) else 0,
+        near_fraction=len(people_near_others(scene)) / max(len(scene.people), 1),
+        has_map=scene.has_map,
+        on_obstacles=scene.positions_on_obstacles() if scene.has_map else None,
     )
 
 
 def format_table(rows: list[SceneSummary]) -> str:
-    header = f"{'scene':<16} {'people':>6} {'frames':>6} {'duration':>9} {'speed':>10} {'on obstacles':>13}"
+    """The rows as a plain-text table, one scene per line."""
+    header = (
+        f"{'scene':<16} {'people':>6} {'frames':>6} {'duration':>9} {'speed':>10} "
+        f"{'density mean/max':>16} {f'within {NEAR_M:g} m':>10} {'on obstacles':>13}"
+    )
     lines = [header]
     for r in rows:
+        obstacles = "no map" if r.on_obstacles is None else f"{100 * r.on_obstacles:.2f}%"
+        density = f"{r.density_mean:.1f} / {r.density_max}"
         lines.append(
             f"{r.name:<16} {r.people:>6} {r.frames:>6} {r.duration_s:>8.1f}s "
-            f"{r.mean_speed_mps:>6.2f} m/s {100 * r.on_obstacles:>12.2f}%"
+            f"{r.mean_speed_mps:>6.2f} m/s {density:>16} {100 * r.near_fraction:>9.1f}% "
+            f"{obstacles:>13}"
         )
     return "\n".join(lines)

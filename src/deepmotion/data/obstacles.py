@@ -6,6 +6,12 @@ world homography. Its ``boundary_discs`` are the obstacle pixels on the boundary
 position whose radius reaches the pixel's farthest corner: a ray that enters an obstacle region
 crosses one of its boundary pixels, so the first disc a ray meets lies within one pixel of the
 true surface. Built once per map, on first use.
+
+A scene without a map (no ``map.png``, or the four-column format) has the *empty* map,
+:meth:`ObstacleMap.empty`: an image of 0 x 0 pixels, so nothing is ever occupied, there are no
+boundary discs (the LiDAR sees people only, and nothing stops a move) and there is no
+footprint (:meth:`ObstacleMap.world_bounds_m` refuses; ``Scene.world_bounds_m`` falls back to
+the tracks).
 """
 
 from __future__ import annotations
@@ -15,6 +21,8 @@ from functools import cached_property
 
 import numpy as np
 from scipy.spatial import cKDTree
+
+from deepmotion.errors import DeepMotionError
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,6 +48,16 @@ class ObstacleMap:
     occupied: np.ndarray
     homography: np.ndarray
     source: str = ""
+
+    @classmethod
+    def empty(cls, source: str = "") -> ObstacleMap:
+        """No map: 0 x 0 pixels and the identity homography (no obstacle anywhere)."""
+        return cls(occupied=np.zeros((0, 0), dtype=bool), homography=np.eye(3), source=source)
+
+    @property
+    def is_empty(self) -> bool:
+        """True for a scene without a map (:meth:`empty`); an all-free map is not empty."""
+        return self.occupied.size == 0
 
     @property
     def shape_px(self) -> tuple[int, int]:
@@ -68,7 +86,12 @@ class ObstacleMap:
         return out
 
     def world_bounds_m(self) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper world corners of the axis-aligned box around the map's footprint."""
+        """Lower and upper world corners (m) of the axis-aligned box around the map's footprint."""
+        if self.is_empty:
+            raise DeepMotionError(
+                "the scene has no obstacle map, so no map footprint; use Scene.world_bounds_m() "
+                "(the box around the tracks)"
+            )
         rows, cols = self.shape_px
         corners = np.array(
             [[-0.5, -0.5], [-0.5, cols - 0.5], [rows - 0.5, -0.5], [rows - 0.5, cols - 0.5]]

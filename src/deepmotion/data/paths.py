@@ -35,5 +35,6 @@ def resolve_data(folders: list[str] | None) -> list[Path]:
     looked.append(f"{cache} (empty or missing)")
     raise DeepMotionError(
         "no data found; looked at " + ", ".join(looked) + ". Get the ETH BIWI sequences with "
-        "'deepmotion data download', or pass --data FOLDER (a scene in the EWAP layout)"
+        "'deepmotion data download', or pass --data PATH (a scene folder in the EWAP layout, a "
+        "four-column file, or a folder of them)"
     )

@@ -197,8 +197,9 @@ class CrowdReplayEnv(gym.Env):
 
     def _distance_bound_m(self) -> float:
         """An upper bound (m) on the robot-goal distance: the diagonal of the box holding the
-        map and every track, plus the farthest the robot can walk in ``max_steps``."""
-        lo, hi = self.scene.obstacle_map.world_bounds_m()
+        map (if the scene has one) and every track, plus the farthest the robot can walk in
+        ``max_steps``."""
+        lo, hi = self.scene.world_bounds_m()
         xy = np.concatenate([t.xy_m for t in self.scene.tracks.values()])
         lo, hi = np.minimum(lo, xy.min(axis=0)), np.maximum(hi, xy.max(axis=0))
         walk_m = self.config.max_steps * self.config.max_speed_mps * self.scene.dt_s

@@ -85,7 +85,7 @@ class EpisodeCanvas:
         self.canvas = FigureCanvasAgg(self.figure)
         ax = self.figure.add_axes((0.06, 0.06, 0.92, 0.86))
         self.ax = ax
-        lo, hi = scene.obstacle_map.world_bounds_m()
+        lo, hi = scene.world_bounds_m()  # the map's footprint, or the tracks' box without one
         pts = np.vstack([human_xy_m, goal_xy_m[None, :]])
         lo = np.minimum(lo, pts.min(axis=0) - 1.0)
         hi = np.maximum(hi, pts.max(axis=0) + 1.0)
