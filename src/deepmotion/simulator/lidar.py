@@ -1,4 +1,5 @@
-"""The simulated 360-beam LiDAR: world-frame beams, raw metres, static map plus person discs."""
+"""The simulated 360-beam LiDAR: world-frame beams, raw metres, static map (if the scene has
+one) plus person discs."""
 
 from __future__ import annotations
 
@@ -47,7 +48,8 @@ def beam_directions(n_beams: int = 360) -> np.ndarray:
 
 
 def scene_walls(scene: Scene) -> Discs:
-    """The scene's static map as wall discs (built once per map, on first use)."""
+    """The scene's static map as wall discs (built once per map, on first use); none for a
+    scene without a map, whose scans see people only."""
     return scene.obstacle_map.boundary_discs
 
 

@@ -22,7 +22,7 @@ def wall_stop(
     A move is stopped where the robot's centre would come within ``margin_m`` of an obstacle
     pixel (the map's boundary discs). A move of zero length is never stopped, and a robot whose
     centre already lies on an obstacle pixel (possible only where the data starts a person
-    there) moves freely until it is out.
+    there) moves freely until it is out. A scene without a map stops nothing.
     """
     wanted_m = np.asarray(wanted_m, dtype=np.float64)
     free_m = (
