@@ -102,6 +102,11 @@ def test_reproduce_quick_writes_results_and_figures(quick_run: Path) -> None:
         assert "collisions_close" in entry["ci95"], key
     assert results["methods"]["straight_line"]["vs_straight_line"]["dtw"] == 0.0
     assert results["config"]["blind_sim"]["lidar_sees_people"] is False
+    assert results["config"]["protocol"] == {
+        "name": "pooled_split",
+        "train_scenes": ["synthetic"],
+        "test_scenes": ["synthetic"],
+    }
     assert results["config"]["training"]["deepmotion_plus"]["rounds"] == 2
     assert results["config"]["reproduce"]["plus_round_epochs"] == [1, 1]
     assert results["methods"]["human_replay"]["dtw"] == 0.0

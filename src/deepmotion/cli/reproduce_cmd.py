@@ -1,4 +1,7 @@
-"""``deepmotion reproduce``: the paper's Table I end to end (train, evaluate, report)."""
+"""``deepmotion reproduce``: the paper's Table I end to end (train, evaluate, report), on a
+seeded split of the people pooled over the scenes (default), from training scenes to test
+scenes (``--train-data ... --test-data ...``) or leaving one scene out at a time
+(``--leave-one-out``)."""
 
 from __future__ import annotations
 
@@ -8,10 +11,16 @@ import time
 
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import load_scenes
+from deepmotion.data.split import cross_scene_split
 from deepmotion.errors import DeepMotionError
-from deepmotion.evaluation.results import format_table
+from deepmotion.evaluation.results import format_table, load_results
+from deepmotion.pipeline.cross_scene import (
+    check_leave_one_out,
+    run_cross_scene,
+    run_leave_one_out,
+)
 from deepmotion.pipeline.outputs import open_out_dir
-from deepmotion.pipeline.reproduce import ReproduceConfig, run_reproduce
+from deepmotion.pipeline.reproduce import LEARNED, ReproduceConfig, run_reproduce
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -23,13 +32,36 @@ def register(sub: argparse._SubParsersAction) -> None:
         "straight_line_oracle, human_replay) at 30 m, deepmotion_plus and deepmotion_lstm again "
         "at 6 m and every network with a people-blind LiDAR (rows METHOD@blind), compares every "
         "row with straight_line episode by episode and on the interaction subset, and writes "
-        "results.json, results.md and figures into --out.",
+        "results.json, results.md and figures into --out. With --train-data and --test-data "
+        "the networks are trained on all people of the training scenes and every row is "
+        "evaluated on all people of the test scenes; with --leave-one-out each scene in turn "
+        "is the test scene of a fold trained on the others (a table per fold, and the mean).",
     )
     p.add_argument(
         "--data",
         nargs="*",
-        help="scene folders (default: $DEEPMOTION_DATA, else the "
-        "cache filled by 'deepmotion data download')",
+        help="scenes: EWAP folders, four-column files or folders of them (default: "
+        "$DEEPMOTION_DATA, else the cache filled by 'deepmotion data download')",
+    )
+    p.add_argument(
+        "--train-data",
+        nargs="+",
+        metavar="PATH",
+        help="cross-scene protocol: train every network on all usable people of these scenes "
+        "(needs --test-data)",
+    )
+    p.add_argument(
+        "--test-data",
+        nargs="+",
+        metavar="PATH",
+        help="cross-scene protocol: evaluate every row on all usable people of these scenes "
+        "(needs --train-data)",
+    )
+    p.add_argument(
+        "--leave-one-out",
+        action="store_true",
+        help="one fold per scene of --data (train on the others, test on it) into "
+        "OUT/folds/SCENE; OUT/results.json holds the mean over folds",
     )
     p.add_argument("--out", required=True, help="output folder (new or empty)")
     p.add_argument(
@@ -56,6 +88,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(default: its trainer's)",
     )
     p.add_argument(
+        "--networks",
+        nargs="+",
+        choices=LEARNED,
+        metavar="NAME",
+        help=f"train and table only these networks (default: all, {' '.join(LEARNED)})",
+    )
+    p.add_argument(
         "--train-minutes",
         type=float,
         help="optional wall-clock cap for the five trainings together, for slow machines "
@@ -74,8 +113,30 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _protocol_args(args: argparse.Namespace) -> str:
+    """Which protocol the flags ask for ("pooled_split", "cross_scene" or "leave_one_out"),
+    or a one-line error for flags that do not go together."""
+    cross = args.train_data is not None or args.test_data is not None
+    if cross and (args.train_data is None or args.test_data is None):
+        raise DeepMotionError("--train-data and --test-data go together; give both")
+    if cross and args.data:
+        raise DeepMotionError(
+            "--data is for the default protocol and --leave-one-out; with "
+            "--train-data and --test-data leave it out"
+        )
+    if cross and args.leave_one_out:
+        raise DeepMotionError(
+            "--leave-one-out takes its scenes from --data; it does not go "
+            "with --train-data and --test-data"
+        )
+    if cross:
+        return "cross_scene"
+    return "leave_one_out" if args.leave_one_out else "pooled_split"
+
+
 def run(args: argparse.Namespace) -> int:
-    folders = resolve_data(args.data)
+    protocol = _protocol_args(args)
+    folders = [] if protocol == "cross_scene" else resolve_data(args.data)
     config = (
         ReproduceConfig.quick_config(args.seed) if args.quick else ReproduceConfig(seed=args.seed)
     )
@@ -95,19 +156,46 @@ def run(args: argparse.Namespace) -> int:
                 f"{' '.join(map(str, args.plus_round_epochs))}"
             )
         config = dataclasses.replace(config, plus_round_epochs=tuple(args.plus_round_epochs))
+    if args.networks is not None:
+        config = dataclasses.replace(config, networks=tuple(args.networks))
     if args.train_minutes is not None:
         if args.train_minutes < 0:
             raise DeepMotionError(f"--train-minutes must be >= 0, got {args.train_minutes}")
         config = dataclasses.replace(config, train_minutes=args.train_minutes or None)
-    scenes = load_scenes(folders)
+    if protocol == "cross_scene":
+        train_scenes, test_scenes = load_scenes(args.train_data), load_scenes(args.test_data)
+        cross_scene_split(train_scenes, test_scenes)  # disjoint, with people: before --out
+    else:
+        scenes = load_scenes(folders)
+        if protocol == "leave_one_out":
+            check_leave_one_out(scenes)  # before --out is made
     start = time.perf_counter()
+    progress = not args.no_progress
     with open_out_dir(args.out, overwrite=args.overwrite) as out:
-        results = run_reproduce(
-            scenes, out, config, data_folders=folders, progress=not args.no_progress
-        )
+        if protocol == "cross_scene":
+            data = {"train_data": list(args.train_data), "test_data": list(args.test_data)}
+            results = run_cross_scene(
+                train_scenes, test_scenes, out, config, data_folders=data, progress=progress
+            ).results
+        elif protocol == "leave_one_out":
+            results = run_leave_one_out(
+                scenes, out, config, data_folders=folders, progress=progress
+            )
+        else:
+            results = run_reproduce(scenes, out, config, data_folders=folders, progress=progress)
+    if protocol == "leave_one_out":
+        for fold in results["config"]["protocol"]["folds"]:
+            print(f"fold {fold['test_scenes'][0]} (trained on {', '.join(fold['train_scenes'])}):")
+            print(format_table(load_results(out / fold["out"] / "results.json")) + "\n")
+        print("mean over folds:")
     print(format_table(results))
     print(
         f"\ndone in {time.perf_counter() - start:.0f} s; results in {out}/results.md, "
-        f"{out}/results.json, figures in {out}/figures/"
+        f"{out}/results.json, "
+        + (
+            f"each fold's run and figures in {out}/folds/SCENE/"
+            if protocol == "leave_one_out"
+            else f"figures in {out}/figures/"
+        )
     )
     return 0

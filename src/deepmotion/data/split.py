@@ -1,8 +1,12 @@
 """The train/test split of people, pooled over scenes, seeded, saved next to every run.
 
 Only the usable people (``Scene.usable_people``: two or more annotated positions) are split;
-the others have no step to learn or episode to run. The split is a JSON object ``{"seed", "train_fraction", "train":
-[[scene, id], ...], "test": [[scene, id], ...]}``.
+the others have no step to learn or episode to run. The split is a JSON object ``{"seed",
+"train_fraction", "train": [[scene, id], ...], "test": [[scene, id], ...]}``.
+
+Two kinds: :func:`split_people`, a seeded random share of the people pooled over the scenes
+(the default protocol), and :func:`cross_scene_split`, all the people of some scenes against
+all the people of others (the cross-scene protocols).
 """
 
 from __future__ import annotations
@@ -89,3 +93,30 @@ def split_people(scenes: list[Scene], *, seed: int = 0, train_fraction: float = 
     train = sorted(keys[i] for i in order[:n_train])
     test = sorted(keys[i] for i in order[n_train:])
     return Split(seed=seed, train_fraction=train_fraction, train=tuple(train), test=tuple(test))
+
+
+def cross_scene_split(
+    train_scenes: list[Scene], test_scenes: list[Scene], *, seed: int = 0
+) -> Split:
+    """Train on every usable person of ``train_scenes``, test on every usable person of
+    ``test_scenes`` (the cross-scene protocols of ``reproduce``). ``seed`` is recorded (the
+    split itself is not random); ``train_fraction`` is the share of people on the train side.
+    A scene on both sides, or a side without people, is an error."""
+    train_names = [s.name for s in train_scenes]
+    test_names = [s.name for s in test_scenes]
+    both = sorted(set(train_names) & set(test_names))
+    if both:
+        raise DeepMotionError(
+            f"scene(s) {', '.join(both)} are both trained and tested on; a cross-scene split "
+            "needs disjoint training and test scenes"
+        )
+    train = sorted((s.name, p) for s in train_scenes for p in s.usable_people)
+    test = sorted((s.name, p) for s in test_scenes for p in s.usable_people)
+    for side, keys, names in (("training", train, train_names), ("test", test, test_names)):
+        if not keys:
+            raise DeepMotionError(
+                f"the {side} scenes ({', '.join(names) or 'none'}) have no person with two or "
+                "more positions"
+            )
+    fraction = len(train) / (len(train) + len(test))
+    return Split(seed=seed, train_fraction=fraction, train=tuple(train), test=tuple(test))

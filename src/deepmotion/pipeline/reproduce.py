@@ -12,6 +12,12 @@ left out of the scans, contacts still counted against them), adds the paired dif
 (:mod:`deepmotion.evaluation.comparison`), and writes ``results.json``, ``results.md``,
 ``split.json``, ``episodes.json`` and ``figures/`` into the output folder.
 
+That is the default protocol (:func:`run_reproduce`: a seeded 2/3 - 1/3 split of the people
+pooled over the scenes); :func:`run_split` runs the same on any :class:`Split`, which the
+cross-scene protocols (:mod:`deepmotion.pipeline.cross_scene`: train on some scenes, test on
+others; leave one scene out) use. ``results.json``'s ``config.protocol`` records which scenes
+were trained and tested on. ``ReproduceConfig.networks`` limits the networks trained.
+
 Output folder layout::
 
     OUT/results.json  results.md  split.json  episodes.json (per-episode figures)
@@ -34,6 +40,7 @@ from tqdm import tqdm
 from deepmotion import __version__
 from deepmotion.data.scene import Scene, pooled_mean_speed_mps
 from deepmotion.data.split import Split, split_people
+from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.baselines import BASELINES, baseline_method
 from deepmotion.evaluation.comparison import add_comparisons
 from deepmotion.evaluation.results import build_results, row_rank, write_episodes, write_results
@@ -84,6 +91,9 @@ class ReproduceConfig:
     share, and keeps its best checkpoint so far. With a budget the number of epochs depends on the machine's speed
     (results.json records it), so the default has none: the same command and seed give the same
     numbers. ``quick_config()`` gives the few-epochs, few-people settings of the tests and demo.
+    ``networks`` are the networks trained and tabled (default: all of :data:`LEARNED`, in that
+    order; a subset shares the time budget in the same proportions), for runs that need only
+    some of them (several folds of the cross-scene protocols, smoke tests).
     """
 
     seed: int = 0
@@ -102,8 +112,17 @@ class ReproduceConfig:
     n_resamples: int = 2000
     n_figure_people: int = 6
     quick: bool = False
+    networks: tuple[str, ...] = LEARNED
 
     def __post_init__(self) -> None:
+        networks = tuple(str(m) for m in self.networks)
+        unknown = [m for m in networks if m not in LEARNED]
+        if unknown or not networks or len(set(networks)) != len(networks):
+            raise DeepMotionError(
+                f"networks must be one or more of {', '.join(LEARNED)}, each once; got "
+                f"{' '.join(networks) or 'none'}"
+            )
+        object.__setattr__(self, "networks", tuple(m for m in LEARNED if m in networks))
         if self.plus_round_epochs is not None:
             object.__setattr__(
                 self, "plus_round_epochs", tuple(int(e) for e in self.plus_round_epochs)
@@ -161,12 +180,14 @@ def train_networks(
     config: ReproduceConfig,
     advance: Callable[[str], None],
 ) -> dict[str, TrainedRun]:
-    """Train every network of :data:`LEARNED` on ``split`` into ``out/runs/METHOD``."""
+    """Train every network of ``config.networks`` on ``split`` into ``out/runs/METHOD``."""
     trained = {}
-    for method in LEARNED:
+    shares = sum(BUDGET_SHARE[m] for m in config.networks)
+    for method in config.networks:
         budget = None
         if config.train_minutes:
-            budget = TimeBudget(60.0 * config.train_minutes * BUDGET_SHARE[method])
+            share = BUDGET_SHARE[method] / shares
+            budget = TimeBudget(60.0 * config.train_minutes * share)
         run_dir = out / "runs" / method
         t0 = time.perf_counter()
         if method == PLUS:
@@ -333,6 +354,31 @@ def write_figures(
     return written
 
 
+def default_protocol(scenes: Sequence[Scene]) -> dict[str, Any]:
+    """The record of the default protocol: a seeded share of the people pooled over the
+    scenes, trained and tested on the same scenes."""
+    names = [s.name for s in scenes]
+    return {"name": "pooled_split", "train_scenes": names, "test_scenes": names}
+
+
+def cross_scene_protocol(train: Sequence[Scene], test: Sequence[Scene]) -> dict[str, Any]:
+    """The record of a cross-scene run: every person of ``train`` against every person of
+    ``test``."""
+    return {
+        "name": "cross_scene",
+        "train_scenes": [s.name for s in train],
+        "test_scenes": [s.name for s in test],
+    }
+
+
+@dataclass
+class Run:
+    """One train-and-evaluate run: its results object and every row's evaluation."""
+
+    results: dict
+    evaluations: dict[str, Evaluation]
+
+
 def run_reproduce(
     scenes: Sequence[Scene],
     out_dir: str | Path,
@@ -341,23 +387,55 @@ def run_reproduce(
     data_folders: Sequence[str | Path] = (),
     progress: bool = True,
 ) -> dict:
-    """Train, evaluate and report (see the module docstring); returns the results object.
+    """Train, evaluate and report on a seeded 2/3 - 1/3 split of the people pooled over
+    ``scenes`` (the default protocol; see the module docstring); returns the results object.
 
     ``out_dir`` must have been opened with :func:`deepmotion.pipeline.outputs.open_out_dir`.
     """
     config = config or ReproduceConfig()
+    scenes = list(scenes)
+    split = split_people(scenes, seed=config.seed)
+    return run_split(
+        scenes,
+        split,
+        out_dir,
+        config,
+        protocol=default_protocol(scenes),
+        data_folders=data_folders,
+        progress=progress,
+    ).results
+
+
+def run_split(
+    scenes: Sequence[Scene],
+    split: Split,
+    out_dir: str | Path,
+    config: ReproduceConfig,
+    *,
+    protocol: dict[str, Any],
+    data_folders: Sequence[str | Path] | dict[str, Any] = (),
+    progress: bool = True,
+    title: str = "deepmotion reproduce: Table I",
+    paper: bool = True,
+) -> Run:
+    """Train every network on ``split``'s train side, evaluate every row on its test side
+    (a seeded subset of ``config.max_test_people``, if set), and write the results, the
+    per-episode figures and the figures into ``out_dir``. ``protocol`` (which scenes were
+    trained and tested on) is recorded in results.json's config; ``paper`` adds the
+    comparison with the paper's Table I (ETH) to results.md."""
     out = Path(out_dir)
     scenes = list(scenes)
     # The split, the test people and the two LiDAR settings.
-    split = split_people(scenes, seed=config.seed)
     split.save(out / "split.json")
     test = split.test_subset(config.max_test_people, config.seed)
     sim = SimConfig(lidar_range_m=config.lidar_range_m, max_steps=config.max_steps)
     short_sim = dataclasses.replace(sim, lidar_range_m=config.short_lidar_range_m)
     blind_sim = dataclasses.replace(sim, lidar_sees_people=False)
-    n_rows = 2 * len(LEARNED) + len(SHORT_RANGE_METHODS) + len(BASELINES)
-    n_tasks = len(LEARNED) + n_rows + 1
-    bar = tqdm(total=n_tasks, desc="reproduce", unit="task", disable=not progress)
+    n_short = len(set(SHORT_RANGE_METHODS) & set(config.networks))
+    n_rows = 2 * len(config.networks) + n_short + len(BASELINES)
+    n_tasks = len(config.networks) + n_rows + 1
+    desc = "reproduce" if protocol["name"] == "pooled_split" else f"test on {'+'.join(test)}"
+    bar = tqdm(total=n_tasks, desc=desc, unit="task", disable=not progress)
 
     def advance(what: str) -> None:
         bar.set_postfix_str(what)
@@ -388,26 +466,28 @@ def run_reproduce(
         seed=config.seed,
         n_resamples=config.n_resamples,
     )
+    data = dict(data_folders) if isinstance(data_folders, dict) else [str(f) for f in data_folders]
     results = build_results(
         methods,
         config={
             "command": "reproduce",
             "version": __version__,
             "reproduce": dataclasses.asdict(config),
+            "protocol": protocol,
             "sim": dataclasses.asdict(sim),
             "short_range_sim": dataclasses.asdict(short_sim),
             "blind_sim": dataclasses.asdict(blind_sim),
             "straight_line_speed_mps": speed,
-            "data": [str(f) for f in data_folders],
+            "data": data,
             "scenes": [s.name for s in scenes],
             "test_people": test,
             "training": {m: run.notes for m, run in trained.items()},
         },
         split=split.to_json(),
     )
-    write_results(out, results, title="deepmotion reproduce: Table I", paper=True)
+    write_results(out, results, title=title, paper=paper)
     write_episodes(out, {k: e.records for k, e in evaluations.items()}, interaction)
     write_figures(out, scenes, evaluations, trained, config)
     advance("figures")
     bar.close()
-    return results
+    return Run(results, evaluations)

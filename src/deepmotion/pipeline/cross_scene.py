@@ -1,0 +1,263 @@
+"""The cross-scene protocols of ``reproduce``: train on some scenes, test on others.
+
+- **Train / test scenes** (:func:`run_cross_scene`, ``--train-data ... --test-data ...``): every
+  network is trained on all usable people of the training scenes
+  (:func:`deepmotion.data.split.cross_scene_split`: the split's train side; its test side, all
+  usable people of the test scenes, also gives the paper networks' open-loop test figures),
+  and every row of the table is evaluated on every usable person of the test scenes (or a
+  seeded subset, ``--test-people``); ``straight_line`` walks at the training people's mean
+  speed. One run, laid out as the default protocol's (:mod:`deepmotion.pipeline.reproduce`).
+- **Leave one scene out** (:func:`run_leave_one_out`, ``--leave-one-out``): one fold per given
+  scene, in the given order: train on all the others, test on it, each fold a train / test
+  run of its own in ``OUT/folds/SCENE/``. ``OUT/results.json`` holds the mean over the folds
+  (:func:`mean_over_folds`) and each fold's figures; ``OUT/results.md`` a table per fold and the
+  mean.
+
+``results.json``'s ``config.protocol`` records which scenes were trained and tested on (per
+fold for leave-one-out).
+
+Output folder layout of leave-one-out::
+
+    OUT/results.json  results.md        (the mean over folds, a table per fold)
+    OUT/folds/SCENE/results.json  results.md  split.json  episodes.json  runs/  figures/
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from deepmotion import __version__
+from deepmotion.data.scene import Scene
+from deepmotion.data.split import cross_scene_split
+from deepmotion.errors import DeepMotionError
+from deepmotion.evaluation.metrics import METRIC_KEYS, per_episode
+from deepmotion.evaluation.results import build_results, format_table
+from deepmotion.io import write_atomic, write_json
+from deepmotion.pipeline.reproduce import ReproduceConfig, Run, cross_scene_protocol, run_split
+
+FOLDS_DIR = "folds"
+# Figures of each fold kept in the mean entry of a row (``folds``: {scene: {...}}).
+FOLD_KEYS = ("spd", "dtw", "proximity", "collisions", "collisions_close", "target", "n")
+
+
+def _names(scenes: Sequence[Scene]) -> str:
+    return ", ".join(s.name for s in scenes)
+
+
+def run_cross_scene(
+    train_scenes: Sequence[Scene],
+    test_scenes: Sequence[Scene],
+    out_dir: str | Path,
+    config: ReproduceConfig | None = None,
+    *,
+    data_folders: dict[str, Any] | None = None,
+    progress: bool = True,
+) -> Run:
+    """Train on every usable person of ``train_scenes``, evaluate every row on every usable
+    person of ``test_scenes``; writes into ``out_dir`` (opened with ``open_out_dir``)."""
+    config = config or ReproduceConfig()
+    train_scenes, test_scenes = list(train_scenes), list(test_scenes)
+    split = cross_scene_split(train_scenes, test_scenes, seed=config.seed)
+    return run_split(
+        train_scenes + test_scenes,
+        split,
+        out_dir,
+        config,
+        protocol=cross_scene_protocol(train_scenes, test_scenes),
+        data_folders=data_folders or {},
+        progress=progress,
+        title=f"deepmotion reproduce: trained on {_names(train_scenes)}, tested on "
+        f"{_names(test_scenes)}",
+        paper=False,
+    )
+
+
+def check_leave_one_out(scenes: Sequence[Scene]) -> None:
+    """A one-line error unless every fold can be made: two scenes or more, each with people."""
+    if len(scenes) < 2:
+        raise DeepMotionError(
+            f"--leave-one-out needs at least two scenes, got {len(scenes)} ({_names(scenes)})"
+        )
+    for scene in scenes:
+        cross_scene_split([s for s in scenes if s is not scene], [scene])
+
+
+def run_leave_one_out(
+    scenes: Sequence[Scene],
+    out_dir: str | Path,
+    config: ReproduceConfig | None = None,
+    *,
+    data_folders: Sequence[str | Path] = (),
+    progress: bool = True,
+) -> dict:
+    """One fold per scene (train on the others, test on it) into ``out_dir/folds/SCENE``,
+    then the mean over folds into ``out_dir``; returns the top-level results object."""
+    config = config or ReproduceConfig()
+    scenes = list(scenes)
+    check_leave_one_out(scenes)
+    out = Path(out_dir)
+    folds: dict[str, Run] = {}
+    for scene in scenes:
+        fold_dir = out / FOLDS_DIR / scene.name
+        fold_dir.mkdir(parents=True, exist_ok=True)
+        others = [s for s in scenes if s is not scene]
+        folds[scene.name] = run_cross_scene(
+            others,
+            [scene],
+            fold_dir,
+            config,
+            data_folders={"data": [str(f) for f in data_folders]},
+            progress=progress,
+        )
+    methods = mean_over_folds(
+        {name: run.evaluations for name, run in folds.items()},
+        seed=config.seed,
+        n_resamples=config.n_resamples,
+    )
+    fold_records = [
+        {
+            **run.results["config"]["protocol"],
+            "out": f"{FOLDS_DIR}/{name}",
+            "straight_line_speed_mps": run.results["config"]["straight_line_speed_mps"],
+            "test_people": run.results["config"]["test_people"],
+        }
+        for name, run in folds.items()
+    ]
+    first = next(iter(folds.values())).results["config"]
+    results = build_results(
+        methods,
+        config={
+            "command": "reproduce",
+            "version": __version__,
+            "reproduce": first["reproduce"],
+            "protocol": {
+                "name": "leave_one_out",
+                "scenes": [s.name for s in scenes],
+                "folds": fold_records,
+            },
+            "sim": first["sim"],
+            "short_range_sim": first["short_range_sim"],
+            "blind_sim": first["blind_sim"],
+            "data": [str(f) for f in data_folders],
+            "scenes": [s.name for s in scenes],
+        },
+        split={
+            "folds": {
+                name: {
+                    "file": f"{FOLDS_DIR}/{name}/split.json",
+                    "train": len(run.results["split"]["train"]),
+                    "test": len(run.results["split"]["test"]),
+                }
+                for name, run in folds.items()
+            }
+        },
+    )
+    write_json(out / "results.json", results)
+    write_atomic(
+        out / "results.md",
+        format_leave_one_out(results, {n: r.results for n, r in folds.items()}).encode(),
+    )
+    return results
+
+
+def mean_over_folds(
+    folds: dict[str, dict[str, Any]], *, seed: int = 0, n_resamples: int = 2000
+) -> dict[str, dict]:
+    """Each row's mean over folds: per metric the unweighted mean of the folds' means (every
+    held-out scene counts once, whatever its number of people), with a 95 % interval from a
+    stratified bootstrap (each fold's episodes resampled within the fold, ``seed + i`` for
+    metric ``i`` as in :func:`deepmotion.evaluation.metrics.summarize`); ``n`` is the number
+    of episodes over all folds, ``folds`` each fold's own figures.
+
+    ``folds`` maps a held-out scene to its evaluations (``{row key: Evaluation}``); every fold
+    must have the same rows."""
+    keys = list(next(iter(folds.values())))
+    for name, evaluations in folds.items():
+        if list(evaluations) != keys:
+            raise DeepMotionError(f"fold {name!r} has other rows than the first fold")
+    methods: dict[str, dict] = {}
+    for key in keys:
+        values = {name: per_episode(ev[key].records) for name, ev in folds.items()}
+        entry: dict[str, Any] = {"ci95": {}}
+        for offset, metric in enumerate(METRIC_KEYS):
+            per_fold = [v[metric][np.isfinite(v[metric])] for v in values.values()]
+            per_fold = [x for x in per_fold if len(x)]  # proximity: folds with someone present
+            if not per_fold:
+                entry[metric] = float("nan")
+                entry["ci95"][metric] = [float("nan"), float("nan")]
+                continue
+            entry[metric] = float(np.mean([x.mean() for x in per_fold]))
+            rng = np.random.default_rng(seed + offset)
+            boot = np.mean(
+                [
+                    x[rng.integers(0, len(x), size=(n_resamples, len(x)))].mean(axis=1)
+                    for x in per_fold
+                ],
+                axis=0,
+            )
+            entry["ci95"][metric] = [float(b) for b in np.percentile(boot, [2.5, 97.5])]
+        entry["n"] = int(sum(len(ev[key].records) for ev in folds.values()))
+        entry["n_folds"] = len(folds)
+        entry["folds"] = {
+            name: {k: ev[key].summary.get(k) for k in FOLD_KEYS} for name, ev in folds.items()
+        }
+        methods[key] = entry
+    return methods
+
+
+def format_fold_summary(results: dict) -> str:
+    """One line per row: DTW and target of each fold (held-out scene) and their mean."""
+    methods = results["methods"]
+    names = list(next(iter(methods.values()))["folds"])
+    lines = [
+        "| method | " + " | ".join(f"{n}: DTW (m) / target" for n in names) + " | mean |",
+        "|---|" + "---|" * (len(names) + 1),
+    ]
+    for key, entry in methods.items():
+        cells = []
+        for name in [*names, None]:
+            e = entry if name is None else entry["folds"][name]
+            dtw, target = e.get("dtw"), e.get("target")
+            cells.append(
+                "–" if dtw is None or target is None else f"{dtw:.1f} / {100 * target:.0f} %"
+            )
+        lines.append(f"| `{key}` | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def format_leave_one_out(results: dict, fold_results: dict[str, dict]) -> str:
+    """The whole leave-one-out ``results.md``: the mean over folds, a summary line per row,
+    then each fold's table."""
+    parts = [
+        "# deepmotion reproduce: leave one scene out",
+        "",
+        "One fold per scene: every network trained on all usable people of the other scenes, "
+        "every row evaluated on every usable person of the held-out scene. The mean over folds "
+        "weighs every held-out scene equally (95 % stratified bootstrap intervals); n counts "
+        "the episodes of all folds. Metrics as in each fold's results.md.",
+        "",
+        "## Mean over folds",
+        "",
+        format_table(results),
+        "",
+        "## Per fold: DTW and target",
+        "",
+        format_fold_summary(results),
+        "",
+    ]
+    for name, fold in fold_results.items():
+        protocol = fold["config"]["protocol"]
+        parts += [
+            f"## Fold {name}: tested on {', '.join(protocol['test_scenes'])}, trained on "
+            f"{', '.join(protocol['train_scenes'])}",
+            "",
+            format_table(fold),
+            "",
+        ]
+    parts += ["## Configuration", "", "```json", json.dumps(results["config"], indent=2), "```", ""]
+    return "\n".join(parts)
