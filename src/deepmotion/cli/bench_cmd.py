@@ -17,7 +17,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     bench = sub.add_parser("bench", help="measure simulator and network speed")
     bench_sub = bench.add_subparsers(dest="bench_command", metavar="WHAT", required=True)
     lidar = bench_sub.add_parser("lidar", help="LiDAR scans per second for a batch of robots")
-    lidar.add_argument("--data", nargs="*", help="scene folders (default: $DEEPMOTION_DATA)")
+    lidar.add_argument(
+        "--data",
+        nargs="*",
+        help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA)",
+    )
     lidar.add_argument("--batch", type=int, default=256)
     lidar.add_argument("--range-m", type=float, default=30.0)
     lidar.add_argument("--repeats", type=int, default=7)

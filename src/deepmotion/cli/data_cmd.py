@@ -19,7 +19,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     data_sub = data.add_subparsers(dest="data_command", metavar="ACTION", required=True)
 
     check = data_sub.add_parser("check", help="load scenes and print their statistics")
-    check.add_argument("folders", nargs="*", help="scene folders (default: $DEEPMOTION_DATA)")
+    check.add_argument(
+        "folders",
+        nargs="*",
+        help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA)",
+    )
     check.add_argument("--json", action="store_true", help="print JSON instead of a table")
     check.set_defaults(func=run_check)
 

@@ -34,7 +34,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="a network exported by 'deepmotion export', run with ONNX Runtime (its test split "
         "is the one --seed makes, as for baselines: reproduce's with the same seed)",
     )
-    p.add_argument("--data", nargs="*", help="scene folders (default: $DEEPMOTION_DATA)")
+    p.add_argument(
+        "--data",
+        nargs="*",
+        help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA)",
+    )
     p.add_argument(
         "--split",
         choices=SPLIT_SIDES,

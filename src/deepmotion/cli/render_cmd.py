@@ -27,7 +27,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     who.add_argument("--checkpoint", help="a trained network's checkpoint (.pt)")
     who.add_argument("--method", help=f"a baseline: {', '.join(BASELINES)}")
     p.add_argument(
-        "--data", nargs="*", default=None, help="scene folder(s) (default: $DEEPMOTION_DATA)"
+        "--data",
+        nargs="*",
+        default=None,
+        help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA)",
     )
     p.add_argument("--scene", default=None, help="scene name, when --data holds several")
     p.add_argument("--person", type=int, required=True, help="id of the person the robot replaces")

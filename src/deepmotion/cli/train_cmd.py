@@ -36,7 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--method", required=True, choices=METHODS, help="the network to train")
     p.add_argument(
-        "--data", nargs="+", help="scene folders (default: $DEEPMOTION_DATA or the cache)"
+        "--data",
+        nargs="+",
+        help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA or the cache)",
     )
     p.add_argument(
         "--out", required=True, help="run folder (must not hold another run unless --resume)"
