@@ -121,3 +121,25 @@ def test_the_env_and_the_render_work_without_a_map(tmp_path: Path) -> None:
         and (tmp_path / "four.gif").stat().st_size > 1000
     )
     assert plot_scan(four, 1, tmp_path / "scan.png", step=2).stat().st_size > 1000
+
+
+@pytest.mark.realdata
+def test_the_ucy_scenes_run_closed_loop_without_walls(zara01: Scene, students001: Scene) -> None:
+    config = SimConfig(max_steps=60)
+    for scene in (zara01, students001):
+        people = {scene.name: scene.usable_people[:6]}
+        for key in ("straight_line", "sfm", "dwa", "human_replay"):
+            method = baseline_method(key, train_speed_mps=1.2)
+            summary = evaluate(method, [scene], people, config, n_resamples=50).summary
+            assert summary["n"] == 6 and summary["wall_collisions"] == 0, (scene.name, key)
+            if key == "human_replay":
+                assert summary["dtw"] == 0.0
+    # In the dense crowd a scan from a recorded position sees many people and nothing else.
+    busiest = int(np.argmax((students001.frame_table.ids >= 0).sum(axis=1)))
+    frame = int(students001.frames[busiest])
+    ids, xy = students001.positions_at(frame)
+    scan = simulate_scan(students001, frame, xy[0], exclude=int(ids[0]))
+    assert (scan < 30.0).sum() > 90
+    ray = beam_directions()[scan < 30.0] * scan[scan < 30.0, None] + xy[0]
+    gap = np.linalg.norm(ray[:, None, :] - xy[None, 1:], axis=-1).min(axis=1)
+    np.testing.assert_allclose(gap, 0.2, atol=1e-5)
