@@ -43,8 +43,8 @@ from deepmotion.training.plus_train import PlusTrainConfig
 
 NO_SAFETY = {"safety_weight": 0.0}
 VARIANTS = {
-    "goal frame": ({"perturbed_copies": 0, "round_epochs": (8,)}, NO_SAFETY),
-    "+ perturbed states": ({"round_epochs": (8,)}, NO_SAFETY),
+    "goal frame": ({"perturbed_copies": 0, "round_epochs": (6,)}, NO_SAFETY),
+    "+ perturbed states": ({"round_epochs": (6,)}, NO_SAFETY),
     "+ rollout rounds": ({}, NO_SAFETY),
     "+ clearance decision (deepmotion_plus)": ({}, {}),
 }

@@ -68,7 +68,7 @@ class PlusTrainConfig:
 
     method: str = METHOD
     seed: int = 0
-    round_epochs: tuple[int, ...] = (8, 3, 3)  # epochs of round 0, then of each rollout round
+    round_epochs: tuple[int, ...] = (6, 3, 3)  # epochs of round 0, then of each rollout round
     perturbed_copies: int = 2
     perturb_radius_m: float = 0.5
     lookahead_steps: int = 3
