@@ -108,7 +108,13 @@ def test_reproduce_quick_writes_results_and_figures(quick_run: Path) -> None:
     n = {e["n"] for e in results["methods"].values()}
     assert len(n) == 1  # every row on the same test people
     md = (quick_run / "results.md").read_text()
-    assert "Table I" in md and "| `deepmotion_lstm@6m` |" in md
+    # Toy-scene numbers are not set beside the paper's ETH figures, nor called Table I.
+    assert "| `deepmotion_lstm@6m` |" in md and "Table I" not in md
+    assert md.startswith("# deepmotion reproduce: every method on synthetic (quick")
+    # The page beside results.json: every row, every test person.
+    page = (quick_run / "report.html").read_text()
+    assert page.startswith("<!DOCTYPE html>") and "deepmotion reproduce" in page
+    assert all(f'"{key}"' in page for key in ROW_ORDER)
     for name in ("paths.png", "scan.png"):
         assert (quick_run / "figures" / name).stat().st_size > 10_000
     split = json.loads((quick_run / "split.json").read_text())
@@ -164,3 +170,13 @@ def test_demo_runs(tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch) -> N
     text = capsys.readouterr().out
     assert "results.md" in text and "| `deepmotion_lstm` |" in text
     assert load_results(out / "results.json")["methods"]["sfm"]["n"] > 0
+
+
+def test_table_i_only_on_the_paper_data(synthetic_scene) -> None:
+    from deepmotion.pipeline.reproduce import is_eth, reproduce_title
+
+    eth = [dataclasses.replace(synthetic_scene, name=n) for n in ("seq_hotel", "seq_eth")]
+    assert is_eth(eth) and not is_eth([synthetic_scene]) and not is_eth(eth[:1])
+    assert reproduce_title(ReproduceConfig(), eth) == "deepmotion reproduce: Table I on ETH BIWI"
+    quick = reproduce_title(ReproduceConfig.quick_config(), [synthetic_scene])
+    assert "Table I" not in quick and "quick" in quick and "synthetic" in quick

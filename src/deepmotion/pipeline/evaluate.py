@@ -1,9 +1,11 @@
 """``evaluate``: closed-loop figures of one trained network (checkpoint or ONNX) or one
-non-learned method, on a split's test people or on everyone, written as a results folder."""
+non-learned method, on a split's test people or on everyone, written as a results folder
+(``results.json``, ``results.md``, ``episodes.json``, ``report.html``, ``figures/``)."""
 
 from __future__ import annotations
 
 import dataclasses
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -13,7 +15,12 @@ from deepmotion.data.split import Split, split_people
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.baselines import baseline_method
 from deepmotion.evaluation.comparison import REFERENCE, add_comparisons
-from deepmotion.evaluation.results import build_results, write_episodes, write_results
+from deepmotion.evaluation.results import (
+    build_results,
+    episode_rows,
+    write_episodes,
+    write_results,
+)
 from deepmotion.evaluation.runner import (
     ClosedLoop,
     EpisodeSource,
@@ -22,6 +29,7 @@ from deepmotion.evaluation.runner import (
     run_method,
 )
 from deepmotion.pipeline.policies import network_policy, torch_threads
+from deepmotion.report.html import write_report
 from deepmotion.simulator.config import SimConfig
 
 SPLIT_SIDES = ("test", "all")
@@ -109,8 +117,8 @@ def run_evaluate(
     data_folders: list[Path] | None = None,
     plan: EvaluatePlan | None = None,
 ) -> tuple[dict, Evaluation]:
-    """Evaluate, write ``results.json``, ``results.md``, ``episodes.json`` and the path figure
-    into ``out`` (checked by the caller); return the results object and the evaluation.
+    """Evaluate, write ``results.json``, ``results.md``, ``episodes.json``, ``report.html`` and
+    the path figure into ``out`` (checked by the caller); return the results object and the evaluation.
     ``plan`` defaults to :func:`plan_evaluate`'s."""
     plan = plan or plan_evaluate(request, scenes)
     key, method, split = plan.key, plan.method, plan.split
@@ -147,8 +155,16 @@ def run_evaluate(
         },
         split=split_json,
     )
-    write_results(out, results, title=f"deepmotion evaluate: {key}")
-    write_episodes(out, {key: ev.records}, interaction)
+    title = f"deepmotion evaluate: {key}"
+    write_results(out, results, title=title)
+    episodes_file = write_episodes(out, {key: ev.records}, interaction)
+    records = {key: ev.records}
+    rows = json.loads(episodes_file.read_text())
+    if reference is not None:  # shown in the page's viewer and plots, not a row of its table
+        records[REFERENCE] = reference
+        rows[REFERENCE] = episode_rows(reference, interaction)
+    sims = dict.fromkeys(records, request.sim)
+    write_report(out, results, records, rows, scenes, sims, title=title)
     if request.figures:
         from deepmotion.report.figures import pick_figure_people, plot_paths
 

@@ -10,11 +10,12 @@ with a LiDAR that sees the static map only (rows ``METHOD@blind``: the same chec
 left out of the scans, contacts still counted against them), adds the paired differences to
 ``straight_line`` and the interaction subset to every row
 (:mod:`deepmotion.evaluation.comparison`), and writes ``results.json``, ``results.md``,
-``split.json``, ``episodes.json`` and ``figures/`` into the output folder.
+``split.json``, ``episodes.json``, ``report.html`` and ``figures/`` into the output folder.
 
 Output folder layout::
 
     OUT/results.json  results.md  split.json  episodes.json (per-episode figures)
+    OUT/report.html   (one self-contained page: table, episode viewer, plots; opens offline)
     OUT/runs/METHOD/  (each training run: best checkpoint, split.json, metrics.json, curve)
     OUT/figures/paths.png  scan.png  training_curves.png
 """
@@ -39,6 +40,7 @@ from deepmotion.evaluation.comparison import add_comparisons
 from deepmotion.evaluation.results import build_results, row_rank, write_episodes, write_results
 from deepmotion.evaluation.runner import ClosedLoop, EpisodeSource, Evaluation, evaluate
 from deepmotion.pipeline.policies import network_policy, torch_threads
+from deepmotion.report.html import write_report
 from deepmotion.simulator.config import SimConfig
 
 PAPER_LEARNED = ("deepmotion_lstm", "deepmotion_conv", "grp", "emp")
@@ -291,6 +293,23 @@ def evaluate_rows(
     return out
 
 
+ETH_SCENES = ("seq_eth", "seq_hotel")
+
+
+def is_eth(scenes: Sequence[Scene]) -> bool:
+    """Whether the run is on the paper's data (the ETH BIWI sequences, both, and only them):
+    only then does results.md set the paper's Table I beside ours."""
+    return sorted(s.name for s in scenes) == sorted(ETH_SCENES)
+
+
+def reproduce_title(config: ReproduceConfig, scenes: Sequence[Scene]) -> str:
+    """The title of results.md and report.html: "Table I" only on the paper's data."""
+    names = ", ".join(sorted(s.name for s in scenes))
+    what = "Table I on ETH BIWI" if is_eth(scenes) else f"every method on {names}"
+    quick = " (quick: 1-epoch networks, few people)" if config.quick else ""
+    return f"deepmotion reproduce: {what}{quick}"
+
+
 def write_figures(
     out_dir: Path,
     scenes: Sequence[Scene],
@@ -367,6 +386,7 @@ def run_reproduce(
     trained = train_networks(scenes, split, out, config, advance)
     speed = pooled_mean_speed_mps(scenes, list(split.train))
     rows = table_rows(trained, speed, sim, short_sim, blind_sim)
+    sims = {key: row_sim for key, _, row_sim in rows}
     with torch_threads(config.eval_threads):
         evaluations = evaluate_rows(
             rows, scenes, test, seed=config.seed, n_resamples=config.n_resamples, advance=advance
@@ -405,9 +425,19 @@ def run_reproduce(
         },
         split=split.to_json(),
     )
-    write_results(out, results, title="deepmotion reproduce: Table I", paper=True)
-    write_episodes(out, {k: e.records for k, e in evaluations.items()}, interaction)
+    records = {k: e.records for k, e in evaluations.items()}
+    write_results(out, results, title=reproduce_title(config, scenes), paper=is_eth(scenes))
+    episodes_file = write_episodes(out, records, interaction)
     write_figures(out, scenes, evaluations, trained, config)
+    write_report(
+        out,
+        results,
+        records,
+        json.loads(episodes_file.read_text()),
+        scenes,
+        sims,
+        title=reproduce_title(config, scenes),
+    )
     advance("figures")
     bar.close()
     return results

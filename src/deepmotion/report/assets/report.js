@@ -1,0 +1,565 @@
+/* deepmotion report.html: the results table, the episode viewer and the per-episode plots.
+   Reads the JSON block "report-data" of the page; positions are integer centimetres. */
+(function () {
+  "use strict";
+  const D = JSON.parse(document.getElementById("report-data").textContent);
+  const KEYS = D.methods;
+  const ROWS = new Set(D.rows);
+  const PALETTE = ["#1f77b4", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf",
+    "#bcbd22", "#7f7f7f", "#d62728", "#2ca02c", "#393b79", "#ad494a", "#637939",
+    "#843c39", "#7b4173", "#3182bd", "#e6550d", "#31a354", "#756bb1", "#636363"];
+  const DASHES = [[], [7, 4], [2, 3], [9, 3, 2, 3], [4, 2], [12, 4], [1, 4], [6, 2, 2, 2, 2, 2]];
+  const SVGNS = "http://www.w3.org/2000/svg";
+  const colour = (k) => PALETTE[KEYS.indexOf(k) % PALETTE.length];
+  const dash = (k) => DASHES[KEYS.indexOf(k) % DASHES.length];
+  const driven = (k) => k.split("@")[0] !== "human_replay";
+  const $ = (id) => document.getElementById(id);
+  const state = {
+    ep: 0, t: 0, playing: false, timer: null,
+    shown: new Set(KEYS.filter((k) => !k.includes("@"))),
+    rays: false, rayKey: D.rays.methods[0] || null,
+  };
+
+  // ------------------------------------------------------------------ formatting
+  function fmt(x, digits) {
+    if (x === null || x === undefined || !isFinite(x)) return "–";
+    const a = Math.abs(x);
+    if (a >= 1e4) return Math.round(x).toLocaleString("en-US");
+    return x.toFixed(digits);
+  }
+  function el(tag, attrs, text) {
+    const e = document.createElement(tag);
+    for (const [k, v] of Object.entries(attrs || {})) e.setAttribute(k, v);
+    if (text !== undefined) e.textContent = text;
+    return e;
+  }
+  function svgEl(tag, attrs, text) {
+    const e = document.createElementNS(SVGNS, tag);
+    for (const [k, v] of Object.entries(attrs || {})) e.setAttribute(k, v);
+    if (text !== undefined) e.textContent = text;
+    return e;
+  }
+
+  // ------------------------------------------------------------------ results table
+  const COLUMNS = [
+    { id: "spd", label: "SPD (m²)", digits: 1, ci: true },
+    { id: "dtw", label: "DTW (m)", digits: 2, ci: true },
+    { id: "proximity", label: "closest gap (m)", digits: 2, ci: true },
+    { id: "collisions", label: "collisions / episode", digits: 2, ci: true },
+    { id: "collisions_close", label: "collisions 0.2 m", digits: 3, ci: true },
+    { id: "wall_collisions", label: "wall collisions", digits: 2, ci: false },
+    { id: "target", label: "goal reached (%)", digits: 1, ci: true, scale: 100 },
+    { id: "dtw_vs", label: "DTW − straight_line (m)", digits: 2, ci: true },
+    { id: "n", label: "n", digits: 0, ci: false },
+    { id: "seconds", label: "eval time (s)", digits: 1, ci: false },
+  ];
+  function cellValue(entry, col) {
+    if (col.id === "dtw_vs") {
+      const p = entry.vs_straight_line;
+      return p ? { mean: p.dtw, ci: (p.ci95 || {}).dtw } : { mean: null };
+    }
+    return { mean: entry[col.id], ci: (entry.ci95 || {})[col.id] };
+  }
+  function buildTable() {
+    const table = $("results");
+    const head = el("tr");
+    head.appendChild(el("th", { "data-col": "method", scope: "col" }, "method"));
+    for (const col of COLUMNS) head.appendChild(el("th", { "data-col": col.id, scope: "col" }, col.label));
+    table.tHead.appendChild(head);
+    const body = table.tBodies[0];
+    D.rows.forEach((key, order) => {
+      const e = D.results[key];
+      const tr = el("tr", { "data-key": key, "data-order": order });
+      if (key.includes("@")) tr.className = "variant";
+      const td = el("td", { "data-value": order });
+      const a = el("a", { href: "#m-" + key }, key);
+      td.appendChild(a);
+      tr.appendChild(td);
+      for (const col of COLUMNS) {
+        const v = cellValue(e, col);
+        const s = col.scale || 1;
+        const c = el("td", { "data-col": col.id, "data-value": v.mean === null || v.mean === undefined ? "" : v.mean });
+        c.appendChild(document.createTextNode(fmt(v.mean === null || v.mean === undefined ? null : v.mean * s, col.digits)));
+        if (col.ci && v.ci && v.ci.length === 2 && v.mean !== null && v.mean !== undefined) {
+          c.appendChild(el("span", { class: "ci" }, "[" + fmt(v.ci[0] === null ? null : v.ci[0] * s, col.digits) + ", " + fmt(v.ci[1] === null ? null : v.ci[1] * s, col.digits) + "]"));
+        }
+        tr.appendChild(c);
+      }
+      body.appendChild(tr);
+    });
+    head.querySelectorAll("th").forEach((th, i) => th.addEventListener("click", () => sortBy(i, th)));
+  }
+  function sortBy(index, th) {
+    const body = $("results").tBodies[0];
+    const asc = th.getAttribute("aria-sort") !== "ascending";
+    $("results").querySelectorAll("th").forEach((h) => h.removeAttribute("aria-sort"));
+    th.setAttribute("aria-sort", asc ? "ascending" : "descending");
+    const rows = Array.from(body.rows);
+    const val = (r) => {
+      const v = r.cells[index].getAttribute("data-value");
+      return v === "" || v === null ? NaN : parseFloat(v);
+    };
+    rows.sort((a, b) => {
+      const x = val(a), y = val(b);
+      if (isNaN(x) && isNaN(y)) return 0;
+      if (isNaN(x)) return 1;
+      if (isNaN(y)) return -1;
+      return asc ? x - y : y - x;
+    });
+    rows.forEach((r) => body.appendChild(r));
+  }
+
+  // ------------------------------------------------------------------ legend and method toggles
+  function dashSample(key) {
+    const s = svgEl("svg", { width: 30, height: 10 });
+    s.appendChild(svgEl("line", { x1: 1, y1: 5, x2: 29, y2: 5, stroke: colour(key), "stroke-width": 2.5, "stroke-dasharray": dash(key).join(" ") }));
+    return s;
+  }
+  function buildLegend() {
+    const box = $("legend");
+    for (const key of KEYS) {
+      const label = el("label", { title: D.descriptions[key] || "" });
+      const cb = el("input", { type: "checkbox", "data-key": key });
+      cb.checked = state.shown.has(key);
+      cb.addEventListener("change", () => {
+        if (cb.checked) state.shown.add(key); else state.shown.delete(key);
+        redrawAll();
+      });
+      label.appendChild(cb);
+      label.appendChild(dashSample(key));
+      label.appendChild(document.createTextNode(key + (ROWS.has(key) ? "" : " (reference)")));
+      box.appendChild(label);
+    }
+    const setAll = (pred) => {
+      state.shown = new Set(KEYS.filter(pred));
+      box.querySelectorAll("input").forEach((cb) => { cb.checked = state.shown.has(cb.getAttribute("data-key")); });
+      redrawAll();
+    };
+    $("show-all").addEventListener("click", () => setAll(() => true));
+    $("show-plain").addEventListener("click", () => setAll((k) => !k.includes("@")));
+    $("show-none").addEventListener("click", () => setAll(() => false));
+  }
+
+  // ------------------------------------------------------------------ episode selection
+  const scenes = Array.from(new Set(D.episodes.map((e) => e.scene)));
+  function buildSelectors() {
+    const sSel = $("scene"), pSel = $("person");
+    for (const s of scenes) sSel.appendChild(el("option", { value: s }, s));
+    sSel.addEventListener("change", () => {
+      const first = D.episodes.findIndex((e) => e.scene === sSel.value);
+      selectEpisode(first);
+    });
+    pSel.addEventListener("change", () => selectEpisode(parseInt(pSel.value, 10)));
+    $("prev-ep").addEventListener("click", () => selectEpisode((state.ep - 1 + D.episodes.length) % D.episodes.length));
+    $("next-ep").addEventListener("click", () => selectEpisode((state.ep + 1) % D.episodes.length));
+    const rSel = $("ray-method");
+    for (const k of D.rays.methods) rSel.appendChild(el("option", { value: k }, k));
+    if (!D.rays.methods.length) {
+      rSel.appendChild(el("option", { value: "" }, "no scans stored"));
+      rSel.disabled = true; $("rays").disabled = true;
+    }
+    rSel.addEventListener("change", () => { state.rayKey = rSel.value; draw(); });
+    $("rays").addEventListener("change", () => { state.rays = $("rays").checked; draw(); });
+  }
+  function fillPersons() {
+    const ep = D.episodes[state.ep];
+    const pSel = $("person");
+    pSel.innerHTML = "";
+    D.episodes.forEach((e, i) => {
+      if (e.scene !== ep.scene) return;
+      const flag = e.interaction ? " (interaction)" : "";
+      pSel.appendChild(el("option", { value: i }, "person " + e.person + flag));
+    });
+    pSel.value = String(state.ep);
+    $("scene").value = ep.scene;
+  }
+  function episodeLength(ep) {
+    let n = ep.hk.length ? ep.hk[ep.hk.length - 1] : 0;
+    ep.runs.forEach((r, i) => { if (r && state.shown.has(KEYS[i])) n = Math.max(n, r.steps); });
+    return n;
+  }
+  function selectEpisode(i) {
+    if (i < 0 || i >= D.episodes.length) return;
+    stop();
+    state.ep = i; state.t = 0;
+    fillPersons();
+    computeView();
+    decodeScans();
+    updateSlider();
+    episodeTable();
+    redrawAll();
+  }
+  function updateSlider() {
+    const s = $("slider");
+    s.max = String(episodeLength(D.episodes[state.ep]));
+    if (state.t > +s.max) state.t = +s.max;
+    s.value = String(state.t);
+  }
+
+  // ------------------------------------------------------------------ viewer geometry
+  const canvas = $("view");
+  const ctx = canvas.getContext("2d");
+  let view = null;
+  let scans = {};
+  const images = {};
+  function pts(flat) { const out = []; for (let i = 0; i + 1 < flat.length; i += 2) out.push([flat[i] / 100, flat[i + 1] / 100]); return out; }
+  function bbox(points, box) {
+    for (const [x, y] of points) { box[0] = Math.min(box[0], x); box[1] = Math.min(box[1], y); box[2] = Math.max(box[2], x); box[3] = Math.max(box[3], y); }
+    return box;
+  }
+  function computeView() {
+    const ep = D.episodes[state.ep];
+    const m = D.scenes[ep.scene].map;
+    let box = bbox(pts(ep.human), [m.x0, m.y0, m.x1, m.y1]);
+    const diag = Math.hypot(box[2] - box[0], box[3] - box[1]);
+    ep.runs.forEach((r) => {
+      if (!r) return;
+      const b = bbox(pts(r.path), box.slice());
+      if (Math.hypot(b[2] - b[0], b[3] - b[1]) <= 2.0 * diag) box = b;
+    });
+    const pad = 0.03 * Math.max(box[2] - box[0], box[3] - box[1]);
+    box = [box[0] - pad, box[1] - pad, box[2] + pad, box[3] + pad];
+    const aspect = (box[3] - box[1]) / (box[2] - box[0]);
+    const height = Math.round(Math.min(Math.max(canvas.width * aspect, 320), 680));
+    if (canvas.height !== height) canvas.height = height;
+    const s = Math.min(canvas.width / (box[2] - box[0]), canvas.height / (box[3] - box[1]));
+    const ox = (canvas.width - s * (box[2] - box[0])) / 2, oy = (canvas.height - s * (box[3] - box[1])) / 2;
+    view = { box, s, ox, oy };
+  }
+  const X = (x) => view.ox + (x - view.box[0]) * view.s;
+  const Y = (y) => canvas.height - view.oy - (y - view.box[1]) * view.s;
+  function inView(x, y) { return x >= view.box[0] && x <= view.box[2] && y >= view.box[1] && y <= view.box[3]; }
+  function decodeScans() {
+    scans = {};
+    const ep = D.episodes[state.ep];
+    ep.runs.forEach((r, i) => {
+      if (!r || !r.scans) return;
+      const raw = atob(r.scans);
+      const bytes = new Uint8Array(raw.length);
+      for (let j = 0; j < raw.length; j++) bytes[j] = raw.charCodeAt(j);
+      scans[KEYS[i]] = bytes;
+    });
+  }
+  function at(run, t) { const k = Math.min(t, run.steps); return [run.path[2 * k] / 100, run.path[2 * k + 1] / 100]; }
+  function humanAt(ep, t) {
+    let k = 0;
+    while (k + 1 < ep.hk.length && ep.hk[k + 1] <= t) k++;
+    return [ep.human[2 * k] / 100, ep.human[2 * k + 1] / 100];
+  }
+  function disc(x, y, rM, fill, stroke, width) {
+    ctx.beginPath();
+    ctx.arc(X(x), Y(y), Math.max(rM * view.s, 2.5), 0, 2 * Math.PI);
+    if (fill) { ctx.fillStyle = fill; ctx.fill(); }
+    if (stroke) { ctx.strokeStyle = stroke; ctx.lineWidth = width || 1; ctx.stroke(); }
+  }
+  function polyline(points, style, width, dashes) {
+    if (points.length < 2) return;
+    ctx.beginPath();
+    ctx.moveTo(X(points[0][0]), Y(points[0][1]));
+    for (const [x, y] of points.slice(1)) ctx.lineTo(X(x), Y(y));
+    ctx.strokeStyle = style; ctx.lineWidth = width; ctx.setLineDash(dashes || []);
+    ctx.stroke(); ctx.setLineDash([]);
+  }
+  function star(x, y, r, fill) {
+    ctx.beginPath();
+    for (let i = 0; i < 10; i++) {
+      const a = Math.PI / 2 + i * Math.PI / 5, rr = i % 2 ? r * 0.45 : r;
+      ctx.lineTo(X(x) + rr * Math.cos(a), Y(y) - rr * Math.sin(a));
+    }
+    ctx.closePath(); ctx.fillStyle = fill; ctx.fill(); ctx.strokeStyle = "#333"; ctx.lineWidth = 1; ctx.stroke();
+  }
+  function robotPixels() {
+    const ep = D.episodes[state.ep];
+    const out = {};
+    ep.runs.forEach((r, i) => {
+      const key = KEYS[i];
+      if (!r || !state.shown.has(key) || !driven(key)) return;
+      const [x, y] = at(r, state.t);
+      out[key] = { x: X(x), y: Y(y), inView: inView(x, y) };
+    });
+    return out;
+  }
+
+  // ------------------------------------------------------------------ viewer drawing
+  function draw() {
+    const ep = D.episodes[state.ep];
+    const sc = D.scenes[ep.scene];
+    const t = state.t;
+    ctx.setTransform(1, 0, 0, 1, 0, 0);
+    ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, canvas.width, canvas.height);
+    const m = sc.map;
+    if (!images[ep.scene]) {
+      const img = new Image();
+      img.onload = () => draw();
+      img.src = m.png;
+      images[ep.scene] = img;
+    }
+    const img = images[ep.scene];
+    if (img.complete && img.naturalWidth) {
+      ctx.imageSmoothingEnabled = false;
+      ctx.drawImage(img, X(m.x0), Y(m.y1), (m.x1 - m.x0) * view.s, (m.y1 - m.y0) * view.s);
+    }
+    ctx.strokeStyle = "#ccc"; ctx.lineWidth = 1; ctx.setLineDash([3, 3]);
+    ctx.strokeRect(X(m.x0), Y(m.y1), (m.x1 - m.x0) * view.s, (m.y1 - m.y0) * view.s);
+    ctx.setLineDash([]);
+    const human = pts(ep.human);
+    polyline(human, "rgba(0,0,0,0.55)", 2.2, [5, 4]);
+    // LiDAR rays of the chosen method's robot.
+    const rk = state.rayKey;
+    const rIdx = KEYS.indexOf(rk);
+    if (state.rays && rk && scans[rk] && ep.runs[rIdx]) {
+      const run = ep.runs[rIdx];
+      const k = Math.min(t, run.steps);
+      const beams = D.rays.beams, range = D.rays.range_m[rk];
+      const [rx, ry] = at(run, t);
+      for (let b = 0; b < beams; b++) {
+        const q = scans[rk][k * beams + b];
+        const hit = q !== D.rays.no_return;
+        const d = hit ? q * range / 250 : range;
+        const a = 2 * Math.PI * b / beams;
+        ctx.beginPath(); ctx.moveTo(X(rx), Y(ry)); ctx.lineTo(X(rx + d * Math.cos(a)), Y(ry + d * Math.sin(a)));
+        ctx.strokeStyle = hit ? "rgba(255,127,14,0.75)" : "rgba(255,127,14,0.18)";
+        ctx.lineWidth = 1; ctx.stroke();
+        if (hit) { ctx.fillStyle = "#d62728"; ctx.fillRect(X(rx + d * Math.cos(a)) - 1.5, Y(ry + d * Math.sin(a)) - 1.5, 3, 3); }
+      }
+    }
+    // The replayed crowd at this state's frame.
+    const frame = ep.f0 + t * sc.frame_step;
+    const crowd = sc.crowd[String(frame)] || [];
+    for (let i = 0; i + 2 < crowd.length; i += 3) {
+      if (crowd[i] === ep.person) continue;
+      disc(crowd[i + 1] / 100, crowd[i + 2] / 100, D.sim.person_radius_m, "rgba(70,110,200,0.55)", "#2a4a8a", 1);
+    }
+    // Start, goal (with its tolerance) and the real person.
+    const [gx, gy] = [ep.goal[0] / 100, ep.goal[1] / 100];
+    ctx.beginPath(); ctx.arc(X(gx), Y(gy), D.sim.goal_tolerance_m * view.s, 0, 2 * Math.PI);
+    ctx.strokeStyle = "#2ca02c"; ctx.setLineDash([2, 2]); ctx.stroke(); ctx.setLineDash([]);
+    star(gx, gy, 9, "#2ca02c");
+    ctx.fillStyle = "#2ca02c"; ctx.fillRect(X(human[0][0]) - 4, Y(human[0][1]) - 4, 8, 8);
+    const [hx, hy] = humanAt(ep, t);
+    disc(hx, hy, D.sim.person_radius_m, "#222", "#000", 1);
+    // Every shown method's robot: its path so far, contact marks and its body.
+    ep.runs.forEach((run, i) => {
+      const key = KEYS[i];
+      if (!run || !state.shown.has(key) || !driven(key)) return;
+      const path = pts(run.path).slice(0, Math.min(t, run.steps) + 1);
+      polyline(path, colour(key), 2, dash(key));
+      for (const c of run.contacts) {
+        if (c > t) break;
+        const [cx, cy] = at(run, c);
+        ctx.strokeStyle = "#d62728"; ctx.lineWidth = 2;
+        ctx.beginPath(); ctx.moveTo(X(cx) - 5, Y(cy) - 5); ctx.lineTo(X(cx) + 5, Y(cy) + 5);
+        ctx.moveTo(X(cx) + 5, Y(cy) - 5); ctx.lineTo(X(cx) - 5, Y(cy) + 5); ctx.stroke();
+      }
+      const [x, y] = at(run, t);
+      const finished = t >= run.steps;
+      if (inView(x, y)) {
+        disc(x, y, D.sim.robot_radius_m, finished ? "#fff" : colour(key), colour(key), 2.5);
+        if (run.contacts.indexOf(Math.min(t, run.steps)) >= 0) disc(x, y, D.sim.robot_radius_m * 2.2, null, "#d62728", 2.5);
+      } else {
+        const cx = Math.min(Math.max(X(x), 6), canvas.width - 6), cy = Math.min(Math.max(Y(y), 6), canvas.height - 6);
+        ctx.beginPath(); ctx.moveTo(cx, cy - 6); ctx.lineTo(cx + 6, cy + 5); ctx.lineTo(cx - 6, cy + 5); ctx.closePath();
+        ctx.fillStyle = colour(key); ctx.fill();
+      }
+    });
+    // Scale bar and clock.
+    const bar = niceStep((view.box[2] - view.box[0]) / 6);
+    ctx.fillStyle = "#333"; ctx.fillRect(12, canvas.height - 16, bar * view.s, 3);
+    ctx.font = "12px system-ui, sans-serif"; ctx.fillText(bar + " m", 12, canvas.height - 22);
+    const T = +$("slider").max;
+    const clock = "step " + t + " / " + T + "   t = " + (t * sc.dt_s).toFixed(1) + " s";
+    ctx.fillText(clock, canvas.width - ctx.measureText(clock).width - 10, 18);
+    $("clock").textContent = clock;
+  }
+  function niceStep(x) {
+    const p = Math.pow(10, Math.floor(Math.log10(x)));
+    for (const m of [1, 2, 5, 10]) if (m * p >= x) return m * p;
+    return 10 * p;
+  }
+
+  // ------------------------------------------------------------------ playback
+  function setStep(t) {
+    state.t = Math.max(0, Math.min(t, +$("slider").max));
+    $("slider").value = String(state.t);
+    draw();
+    markCurrent();
+  }
+  function stop() {
+    state.playing = false;
+    if (state.timer) clearInterval(state.timer);
+    state.timer = null;
+    $("play").textContent = "▶ play";
+  }
+  function play() {
+    if (state.playing) { stop(); return; }
+    if (state.t >= +$("slider").max) setStep(0);
+    state.playing = true;
+    $("play").textContent = "❚❚ pause";
+    const dt = D.scenes[D.episodes[state.ep].scene].dt_s * 1000 / parseFloat($("speed").value);
+    state.timer = setInterval(() => {
+      if (state.t >= +$("slider").max) { stop(); return; }
+      setStep(state.t + 1);
+    }, dt);
+  }
+  function buildPlayback() {
+    $("play").addEventListener("click", play);
+    $("back").addEventListener("click", () => { stop(); setStep(state.t - 1); });
+    $("fwd").addEventListener("click", () => { stop(); setStep(state.t + 1); });
+    $("slider").addEventListener("input", () => { stop(); setStep(parseInt($("slider").value, 10)); });
+    $("speed").addEventListener("change", () => { if (state.playing) { stop(); play(); } });
+    document.addEventListener("keydown", (ev) => {
+      if (ev.target && ev.target.tagName === "SELECT") return;
+      if (ev.key === "ArrowRight") { stop(); setStep(state.t + 1); }
+      else if (ev.key === "ArrowLeft") { stop(); setStep(state.t - 1); }
+    });
+  }
+
+  // ------------------------------------------------------------------ the episode's own figures
+  function episodeTable() {
+    const ep = D.episodes[state.ep];
+    $("episode-title").textContent = ep.scene + ", person " + ep.person + ": " + (ep.hk[ep.hk.length - 1] || 0) +
+      " recorded steps" + (ep.interaction ? ", in the interaction subset (came within 1 m of somebody)" : "");
+    const body = $("episode-table").tBodies[0];
+    body.innerHTML = "";
+    ep.runs.forEach((r, i) => {
+      if (!r) return;
+      const key = KEYS[i];
+      const tr = el("tr", { "data-key": key });
+      const td = el("td");
+      td.appendChild(dashSample(key));
+      td.appendChild(document.createTextNode(" " + key));
+      tr.appendChild(td);
+      for (const v of [r.end, String(r.steps), fmt(r.dtw, 2), fmt(r.spd, 1), String(r.n_contacts), fmt(r.gap, 2)]) tr.appendChild(el("td", {}, v));
+      body.appendChild(tr);
+    });
+  }
+
+  // ------------------------------------------------------------------ per-episode plots (SVG)
+  const PW = 400, PH = 320, ML = 58, MR = 12, MT = 12, MB = 46;
+  function ticks(lo, hi, log) {
+    if (log) {
+      const out = [];
+      for (let e = Math.floor(Math.log10(lo)); e <= Math.ceil(Math.log10(hi)); e++)
+        for (const m of [1, 2, 5]) { const v = m * Math.pow(10, e); if (v >= lo && v <= hi) out.push(v); }
+      return out;
+    }
+    const step = niceStep((hi - lo) / 5 || 1);
+    const out = [];
+    for (let v = Math.ceil(lo / step) * step; v <= hi + 1e-9; v += step) out.push(+v.toPrecision(12));
+    return out;
+  }
+  function axes(svg, xr, yr, xlabel, ylabel, log) {
+    const sx = log ? (v) => ML + (Math.log10(v) - Math.log10(xr[0])) / (Math.log10(xr[1]) - Math.log10(xr[0])) * (PW - ML - MR)
+      : (v) => ML + (v - xr[0]) / (xr[1] - xr[0]) * (PW - ML - MR);
+    const sy = log ? (v) => PH - MB - (Math.log10(v) - Math.log10(yr[0])) / (Math.log10(yr[1]) - Math.log10(yr[0])) * (PH - MT - MB)
+      : (v) => PH - MB - (v - yr[0]) / (yr[1] - yr[0]) * (PH - MT - MB);
+    const g = svgEl("g", { class: "axis" });
+    for (const v of ticks(xr[0], xr[1], log)) {
+      g.appendChild(svgEl("line", { x1: sx(v), x2: sx(v), y1: MT, y2: PH - MB, class: "grid" }));
+      g.appendChild(svgEl("text", { x: sx(v), y: PH - MB + 14, "text-anchor": "middle" }, String(v)));
+    }
+    for (const v of ticks(yr[0], yr[1], log)) {
+      g.appendChild(svgEl("line", { x1: ML, x2: PW - MR, y1: sy(v), y2: sy(v), class: "grid" }));
+      g.appendChild(svgEl("text", { x: ML - 4, y: sy(v) + 4, "text-anchor": "end" }, String(v)));
+    }
+    g.appendChild(svgEl("rect", { x: ML, y: MT, width: PW - ML - MR, height: PH - MT - MB, fill: "none", stroke: "#888" }));
+    g.appendChild(svgEl("text", { x: (ML + PW - MR) / 2, y: PH - 8, "text-anchor": "middle" }, xlabel));
+    g.appendChild(svgEl("text", { x: 14, y: (MT + PH - MB) / 2, "text-anchor": "middle", transform: "rotate(-90 14 " + (MT + PH - MB) / 2 + ")" }, ylabel));
+    svg.appendChild(g);
+    return { sx, sy };
+  }
+  function resetSvg(id) {
+    const svg = $(id);
+    while (svg.firstChild) svg.removeChild(svg.firstChild);
+    svg.setAttribute("viewBox", "0 0 " + PW + " " + PH);
+    svg.setAttribute("width", PW); svg.setAttribute("height", PH);
+    return svg;
+  }
+  function scatter(id, xOf, yOf, xlabel, ylabel, note) {
+    const svg = resetSvg(id);
+    const points = [];
+    D.episodes.forEach((ep, e) => {
+      ep.runs.forEach((r, i) => {
+        const key = KEYS[i];
+        if (!r || !state.shown.has(key)) return;
+        const x = xOf(ep, r, i), y = yOf(ep, r, i);
+        if (x === null || y === null || !isFinite(x) || !isFinite(y)) return;
+        points.push({ x, y, key, e, hollow: r.end !== "goal" });
+      });
+    });
+    if (!points.length) { svg.appendChild(svgEl("text", { x: PW / 2, y: PH / 2, "text-anchor": "middle" }, "nothing to show")); return; }
+    const vals = points.flatMap((p) => [p.x, p.y]);
+    let lo = Math.min(...vals), hi = Math.max(...vals);
+    const positive = vals.filter((v) => v > 0);
+    const log = positive.length === vals.length && hi / Math.max(Math.min(...positive), 1e-9) > 50;
+    if (log) { lo = Math.min(...positive) / 1.3; hi = hi * 1.3; } else { lo = Math.min(0, lo); hi = hi + 0.05 * (hi - lo || 1); }
+    const { sx, sy } = axes(svg, [lo, hi], [lo, hi], xlabel + (log ? " (log)" : ""), ylabel + (log ? " (log)" : ""), log);
+    svg.appendChild(svgEl("line", { x1: sx(lo), y1: sy(lo), x2: sx(hi), y2: sy(hi), stroke: "#444", "stroke-dasharray": "4 3" }));
+    svg.appendChild(svgEl("text", { x: sx(hi) - 4, y: sy(hi) + 14, "text-anchor": "end" }, note));
+    for (const p of points) {
+      const c = svgEl("circle", {
+        cx: sx(p.x), cy: sy(p.y), r: 3, fill: p.hollow ? "none" : colour(p.key), stroke: colour(p.key),
+        "fill-opacity": 0.7, "data-ep": p.e, "data-key": p.key, class: "pt",
+      });
+      c.appendChild(svgEl("title", {}, p.key + ": " + D.episodes[p.e].scene + " person " + D.episodes[p.e].person + " (" + fmt(p.x, 2) + ", " + fmt(p.y, 2) + ")"));
+      c.addEventListener("click", () => selectEpisode(p.e));
+      svg.appendChild(c);
+    }
+  }
+  function ecdf(id) {
+    const svg = resetSvg(id);
+    const series = [];
+    let hi = 0;
+    KEYS.forEach((key, i) => {
+      if (!state.shown.has(key)) return;
+      const v = D.episodes.map((ep) => ep.runs[i] && ep.runs[i].gap).filter((g) => g !== null && g !== undefined && isFinite(g)).sort((a, b) => a - b);
+      if (v.length) { series.push({ key, v }); hi = Math.max(hi, v[v.length - 1]); }
+    });
+    if (!series.length) { svg.appendChild(svgEl("text", { x: PW / 2, y: PH / 2, "text-anchor": "middle" }, "nothing to show")); return; }
+    hi = Math.min(hi, 5) * 1.05 || 1;
+    const { sx, sy } = axes(svg, [0, hi], [0, 1], "closest gap to a person in the episode (m)", "fraction of episodes ≤ gap", false);
+    for (const s of series) {
+      let d = "M" + sx(0) + "," + sy(0);
+      s.v.forEach((g, j) => { const x = sx(Math.min(g, hi)); d += " L" + x + "," + sy(j / s.v.length) + " L" + x + "," + sy((j + 1) / s.v.length); });
+      d += " L" + sx(hi) + "," + sy(1);
+      svg.appendChild(svgEl("path", { d, fill: "none", stroke: colour(s.key), "stroke-width": 2, "stroke-dasharray": dash(s.key).join(" "), "data-key": s.key }));
+    }
+  }
+  function markCurrent() {
+    document.querySelectorAll("svg circle.pt").forEach((c) => {
+      const cur = +c.getAttribute("data-ep") === state.ep;
+      c.setAttribute("r", cur ? 6 : 3);
+      c.setAttribute("stroke-width", cur ? 2.5 : 1);
+    });
+  }
+  function plots() {
+    const ref = KEYS.indexOf("straight_line");
+    if (ref >= 0) {
+      scatter("plot-dtw", (ep) => ep.runs[ref] ? ep.runs[ref].dtw : null, (ep, r) => r.dtw,
+        "straight_line's DTW (m)", "method's DTW (m)", "below the diagonal: closer to the person");
+    } else {
+      const svg = resetSvg("plot-dtw");
+      svg.appendChild(svgEl("text", { x: PW / 2, y: PH / 2, "text-anchor": "middle" }, "no straight_line run in this report"));
+    }
+    ecdf("plot-gap");
+    scatter("plot-steps", (ep) => ep.hk[ep.hk.length - 1], (ep, r) => r.steps,
+      "the person's recorded steps (0.4 s each)", "method's steps to goal (0.4 s each)", "hollow: goal not reached");
+    markCurrent();
+  }
+
+  function redrawAll() {
+    updateSlider();
+    draw();
+    plots();
+  }
+
+  buildTable();
+  buildLegend();
+  buildSelectors();
+  buildPlayback();
+  selectEpisode(0);
+  window.deepmotionReport = {
+    data: D, state, robotPixels, setStep, selectEpisode,
+    episode: () => D.episodes[state.ep],
+  };
+})();

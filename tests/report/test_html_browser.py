@@ -1,0 +1,168 @@
+"""report.html in a real browser: headless Chromium (Debian's) driven by Playwright, from
+``file://``, offline. Fails, not skips, in CI when the browser cannot be had."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from tests.report.browser import browser_page
+from tests.report.small_run import SmallRun, small_run
+
+
+@pytest.fixture(scope="module")
+def run(synthetic_scene, tmp_path_factory: pytest.TempPathFactory) -> SmallRun:
+    return small_run(synthetic_scene, tmp_path_factory.mktemp("report") / "out")
+
+
+@pytest.fixture(scope="module")
+def page(run: SmallRun, tmp_path_factory: pytest.TempPathFactory) -> Iterator:
+    with browser_page(tmp_path_factory.mktemp("chromium")) as page:
+        page.problems = []
+        page.urls = []
+        page.on(
+            "console",
+            lambda m: (
+                page.problems.append(f"{m.type}: {m.text}")
+                if m.type in ("error", "warning")
+                else None
+            ),
+        )
+        page.on("pageerror", lambda err: page.problems.append(f"page error: {err}"))
+        page.on("request", lambda req: page.urls.append(req.url))
+        page.goto((run.out / "report.html").as_uri())
+        try:
+            page.wait_for_function("window.deepmotionReport !== undefined", timeout=5000)
+        except Exception as err:  # the page's script failed: say why
+            pytest.fail(f"the report's script did not start: {page.problems or err}")
+        yield page
+
+
+def canvas_png(page) -> np.ndarray:
+    return np.asarray(Image.open(io.BytesIO(page.locator("#view").screenshot())).convert("RGB"))
+
+
+def crop(img: np.ndarray, xy: dict, half: int = 7) -> np.ndarray:
+    x, y = int(round(xy["x"])), int(round(xy["y"]))
+    return img[max(y - half, 0) : y + half + 1, max(x - half, 0) : x + half + 1].astype(int)
+
+
+def test_opens_offline_without_console_errors(page) -> None:
+    page.locator("#next-ep").click()
+    page.locator("#play").click()
+    page.wait_for_timeout(300)
+    page.locator("#play").click()
+    page.locator("#rays").check()
+    page.locator("#results th").nth(2).click()
+    assert page.problems == []
+    assert page.urls and all(u.startswith(("file:", "data:")) for u in page.urls), page.urls
+    page.locator("#prev-ep").click()
+
+
+def test_the_table_matches_results_json(page, run: SmallRun) -> None:
+    results = json.loads((run.out / "results.json").read_text())["methods"]
+    page.locator("#results th").first.click()  # table order (the method column's order)
+    rows = page.locator("#results tbody tr")
+    keys = [rows.nth(i).get_attribute("data-key") for i in range(rows.count())]
+    if keys != list(results):
+        page.locator("#results th").first.click()
+        keys = [rows.nth(i).get_attribute("data-key") for i in range(rows.count())]
+    assert keys == list(results)
+    for i, key in enumerate(keys):
+        cells = rows.nth(i)
+        for metric in ("spd", "dtw", "collisions", "target", "n"):
+            cell = cells.locator(f'td[data-col="{metric}"]')
+            assert math.isclose(float(cell.get_attribute("data-value")), results[key][metric])
+        dtw_text = cells.locator('td[data-col="dtw"]').inner_text().split()[0]
+        assert dtw_text == f"{results[key]['dtw']:.2f}"
+        low, high = results[key]["ci95"]["dtw"]
+        assert f"[{low:.2f}, {high:.2f}]" in cells.locator('td[data-col="dtw"]').inner_text()
+        target = cells.locator('td[data-col="target"]').inner_text().split()[0]
+        assert target == f"{100 * results[key]['target']:.1f}"
+        link = cells.locator("a")
+        assert link.get_attribute("href") == f"#m-{key}"
+        assert page.locator(f'dt[id="m-{key}"]').count() == 1
+    # Sorting by DTW puts the rows in DTW order, and clicking again reverses it.
+    header = page.locator('#results th[data-col="dtw"]')
+    header.click()
+    ordered = [rows.nth(i).get_attribute("data-key") for i in range(rows.count())]
+    assert ordered == sorted(results, key=lambda k: results[k]["dtw"])
+    header.click()
+    again = [rows.nth(i).get_attribute("data-key") for i in range(rows.count())]
+    assert again == ordered[::-1]
+
+
+def test_the_slider_moves_the_robots(page) -> None:
+    page.evaluate("window.deepmotionReport.selectEpisode(0)")
+    page.locator("#show-all").click()
+    before_xy = page.evaluate("window.deepmotionReport.robotPixels()")
+    assert set(before_xy) == {"dwa", "sfm@6m", "straight_line"}
+    before = canvas_png(page)
+    page.locator("#slider").fill("6")
+    assert page.evaluate("window.deepmotionReport.state.t") == 6
+    after_xy = page.evaluate("window.deepmotionReport.robotPixels()")
+    after = canvas_png(page)
+    for key, xy in before_xy.items():
+        moved = math.hypot(after_xy[key]["x"] - xy["x"], after_xy[key]["y"] - xy["y"])
+        assert moved > 5, key  # 6 steps of 0.4 s at walking speed: metres, many pixels
+        assert np.abs(crop(before, xy) - crop(after, xy)).sum() > 1000, key  # left its place
+        assert np.abs(crop(before, after_xy[key]) - crop(after, after_xy[key])).sum() > 1000
+    assert "step 6 " in page.locator("#clock").inner_text()
+    # The step buttons move one state at a time.
+    page.locator("#fwd").click()
+    assert page.evaluate("window.deepmotionReport.state.t") == 7
+    page.locator("#back").click()
+    page.locator("#back").click()
+    assert page.evaluate("window.deepmotionReport.state.t") == 5
+
+
+def test_picking_another_person_changes_the_episode(page) -> None:
+    page.evaluate("window.deepmotionReport.selectEpisode(0)")
+    first = page.evaluate("window.deepmotionReport.episode()")
+    title = page.locator("#episode-title").inner_text()
+    before = canvas_png(page)
+    options = page.locator("#person option")
+    assert options.count() >= 2
+    page.locator("#person").select_option(index=1)
+    second = page.evaluate("window.deepmotionReport.episode()")
+    assert second["person"] != first["person"]
+    assert page.locator("#episode-title").inner_text() != title
+    assert f"person {second['person']}" in page.locator("#episode-title").inner_text()
+    assert np.abs(canvas_png(page).astype(int) - before.astype(int)).sum() > 10_000
+    assert page.evaluate("window.deepmotionReport.state.t") == 0
+
+
+def test_rays_show_on_demand(page) -> None:
+    page.evaluate("window.deepmotionReport.selectEpisode(0)")
+    page.locator("#rays").uncheck()
+    page.locator("#slider").fill("3")
+    plain = canvas_png(page)
+    page.locator("#rays").check()
+    rays = canvas_png(page)
+    # Orange rays now cross the canvas.
+    orange = (np.abs(rays.astype(int) - [255, 127, 14]).sum(axis=2) < 120).sum()
+    orange_before = (np.abs(plain.astype(int) - [255, 127, 14]).sum(axis=2) < 120).sum()
+    assert orange > orange_before + 200
+    page.locator("#rays").uncheck()
+
+
+def test_the_plots_have_a_point_per_episode_and_method(page, run: SmallRun) -> None:
+    page.locator("#show-all").click()
+    n = len(next(iter(run.records.values())))
+    points = page.locator("#plot-steps circle.pt")
+    assert points.count() == n * len(run.records)
+    # DTW against straight_line's: straight_line's own points lie on the diagonal.
+    assert page.locator("#plot-dtw circle.pt").count() == n * len(run.records)
+    assert page.locator("#plot-gap path[data-key]").count() >= 1
+    labels = page.locator("#plot-dtw text").all_text_contents()
+    assert any("(m)" in t for t in labels)
+    # Clicking a point opens its episode.
+    points.nth(len(run.records)).dispatch_event("click")  # the first point of episode 1
+    assert page.evaluate("window.deepmotionReport.state.ep") == 1
+    assert page.problems == []
