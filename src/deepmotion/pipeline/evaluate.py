@@ -168,7 +168,9 @@ def run_evaluate(
     if request.figures:
         from deepmotion.report.figures import pick_figure_people, plot_paths
 
-        chosen = pick_figure_people(ev.records, request.n_figure_people, request.seed)
+        chosen = pick_figure_people(
+            ev.records, request.n_figure_people, request.seed, dt_s=min(s.dt_s for s in scenes)
+        )
         plot_paths(
             {s.name: s for s in scenes}, {key: ev.records}, chosen, out / "figures" / "paths.png"
         )

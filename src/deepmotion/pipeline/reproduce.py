@@ -327,7 +327,9 @@ def write_figures(
 
     by_name = {s.name: s for s in scenes}
     first = next(iter(evaluations.values())).records
-    people = pick_figure_people(first, config.n_figure_people, config.seed)
+    people = pick_figure_people(
+        first, config.n_figure_people, config.seed, dt_s=min(s.dt_s for s in scenes)
+    )
     shown = {k: e.records for k, e in evaluations.items() if "@" not in k}
     written = [plot_paths(by_name, shown, people, out_dir / "figures" / "paths.png")]
     scene_name, pid = people[0]

@@ -2,7 +2,10 @@
 the robot, and training curves. matplotlib (Agg), PNG, written atomically.
 
 Paths: the static map in grey, the start as a green disc, the goal as a red disc, the recorded
-person's path in black and each method's path in its own colour; one panel per test person.
+person's path in black and each method's path in its own colour and dash pattern (drawn widest
+first, so a path lying on another's still shows); an × ends a path that missed the goal. One
+panel per test person, people whose recorded track is shorter than :data:`MIN_PANEL_S` left out.
+Every axis says what it measures and in which unit.
 """
 
 from __future__ import annotations
@@ -36,6 +39,20 @@ COLOURS = (
     "gold",
     "navy",
 )
+# Dash patterns cycled with the colours: (offset, (on, off, ...)) in points.
+DASHES = (
+    (0, ()),
+    (0, (6, 2)),
+    (0, (2, 1.5)),
+    (0, (8, 2, 2, 2)),
+    (0, (4, 1.5, 1, 1.5)),
+    (0, (10, 3)),
+    (0, (1, 1.5)),
+    (0, (5, 1, 1, 1, 1, 1)),
+)
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
+# Panels of the path figure show people whose recorded track lasts at least this long (s).
+MIN_PANEL_S = 3.0
 
 
 def save_png(fig: plt.Figure, path: str | Path, *, dpi: int = 110) -> Path:
@@ -47,11 +64,14 @@ def save_png(fig: plt.Figure, path: str | Path, *, dpi: int = 110) -> Path:
 
 
 def draw_map(ax: plt.Axes, scene: Scene) -> None:
-    """The scene's obstacle boundary (wall disc centres) as small grey points, world metres."""
+    """The scene's obstacle boundary (wall disc centres) as small grey points, world metres,
+    with the axes labelled in metres."""
     walls = scene_walls(scene).centres_m
     if len(walls):
         ax.scatter(walls[:, 0], walls[:, 1], s=2.0, c="0.45", marker=".", linewidths=0)
     ax.set_aspect("equal")
+    ax.set_xlabel("x (m)", fontsize=8)
+    ax.set_ylabel("y (m)", fontsize=8)
 
 
 def _zoom(ax: plt.Axes, human_xy_m: np.ndarray, margin_m: float = 2.0) -> None:
@@ -64,14 +84,18 @@ def _zoom(ax: plt.Axes, human_xy_m: np.ndarray, margin_m: float = 2.0) -> None:
 
 
 def pick_figure_people(
-    records: Sequence[EpisodeRecord], n: int, seed: int
+    records: Sequence[EpisodeRecord], n: int, seed: int, *, dt_s: float = 0.4
 ) -> list[tuple[str, int]]:
-    """A seeded pick of ``n`` of the records' people with tracks of at least 10 steps (else
-    any), as sorted ``(scene, person id)`` pairs."""
-    long = [(r.scene, r.person_id) for r in records if len(r.human_xy_m) >= 10]
-    pool = long if len(long) >= n else [(r.scene, r.person_id) for r in records]
-    order = np.random.default_rng(seed).permutation(len(pool))[:n]
-    return sorted(pool[i] for i in order)
+    """A seeded pick of up to ``n`` of the records' people whose recorded track lasts at least
+    :data:`MIN_PANEL_S` (``dt_s`` per step), as sorted ``(scene, person id)`` pairs: a shorter
+    episode is a dot, not a path. Only if nobody is that long, the ``n`` longest."""
+    min_steps = MIN_PANEL_S / dt_s
+    long = [(r.scene, r.person_id) for r in records if len(r.human_xy_m) - 1 >= min_steps]
+    if not long:
+        ranked = sorted(records, key=lambda r: -len(r.human_xy_m))[:n]
+        return sorted((r.scene, r.person_id) for r in ranked)
+    order = np.random.default_rng(seed).permutation(len(long))[:n]
+    return sorted(long[i] for i in order)
 
 
 def plot_paths(
@@ -98,13 +122,20 @@ def plot_paths(
         human = scene.track(pid).xy_m
         draw_map(ax, scene)
         ax.plot(human[:, 0], human[:, 1], "k-", lw=2.2, label="person", zorder=3)
-        for colour, (key, by_person) in zip(COLOURS, index.items(), strict=False):
-            rec = by_person.get((scene_name, pid))
-            if rec is None or key == "human_replay":
+        shown = [k for k in index if k != "human_replay"]
+        for i, key in enumerate(shown):
+            rec = index[key].get((scene_name, pid))
+            if rec is None:
                 continue
             p = rec.path_xy_m
-            style = "-" if rec.end == "goal" else "--"
-            ax.plot(p[:, 0], p[:, 1], style, color=colour, lw=1.4, label=key, zorder=4)
+            colour, dashes = COLOURS[i % len(COLOURS)], DASHES[i % len(DASHES)]
+            # Widest first: a path drawn exactly on an earlier one leaves that one's edges.
+            width = 1.2 + 1.6 * (len(shown) - 1 - i) / max(len(shown) - 1, 1)
+            ax.plot(
+                p[:, 0], p[:, 1], color=colour, ls=dashes, lw=width, label=key, zorder=4 + i * 0.01
+            )
+            if rec.end != "goal":
+                ax.plot(*p[-1], "x", color=colour, ms=8, mew=2, zorder=5)
         ax.scatter(*human[0], s=80, c="tab:green", zorder=5, label="start")
         ax.scatter(*human[-1], s=80, c="tab:red", zorder=5, label="goal")
         _zoom(ax, human)
@@ -114,7 +145,10 @@ def plot_paths(
         ax.axis("off")
     handles, labels = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=min(6, len(labels)), fontsize=8)
-    fig.suptitle("Paths (dashed: goal not reached)", fontsize=10)
+    fig.suptitle(
+        "Paths of the robots and the recorded person (x at a path's end: goal not reached)",
+        fontsize=10,
+    )
     fig.tight_layout(rect=(0, 0.06, 1, 0.97))
     return save_png(fig, path)
 
@@ -145,6 +179,8 @@ def plot_scan(
     ax.set_xlim(xy[0] - view, xy[0] + view)
     ax.set_ylim(xy[1] - view, xy[1] + view)
     ax.legend(loc="upper right", fontsize=8)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
     ax.set_title(
         f"{scene.name} person {person_id}, step {step}: {len(scan)} beams, {range_m:g} m range",
         fontsize=9,
@@ -185,13 +221,24 @@ def plot_training_curves(runs: Mapping[str, str | Path], path: str | Path) -> Pa
     series = sorted({name for c in loaded.values() for name in c if "loss" in name})
     if not series:
         return None
+    from matplotlib.ticker import MaxNLocator
+
     fig, axes = plt.subplots(1, len(series), figsize=(4.5 * len(series), 3.5), squeeze=False)
     for ax, name in zip(axes.flat, series, strict=True):
-        for colour, (key, curves) in zip(COLOURS, loaded.items(), strict=False):
+        for i, (key, curves) in enumerate(loaded.items()):
             if curves.get(name):
-                ax.plot(np.arange(1, len(curves[name]) + 1), curves[name], color=colour, label=key)
+                ax.plot(
+                    np.arange(1, len(curves[name]) + 1),
+                    curves[name],
+                    color=COLOURS[i % len(COLOURS)],
+                    ls=DASHES[i % len(DASHES)],
+                    marker=MARKERS[i % len(MARKERS)],
+                    label=key,
+                )
         ax.set_title(name, fontsize=9)
-        ax.set_xlabel("epoch")
+        ax.set_xlabel("epoch (deepmotion_plus: round)")
+        ax.set_ylabel(f"{name} (dimensionless)")
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.legend(fontsize=7)
     fig.tight_layout()
     return save_png(fig, path)

@@ -153,7 +153,7 @@ person). Rows indented: a network's variants (short-range or people-blind LiDAR)
     <p class="note">Grey: the static map (its footprint dashed). Black dashed line and black disc: the
     real person. Blue discs: the replayed crowd (they do not react to the robots). Coloured discs:
     each method's robot at true size (hollow once its episode has ended), with its path so far;
-    a red ring: touching somebody now, a red × where a contact happened. Green square and star:
+    a red ring: touching somebody now, a red × where a contact began. Green square and star:
     start and goal (dashed circle: the 0.5 m goal tolerance). A triangle at the border: a robot
     outside the view. LiDAR rays are stored for {html.escape(rays)} (every 5th degree, the scan that
     robot saw, with its row's LiDAR).</p>

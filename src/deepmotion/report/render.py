@@ -102,8 +102,11 @@ class EpisodeCanvas:
         )
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
+        self.home_m = (np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64))
         ax.set_aspect("equal")
         ax.tick_params(labelsize=7)
+        ax.set_xlabel("x (m)", fontsize=7)
+        ax.set_ylabel("y (m)", fontsize=7)
         ax.plot(*human_xy_m.T, "--", color="tab:green", lw=1.2, label="real person")
         ax.plot(*goal_xy_m, marker="*", color="tab:green", ms=14, ls="none", label="goal")
         self.rays_hit = LineCollection([], colors="tab:orange", linewidths=0.5, alpha=0.6)
@@ -116,6 +119,16 @@ class EpisodeCanvas:
         self.text = ax.set_title("", fontsize=9)
         ax.legend(loc="upper right", fontsize=6, framealpha=0.7)
 
+    def view_m(self, robot_xy_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The shown world box (lower, upper corners, m): the map's extent while the robot is in
+        it, else a box of the same size centred on the robot (the view follows it)."""
+        lo, hi = self.home_m
+        xy = np.asarray(robot_xy_m, dtype=np.float64)
+        if np.all(xy >= lo) and np.all(xy <= hi):
+            return lo, hi
+        half = (hi - lo) / 2
+        return xy - half, xy + half
+
     def draw(self, snap: Snapshot) -> np.ndarray:
         scan = snap.scan_m[:: self.ray_step]
         ends = snap.robot_xy_m + scan[:, None] * self.directions
@@ -127,8 +140,12 @@ class EpisodeCanvas:
         self.people.set_data(snap.people_xy_m[:, 0], snap.people_xy_m[:, 1])
         self.path.set_data(snap.path_xy_m[:, 0], snap.path_xy_m[:, 1])
         self.robot.set_data([snap.robot_xy_m[0]], [snap.robot_xy_m[1]])
+        lo, hi = self.view_m(snap.robot_xy_m)
+        self.ax.set_xlim(lo[0], hi[0])
+        self.ax.set_ylim(lo[1], hi[1])
         head = f"{self.title}  " if self.title else ""
-        self.text.set_text(f"{head}step {snap.step}  t = {snap.step * self.dt_s:.1f} s")
+        away = "" if lo is self.home_m[0] else "  (view follows the robot off the map)"
+        self.text.set_text(f"{head}step {snap.step}  t = {snap.step * self.dt_s:.1f} s{away}")
         self.canvas.draw()
         return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
 

@@ -1,4 +1,8 @@
-"""The training curve figure: losses per epoch and the test direction accuracy."""
+"""The training curve figure: losses per epoch and the test direction accuracy.
+
+Every series has markers, so a run of a single epoch still shows its points; the x axis has
+whole epochs (rounds) only.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +10,13 @@ import io
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from deepmotion.io import write_atomic
+
+# The imitation loss has no physical unit: cross-entropy of the direction bins (nats) plus the
+# squared speed error (m²/s²), summed (deepmotion.training.loss).
+LOSS_LABEL = "loss (cross-entropy + speed MSE)"
 
 
 def plot_training_curve(
@@ -17,20 +27,28 @@ def plot_training_curve(
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     epochs = [row["epoch"] for row in history]
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    ax.plot(epochs, [r["train_loss"] for r in history], label="train loss")
+    ax.plot(epochs, [r["train_loss"] for r in history], "o-", label="train loss")
     if any(r["val_loss"] is not None for r in history):
-        ax.plot(epochs, [r["val_loss"] for r in history], label="validation loss")
-    ax.plot(epochs, [r["test_loss"] for r in history], label="test loss")
+        ax.plot(
+            epochs,
+            [np.nan if r["val_loss"] is None else r["val_loss"] for r in history],
+            "s--",
+            label="validation loss",
+        )
+    ax.plot(epochs, [r["test_loss"] for r in history], "^:", label="test loss")
     ax.set_xlabel("epoch")
-    ax.set_ylabel("loss")
+    ax.set_ylabel(LOSS_LABEL)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     acc = ax.twinx()
     acc.plot(
         epochs,
         [100 * r["test_direction_acc_10deg"] for r in history],
-        "k--",
+        "kD-.",
+        ms=4,
         label="test acc. (+/-10 deg)",
     )
     acc.set_ylabel("test direction accuracy within +/-10 deg (%)")
@@ -58,8 +76,11 @@ def plot_plus_curve(history: list[dict[str, Any]], path: str | Path, *, title: s
     left.plot(
         rounds, [r.get("train_loss", float("nan")) for r in history], "o-", label="train loss"
     )
+    from matplotlib.ticker import MaxNLocator
+
     left.set_xlabel("round")
-    left.set_ylabel("loss (dimensionless)")
+    left.set_ylabel("training loss (dimensionless)")
+    left.xaxis.set_major_locator(MaxNLocator(integer=True))
     left.legend(fontsize=8)
     for key, label, style in (
         ("val_goal_rate", "goal rate (fraction)", "o-"),
@@ -69,7 +90,8 @@ def plot_plus_curve(history: list[dict[str, Any]], path: str | Path, *, title: s
         if any(key in r for r in history):
             right.plot(rounds, [r.get(key, float("nan")) for r in history], style, label=label)
     right.set_xlabel("round")
-    right.set_ylabel("validation, closed loop")
+    right.set_ylabel("validation, closed loop (units in the legend)")
+    right.xaxis.set_major_locator(MaxNLocator(integer=True))
     right.legend(fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()

@@ -24,7 +24,7 @@
   function fmt(x, digits) {
     if (x === null || x === undefined || !isFinite(x)) return "–";
     const a = Math.abs(x);
-    if (a >= 1e4) return Math.round(x).toLocaleString("en-US");
+    if (a >= 1e3) return Math.round(x).toLocaleString("en-US");
     return x.toFixed(digits);
   }
   function el(tag, attrs, text) {
@@ -344,13 +344,13 @@
       if (!run || !state.shown.has(key) || !driven(key)) return;
       const path = pts(run.path).slice(0, Math.min(t, run.steps) + 1);
       polyline(path, colour(key), 2, dash(key));
-      for (const c of run.contacts) {
-        if (c > t) break;
+      run.contacts.forEach((c, j) => {
+        if (c > t || (j > 0 && run.contacts[j - 1] === c - 1)) return;  // where a contact began
         const [cx, cy] = at(run, c);
         ctx.strokeStyle = "#d62728"; ctx.lineWidth = 2;
         ctx.beginPath(); ctx.moveTo(X(cx) - 5, Y(cy) - 5); ctx.lineTo(X(cx) + 5, Y(cy) + 5);
         ctx.moveTo(X(cx) + 5, Y(cy) - 5); ctx.lineTo(X(cx) - 5, Y(cy) + 5); ctx.stroke();
-      }
+      });
       const [x, y] = at(run, t);
       const finished = t >= run.steps;
       if (inView(x, y)) {
