@@ -1,4 +1,4 @@
-"""The closed-loop metrics of SPEC section 4, as ``deepmotion.metrics.spd(a, b)`` etc.
+"""The closed-loop metrics (SPD, DTW, proximity, ...), as ``deepmotion.metrics.spd(a, b)`` etc.
 
 The implementations live in :mod:`deepmotion.evaluation.metrics`; this module is their public
 short name.

@@ -18,16 +18,31 @@ def register(sub: argparse._SubParsersAction) -> None:
     bench_sub = bench.add_subparsers(dest="bench_command", metavar="WHAT", required=True)
     lidar = bench_sub.add_parser("lidar", help="LiDAR scans per second for a batch of robots")
     lidar.add_argument("--data", nargs="*", help="scene folders (default: $DEEPMOTION_DATA)")
-    lidar.add_argument("--batch", type=int, default=256)
-    lidar.add_argument("--range-m", type=float, default=30.0)
-    lidar.add_argument("--repeats", type=int, default=7)
+    lidar.add_argument(
+        "--batch", type=int, default=256, help="robots scanned together (default 256)"
+    )
+    lidar.add_argument(
+        "--range-m", type=float, default=30.0, help="LiDAR range in metres (default 30)"
+    )
+    lidar.add_argument(
+        "--repeats", type=int, default=7, help="timed runs; the median is reported (default 7)"
+    )
     lidar.add_argument("--out", help="write the results to this JSON file")
     lidar.set_defaults(func=run_lidar)
     nets = bench_sub.add_parser(
         "networks", help="policy-step latency (batch 1) and throughput (batch 256) of each network"
     )
-    nets.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
-    nets.add_argument("--repeats", type=int, default=7)
+    nets.add_argument(
+        "--methods",
+        nargs="+",
+        choices=METHODS,
+        default=list(METHODS),
+        metavar="KEY",
+        help=f"the networks to time (default all: {', '.join(METHODS)})",
+    )
+    nets.add_argument(
+        "--repeats", type=int, default=7, help="timed runs; the median is reported (default 7)"
+    )
     nets.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     nets.add_argument(
         "--steps", type=int, default=200, help="policy steps per timed run at batch 1"

@@ -25,7 +25,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     syn = data_sub.add_parser("synthetic", help="write the built-in synthetic scene")
     syn.add_argument("--out", required=True, help="folder to create (must not hold a scene)")
-    syn.add_argument("--seed", type=int, default=0)
+    syn.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="seed of the people's start times, lanes and speeds (default 0)",
+    )
     syn.set_defaults(func=run_synthetic)
 
     dl = data_sub.add_parser(

@@ -18,7 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "demo",
         help="try everything on a small synthetic scene (no download needed, a minute or two)",
         description="Writes a synthetic corridor scene, trains the five networks briefly, "
-        "evaluates every method and prints the table. For the real experiment use "
+        "evaluates every method, prints the table and writes report.html. For the real experiment use "
         "'deepmotion data download' then 'deepmotion reproduce'.",
     )
     p.add_argument(
@@ -53,12 +53,15 @@ def run(args: argparse.Namespace) -> int:
     print(format_table(results))
     print(
         f"\nFinished in {time.perf_counter() - start:.0f} s. Outputs in {out}/:\n"
+        f"  report.html                open in a browser: the table, every episode played\n"
+        f"                             back (robots, crowd, LiDAR rays), per-episode plots\n"
         f"  results.md, results.json   the table above, with 95 % intervals and the settings\n"
+        f"  episodes.json              every row's figures per test episode\n"
         f"  figures/paths.png          robot paths next to the people's (start green, goal red)\n"
         f"  figures/scan.png           one LiDAR scan around the robot\n"
         f"  runs/METHOD/               each network's checkpoint and training curve\n"
-        f"These are networks of 1 epoch (deepmotion_plus: 2 short rounds) on a toy scene; for\n"
-        f"the paper's experiment run\n"
+        f"These are networks of 1 epoch (deepmotion_plus: 2 short rounds) on a toy scene, not\n"
+        f"comparable with the paper's Table I; for the paper's experiment run\n"
         f"  deepmotion data download && deepmotion reproduce --out runs/reproduce"
     )
     return 0

@@ -16,6 +16,7 @@ from deepmotion.pipeline.evaluate import (
     run_evaluate,
 )
 from deepmotion.pipeline.outputs import open_out_dir
+from deepmotion.pipeline.reproduce import LEARNED as NETWORK_KEYS
 from deepmotion.simulator.config import SimConfig
 
 
@@ -28,7 +29,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     which = p.add_mutually_exclusive_group(required=True)
     which.add_argument("--checkpoint", help="a checkpoint written by 'deepmotion train'")
-    which.add_argument("--method", choices=BASELINES, help="a non-learned method")
+    which.add_argument(
+        "--method",
+        metavar="BASELINE",
+        help=f"a non-learned method: {', '.join(BASELINES)} (a network is evaluated from its "
+        "--checkpoint or --onnx file)",
+    )
     which.add_argument(
         "--onnx",
         help="a network exported by 'deepmotion export', run with ONNX Runtime (its test split "
@@ -68,7 +74,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def check_baseline(method: str | None) -> None:
+    """A one-line error for a ``--method`` that is not a baseline, saying where networks go."""
+    if method is not None and method not in BASELINES:
+        hint = (
+            f" {method} is a network: pass its checkpoint, e.g. --checkpoint "
+            f"runs/reproduce/runs/{method}/best.pt"
+            if method in NETWORK_KEYS
+            else ""
+        )
+        raise DeepMotionError(
+            f"--method takes a non-learned method ({', '.join(BASELINES)}), got {method!r}.{hint}"
+        )
+
+
 def run(args: argparse.Namespace) -> int:
+    check_baseline(args.method)
     if args.max_steps < 1 or args.lidar_range_m <= 0:
         raise DeepMotionError("--max-steps must be >= 1 and --lidar-range > 0")
     request = EvaluateRequest(
@@ -87,7 +108,8 @@ def run(args: argparse.Namespace) -> int:
         results, ev = run_evaluate(request, scenes, out, data_folders=folders, plan=plan)
     print(format_table(results))
     print(
-        f"\n{ev.summary['n']} episodes in {ev.seconds:.1f} s; wrote {out / 'results.json'} and "
-        f"{out / 'results.md'}"
+        f"\n{ev.summary['n']} episodes in {ev.seconds:.1f} s; wrote {out / 'results.json'}, "
+        f"{out / 'results.md'} and {out / 'report.html'} (open it in a browser: the table, "
+        "every episode played back, per-episode plots)"
     )
     return 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 
 from deepmotion.data.paths import resolve_data
@@ -25,11 +26,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     who = p.add_mutually_exclusive_group(required=True)
     who.add_argument("--checkpoint", help="a trained network's checkpoint (.pt)")
-    who.add_argument("--method", help=f"a baseline: {', '.join(BASELINES)}")
+    who.add_argument(
+        "--method",
+        metavar="BASELINE",
+        help=f"a non-learned method: {', '.join(BASELINES)} (a network: --checkpoint)",
+    )
     p.add_argument(
         "--data", nargs="*", default=None, help="scene folder(s) (default: $DEEPMOTION_DATA)"
     )
-    p.add_argument("--scene", default=None, help="scene name, when --data holds several")
+    p.add_argument(
+        "--scene",
+        default=None,
+        help="scene name, when --data holds several (default: the one with --person; if "
+        "several have it, the first by name)",
+    )
     p.add_argument("--person", type=int, required=True, help="id of the person the robot replaces")
     p.add_argument("--out", required=True, help="the GIF to write (.gif)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
@@ -58,20 +68,34 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def pick_scene(scenes: list[Scene], name: str | None) -> Scene:
-    if name is None:
-        if len(scenes) != 1:
-            raise DeepMotionError(
-                f"--data holds {len(scenes)} scenes ({', '.join(s.name for s in scenes)}); "
-                "choose one with --scene"
-            )
+def pick_scene(scenes: list[Scene], name: str | None, person: int | None = None) -> Scene:
+    """The scene to render: ``name``; without it the only scene, else the scenes in which
+    ``person`` has an episode: the only one, or the first by name (said on stderr)."""
+    if name is not None:
+        for scene in scenes:
+            if scene.name == name:
+                return scene
+        raise DeepMotionError(
+            f"no scene named {name!r}; --data holds {', '.join(s.name for s in scenes)}"
+        )
+    if len(scenes) == 1:
         return scenes[0]
-    for scene in scenes:
-        if scene.name == name:
-            return scene
-    raise DeepMotionError(
-        f"no scene named {name!r}; --data holds {', '.join(s.name for s in scenes)}"
+    holding = sorted(
+        (s for s in scenes if person is not None and person in s.usable_people),
+        key=lambda s: s.name,
     )
+    if not holding:
+        raise DeepMotionError(
+            f"no scene of --data ({', '.join(s.name for s in scenes)}) has person {person} "
+            "with an episode; choose the scene with --scene"
+        )
+    if len(holding) > 1:
+        print(
+            f"deepmotion: person {person} is in {', '.join(s.name for s in holding)}; "
+            f"rendering {holding[0].name} (choose with --scene)",
+            file=sys.stderr,
+        )
+    return holding[0]
 
 
 def make_policy(args: argparse.Namespace, scene: Scene) -> Policy:
@@ -93,7 +117,7 @@ def make_policy(args: argparse.Namespace, scene: Scene) -> Policy:
 def run(args: argparse.Namespace) -> int:
     from deepmotion.report.render import render_episode
 
-    scene = pick_scene(load_scenes(resolve_data(args.data)), args.scene)
+    scene = pick_scene(load_scenes(resolve_data(args.data)), args.scene, args.person)
     policy = make_policy(args, scene)
     config = SimConfig(lidar_range_m=args.lidar_range_m, max_steps=args.max_steps)
     if args.fps is not None and not (math.isfinite(args.fps) and args.fps > 0):

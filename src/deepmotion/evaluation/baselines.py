@@ -1,4 +1,4 @@
-"""Non-learned rows of the results table (SPEC section 3): SFM, straight lines, human replay,
+"""Non-learned rows of the results table: SFM, straight lines, human replay,
 and our sampling planner ``dwa`` (:mod:`deepmotion.evaluation.dwa`).
 
 All are :class:`~deepmotion.simulator.policy.Policy` objects acting on a whole batch at once.
@@ -140,7 +140,7 @@ class SocialForceConfig:
 
 
 class SocialForcePolicy:
-    """The Social Force Model as used by Ferrer et al. (SPEC section 3).
+    """The Social Force Model as used by Ferrer et al. for a robot.
 
     Force on the robot: ``kappa (v0 e_goal - v)`` + for each present person
     ``A exp((d - dist) / B) w(phi) n`` + the same form for the nearest static obstacle point,

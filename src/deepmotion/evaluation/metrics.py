@@ -1,4 +1,4 @@
-"""Closed-loop metrics of SPEC section 4, computed from :class:`EpisodeRecord` objects.
+"""Closed-loop metrics (SPD, DTW, proximity, collisions, target), computed from :class:`EpisodeRecord` objects.
 
 Lengths are metres; SPD is in square metres (a sum of squared distances over 0.4 s steps), DTW
 in metres (a sum of Euclidean distances over aligned points).

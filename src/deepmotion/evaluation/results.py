@@ -1,4 +1,4 @@
-"""The results file (SPEC section 5): ``results.json`` and the ``results.md`` table.
+"""The results file: ``results.json`` and the ``results.md`` table.
 
 ``results.json`` is ``{"methods": {KEY: {"spd", "dtw", "proximity", "collisions",
 "wall_collisions", "target", "n", "ci95": {metric: [low, high]}, ...}}, "config": {...},

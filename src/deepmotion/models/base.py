@@ -3,7 +3,7 @@
 ``forward(state, hidden=None, *, lengths=None) -> (direction_logits, speed_mps, hidden)``
 
 * ``state`` is ``(B, 2, 721)`` (one step) or ``(B, T, 2, 721)`` (sequences), float32, raw metres
-  (SPEC section 2: rows ``[z_{t-1}, tau_t]`` and ``[z_t, tau_t]``).
+  (rows ``[z_{t-1}, tau_t]`` and ``[z_t, tau_t]``).
 * ``direction_logits`` is ``(B, 360)`` or ``(B, T, 360)``: unnormalised log-probabilities of the
   1-degree direction bins (world frame, bin ``k`` covers ``[k, k + 1)`` degrees).
 * ``speed_mps`` is ``(B,)`` or ``(B, T)`` in m/s (not clipped; the policy clips it at 0).
@@ -32,7 +32,8 @@ def input_scale(scale_per_m: float) -> torch.Tensor:
     ``scale_per_m``, the one-hot target direction unchanged.
 
     A fixed constant, not a learned or data-derived normalisation, so a network trained with a
-    30 m LiDAR still sees a 6 m LiDAR's empty beams as nearby walls (SPEC section 2).
+    30 m LiDAR still sees a 6 m LiDAR's empty beams as nearby walls (scans are raw metres,
+    never divided by the range).
     """
     scale = torch.ones(STATE_WIDTH)
     scale[:SCAN_WIDTH] = scale_per_m

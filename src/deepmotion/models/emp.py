@@ -1,4 +1,4 @@
-"""End-to-end Motion Planning (Pfeiffer et al. 2017), the authors' layer list (SPEC section 3).
+"""End-to-end Motion Planning (Pfeiffer et al. 2017), the authors' layer list.
 
 Input: the 2 x 360 scan pair (``z_{t-1}``, ``z_t``) as two channels, metres scaled by a fixed
 ``input_scale_per_m``. Conv ``filters`` (kernel 7, stride 3, no padding), batch norm, ReLU,

@@ -1,4 +1,4 @@
-"""Generalized Reactive Planner (Groshev et al. 2017) in our setting, SPEC section 3.
+"""Generalized Reactive Planner (Groshev et al. 2017) in our setting.
 
 Input: the same 2 x 721 state (observation concatenated with target), metre columns scaled by a
 fixed ``input_scale_per_m``. A stack of ``n_conv_layers`` convolutions of ``conv_filters``

@@ -2,7 +2,7 @@
 
 The ONNX graph of every network has
 
-* input ``state``: (B, 2, 721) float32, the simulator state in raw metres (SPEC section 2);
+* input ``state``: (B, 2, 721) float32, the simulator state in raw metres (rows ``[z_{t-1}, tau_t]``, ``[z_t, tau_t]``);
 * output ``direction_logits``: (B, 360) float32, unnormalised log-probabilities of the
   1-degree direction bins (world frame; bin ``k`` covers ``[k, k + 1)`` degrees, so head for
   ``argmax + 0.5`` degrees, as :class:`deepmotion.models.policy.NetworkPolicy` does);

@@ -11,7 +11,7 @@ from deepmotion.simulator.lidar import LidarConfig
 
 @dataclass(frozen=True)
 class SimConfig:
-    """Simulator settings (SPEC section 2). Times in seconds, lengths in metres."""
+    """Simulator settings (README, Conventions: Simulator and LiDAR). Times in seconds, lengths in metres."""
 
     lidar_range_m: float = 30.0
     n_beams: int = 360

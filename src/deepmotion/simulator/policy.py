@@ -18,7 +18,7 @@ from deepmotion.data.scene import Scene
 class Observation:
     """What a batch of N robots can see at one step.
 
-    Learned policies use ``state`` only (the 2 x 721 matrix of SPEC section 2). Classical
+    Learned policies use ``state`` only (the 2 x 721 matrix ``[[z_{t-1}, tau_t], [z_t, tau_t]]``). Classical
     baselines are privileged and may read the true positions and velocities of the people.
     """
 

@@ -1,4 +1,4 @@
-"""The imitation loss of DeepMoTIon (paper eq. 3, SPEC section 3).
+"""The imitation loss of DeepMoTIon (the paper's eq. 3).
 
 ``MSE(speed) + cross-entropy(Gaussian around the true direction bin, predicted softmax)``. The
 Gaussian is circular (bin 359 is next to bin 0) and normalised to sum 1 over the bins.
