@@ -107,12 +107,15 @@ def test_scan_encoding_round_trip_and_the_budget() -> None:
                           close_contacts=0)  # fmt: skip
     long = EpisodeRecord("s", 2, np.zeros((400, 2)), np.zeros((10, 2)), 0, 0, 1.0, "timeout",
                          399, close_contacts=0)  # fmt: skip
-    rows = {"a": [short], "human_replay": [short], "b": [long], "c": [short]}
+    rows = {"sfm": [short], "a": [short], "human_replay": [short], "b": [long], "c": [short]}
     one = scan_bytes([short])
     assert one == len(encode_scans(np.zeros((10, 360)), 30.0))
-    # In order, each while it fits; b alone does not fit what is left, c still does.
+    # Networks first, each while it fits; b does not fit what is left, c still does; the
+    # baseline sfm comes last and finds no room; the result keeps the table's order.
     assert ray_rows(rows, budget_bytes=2 * one) == ["a", "c"]
-    assert ray_rows(rows, budget_bytes=10**9) == ["a", "b", "c"]
+    assert ray_rows(rows, budget_bytes=3 * one) == ["sfm", "a", "c"]
+    assert ray_rows({**rows, "a@6m": [short]}, budget_bytes=3 * one) == ["a", "c", "a@6m"]
+    assert ray_rows(rows, budget_bytes=10**9) == ["sfm", "a", "b", "c"]
 
 
 def test_descriptions_cover_the_variants() -> None:

@@ -15,8 +15,9 @@ Compact encoding (the page of a full ETH ``reproduce``, 250 people and 17 rows, 
   :data:`MAP_CELLS` cells a side;
 * LiDAR scans (the scan the robot saw at every state, re-cast with its row's own simulator
   settings) are kept at :data:`RAY_BEAMS` beams, one byte a beam (``round(d / range * 250)``;
-  255: no return within the range), base64, for the rows taken in table order while their scans
-  fit :data:`RAY_BUDGET_BYTES` in all (a row whose scans alone would not fit is skipped).
+  255: no return within the range), base64, for the rows that fit :data:`RAY_BUDGET_BYTES` in
+  all, taken networks first, then their variants, then the non-learned rows (a row whose scans
+  would not fit what is left is skipped).
 """
 
 from __future__ import annotations
@@ -34,13 +35,14 @@ import numpy as np
 
 from deepmotion import __version__
 from deepmotion.data.scene import Scene
+from deepmotion.evaluation.baselines import BASELINES
 from deepmotion.report.render import obstacle_raster
 from deepmotion.simulator.accounting import EpisodeRecord
 from deepmotion.simulator.config import SimConfig
 from deepmotion.simulator.lidar import people_around, scan_batch, scene_walls
 
 RAY_BEAMS = 72  # every 5 degrees of the 360-beam scan
-RAY_BUDGET_BYTES = 3_000_000  # base64 text of all stored scans together
+RAY_BUDGET_BYTES = 4_000_000  # base64 text of all stored scans together
 NO_RETURN = 255
 MAP_CELLS = 480
 # Rows never driven by a robot: no scans, no robot drawn (the person's own track).
@@ -226,19 +228,27 @@ def scan_bytes(records: Sequence[EpisodeRecord]) -> int:
     return sum(4 * math.ceil(len(r.path_xy_m) * RAY_BEAMS / 3) for r in records)
 
 
+def ray_priority(key: str) -> tuple[int, int]:
+    """Whose scans matter most: the networks' own rows (they drive by the scan), then their
+    variants (a short or people-blind LiDAR), then the non-learned rows (which do not read it)."""
+    base, _, variant = key.partition("@")
+    return (int(base in BASELINES), int(bool(variant)))
+
+
 def ray_rows(
     records_by_key: Mapping[str, Sequence[EpisodeRecord]], budget_bytes: int = RAY_BUDGET_BYTES
 ) -> list[str]:
-    """The rows whose scans are stored: in the given order, each while it fits the budget."""
-    chosen, used = [], 0
-    for key, records in records_by_key.items():
+    """The rows whose scans are stored, in the given order: taken by :func:`ray_priority` (the
+    given order within a class), each while it fits the budget."""
+    chosen, used = set(), 0
+    for key in sorted(records_by_key, key=ray_priority):
         if key.partition("@")[0] in NOT_DRIVEN:
             continue
-        size = scan_bytes(records)
+        size = scan_bytes(records_by_key[key])
         if used + size <= budget_bytes:
-            chosen.append(key)
+            chosen.add(key)
             used += size
-    return chosen
+    return [k for k in records_by_key if k in chosen]
 
 
 def report_data(
