@@ -48,6 +48,11 @@ def canvas_png(page) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(page.locator("#view").screenshot())).convert("RGB"))
 
 
+def shown(x: float, digits: int) -> str:
+    """A number as the page writes it (thousands as rounded integers with separators)."""
+    return f"{round(x):,}" if abs(x) >= 1000 else f"{x:.{digits}f}"
+
+
 def crop(img: np.ndarray, xy: dict, half: int = 7) -> np.ndarray:
     x, y = int(round(xy["x"])), int(round(xy["y"]))
     return img[max(y - half, 0) : y + half + 1, max(x - half, 0) : x + half + 1].astype(int)
@@ -80,11 +85,12 @@ def test_the_table_matches_results_json(page, run: SmallRun) -> None:
             cell = cells.locator(f'td[data-col="{metric}"]')
             assert math.isclose(float(cell.get_attribute("data-value")), results[key][metric])
         dtw_text = cells.locator('td[data-col="dtw"]').inner_text().split()[0]
-        assert dtw_text == f"{results[key]['dtw']:.2f}"
+        assert dtw_text == shown(results[key]["dtw"], 2)
         low, high = results[key]["ci95"]["dtw"]
-        assert f"[{low:.2f}, {high:.2f}]" in cells.locator('td[data-col="dtw"]').inner_text()
+        interval = f"[{shown(low, 2)}, {shown(high, 2)}]"
+        assert interval in cells.locator('td[data-col="dtw"]').inner_text()
         target = cells.locator('td[data-col="target"]').inner_text().split()[0]
-        assert target == f"{100 * results[key]['target']:.1f}"
+        assert target == shown(100 * results[key]["target"], 1)
         link = cells.locator("a")
         assert link.get_attribute("href") == f"#m-{key}"
         assert page.locator(f'dt[id="m-{key}"]').count() == 1

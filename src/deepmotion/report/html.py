@@ -161,6 +161,8 @@ person). Rows indented: a network's variants (short-range or people-blind LiDAR)
 </div>
 
 <h2 id="plots">Per-episode plots</h2>
+<p class="note">The methods ticked in the viewer's legend, in its colours and dashes:</p>
+<div id="plot-legend"></div>
 <div class="plots">
   <figure><svg id="plot-dtw"></svg><figcaption>DTW of each method against straight_line's on the same
   person, one point per episode (click a point to play it); the dashed diagonal is "as far from the

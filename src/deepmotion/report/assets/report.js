@@ -439,8 +439,10 @@
   function ticks(lo, hi, log) {
     if (log) {
       const out = [];
+      const decades = Math.log10(hi / lo);
+      const steps = decades > 3 ? [1] : decades > 1.5 ? [1, 3] : [1, 2, 5];
       for (let e = Math.floor(Math.log10(lo)); e <= Math.ceil(Math.log10(hi)); e++)
-        for (const m of [1, 2, 5]) { const v = m * Math.pow(10, e); if (v >= lo && v <= hi) out.push(v); }
+        for (const m of steps) { const v = +(m * Math.pow(10, e)).toPrecision(6); if (v >= lo && v <= hi) out.push(v); }
       return out;
     }
     const step = niceStep((hi - lo) / 5 || 1);
@@ -475,13 +477,13 @@
     svg.setAttribute("width", PW); svg.setAttribute("height", PH);
     return svg;
   }
-  function scatter(id, xOf, yOf, xlabel, ylabel, note) {
+  function scatter(id, xOf, yOf, xlabel, ylabel, note, skip) {
     const svg = resetSvg(id);
     const points = [];
     D.episodes.forEach((ep, e) => {
       ep.runs.forEach((r, i) => {
         const key = KEYS[i];
-        if (!r || !state.shown.has(key)) return;
+        if (!r || !state.shown.has(key) || (skip && skip(key))) return;
         const x = xOf(ep, r, i), y = yOf(ep, r, i);
         if (x === null || y === null || !isFinite(x) || !isFinite(y)) return;
         points.push({ x, y, key, e, hollow: r.end !== "goal" });
@@ -491,8 +493,13 @@
     const vals = points.flatMap((p) => [p.x, p.y]);
     let lo = Math.min(...vals), hi = Math.max(...vals);
     const positive = vals.filter((v) => v > 0);
-    const log = positive.length === vals.length && hi / Math.max(Math.min(...positive), 1e-9) > 50;
-    if (log) { lo = Math.min(...positive) / 1.3; hi = hi * 1.3; } else { lo = Math.min(0, lo); hi = hi + 0.05 * (hi - lo || 1); }
+    // A log scale when the values span more than two decades (e.g. a network lost for 400
+    // steps next to a few metres); values of 0 are then drawn at the axis' floor.
+    const log = positive.length > 0 && hi / Math.min(...positive) > 100;
+    if (log) {
+      lo = Math.min(...positive) / 1.5; hi = hi * 1.5;
+      for (const p of points) { p.x = Math.max(p.x, lo); p.y = Math.max(p.y, lo); }
+    } else { lo = Math.min(0, lo); hi = hi + 0.05 * (hi - lo || 1); }
     const { sx, sy } = axes(svg, [lo, hi], [lo, hi], xlabel + (log ? " (log)" : ""), ylabel + (log ? " (log)" : ""), log);
     svg.appendChild(svgEl("line", { x1: sx(lo), y1: sy(lo), x2: sx(hi), y2: sy(hi), stroke: "#444", "stroke-dasharray": "4 3" }));
     svg.appendChild(svgEl("text", { x: sx(hi) - 4, y: sy(hi) + 14, "text-anchor": "end" }, note));
@@ -532,11 +539,25 @@
       c.setAttribute("stroke-width", cur ? 2.5 : 1);
     });
   }
+  function plotLegend() {
+    const box = $("plot-legend");
+    box.innerHTML = "";
+    for (const key of KEYS) {
+      if (!state.shown.has(key)) continue;
+      const span = el("span");
+      span.appendChild(dashSample(key));
+      span.appendChild(document.createTextNode(" " + key));
+      box.appendChild(span);
+    }
+    if (!box.childNodes.length) box.textContent = "no method shown: tick some in the viewer's legend";
+  }
   function plots() {
+    plotLegend();
     const ref = KEYS.indexOf("straight_line");
     if (ref >= 0) {
       scatter("plot-dtw", (ep) => ep.runs[ref] ? ep.runs[ref].dtw : null, (ep, r) => r.dtw,
-        "straight_line's DTW (m)", "method's DTW (m)", "below the diagonal: closer to the person");
+        "straight_line's DTW (m)", "method's DTW (m)", "below the diagonal: closer to the person",
+        (key) => !driven(key));
     } else {
       const svg = resetSvg("plot-dtw");
       svg.appendChild(svgEl("text", { x: PW / 2, y: PH / 2, "text-anchor": "middle" }, "no straight_line run in this report"));
