@@ -59,6 +59,14 @@ def crop(img: np.ndarray, xy: dict, half: int = 7) -> np.ndarray:
 
 
 def test_opens_offline_without_console_errors(page) -> None:
+    # It opens on the first episode of at least 3 s in the interaction subset.
+    data = page.evaluate("window.deepmotionReport.data")
+    long = [
+        i
+        for i, e in enumerate(data["episodes"])
+        if e["hk"][-1] * data["scenes"][e["scene"]]["dt_s"] >= 3 and e["interaction"]
+    ]
+    assert long and page.evaluate("window.deepmotionReport.state.ep") == long[0]
     page.locator("#next-ep").click()
     page.locator("#play").click()
     page.wait_for_timeout(300)

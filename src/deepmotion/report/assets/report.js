@@ -167,8 +167,9 @@
     pSel.innerHTML = "";
     D.episodes.forEach((e, i) => {
       if (e.scene !== ep.scene) return;
-      const flag = e.interaction ? " (interaction)" : "";
-      pSel.appendChild(el("option", { value: i }, "person " + e.person + flag));
+      const flag = e.interaction ? ", interaction" : "";
+      const secs = (e.hk[e.hk.length - 1] * D.scenes[e.scene].dt_s).toFixed(1);
+      pSel.appendChild(el("option", { value: i }, "person " + e.person + " (" + secs + " s" + flag + ")"));
     });
     pSel.value = String(state.ep);
     $("scene").value = ep.scene;
@@ -578,7 +579,12 @@
   buildLegend();
   buildSelectors();
   buildPlayback();
-  selectEpisode(0);
+  // Open on an episode worth watching: the first recorded for at least 3 s in which the person
+  // met somebody (the interaction subset), else the first of at least 3 s, else the first.
+  const secs = (e) => e.hk[e.hk.length - 1] * D.scenes[e.scene].dt_s;
+  const first = [(e) => secs(e) >= 3 && e.interaction, (e) => secs(e) >= 3, () => true]
+    .map((ok) => D.episodes.findIndex(ok)).find((i) => i >= 0);
+  selectEpisode(first);
   window.deepmotionReport = {
     data: D, state, robotPixels, setStep, selectEpisode,
     episode: () => D.episodes[state.ep],
