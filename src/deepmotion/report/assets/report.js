@@ -127,7 +127,8 @@
       });
       label.appendChild(cb);
       label.appendChild(dashSample(key));
-      label.appendChild(document.createTextNode(key + (ROWS.has(key) ? "" : " (reference)")));
+      const note = !ROWS.has(key) ? " (reference)" : driven(key) ? "" : " (the real person, in black)";
+      label.appendChild(document.createTextNode(key + note));
       box.appendChild(label);
     }
     const setAll = (pred) => {
