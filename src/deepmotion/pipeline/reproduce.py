@@ -10,7 +10,7 @@ with a LiDAR that sees the static map only (rows ``METHOD@blind``: the same chec
 left out of the scans, contacts still counted against them), adds the paired differences to
 ``straight_line`` and the interaction subset to every row
 (:mod:`deepmotion.evaluation.comparison`), and writes ``results.json``, ``results.md``,
-``split.json``, ``episodes.json`` and ``figures/`` into the output folder.
+``split.json``, ``episodes.json``, ``report.html`` and ``figures/`` into the output folder.
 
 That is the default protocol (:func:`run_reproduce`: a seeded 2/3 - 1/3 split of the people
 pooled over the scenes); :func:`run_split` runs the same on any :class:`Split`, which the
@@ -21,6 +21,7 @@ were trained and tested on. ``ReproduceConfig.networks`` limits the networks tra
 Output folder layout::
 
     OUT/results.json  results.md  split.json  episodes.json (per-episode figures)
+    OUT/report.html   (one self-contained page: table, episode viewer, plots; opens offline)
     OUT/runs/METHOD/  (each training run: best checkpoint, split.json, metrics.json, curve)
     OUT/figures/paths.png  scan.png  training_curves.png
 """
@@ -46,6 +47,7 @@ from deepmotion.evaluation.comparison import add_comparisons
 from deepmotion.evaluation.results import build_results, row_rank, write_episodes, write_results
 from deepmotion.evaluation.runner import ClosedLoop, EpisodeSource, Evaluation, evaluate
 from deepmotion.pipeline.policies import network_policy, torch_threads
+from deepmotion.report.html import write_report
 from deepmotion.simulator.config import SimConfig
 
 PAPER_LEARNED = ("deepmotion_lstm", "deepmotion_conv", "grp", "emp")
@@ -312,6 +314,23 @@ def evaluate_rows(
     return out
 
 
+ETH_SCENES = ("seq_eth", "seq_hotel")
+
+
+def is_eth(scenes: Sequence[Scene]) -> bool:
+    """Whether the run is on the paper's data (the ETH BIWI sequences, both, and only them):
+    only then does results.md set the paper's Table I beside ours."""
+    return sorted(s.name for s in scenes) == sorted(ETH_SCENES)
+
+
+def reproduce_title(config: ReproduceConfig, scenes: Sequence[Scene]) -> str:
+    """The title of results.md and report.html: "Table I" only on the paper's data."""
+    names = ", ".join(sorted(s.name for s in scenes))
+    what = "Table I on ETH BIWI" if is_eth(scenes) else f"every method on {names}"
+    quick = " (quick: 1-epoch networks, few people)" if config.quick else ""
+    return f"deepmotion reproduce: {what}{quick}"
+
+
 def write_figures(
     out_dir: Path,
     scenes: Sequence[Scene],
@@ -329,7 +348,9 @@ def write_figures(
 
     by_name = {s.name: s for s in scenes}
     first = next(iter(evaluations.values())).records
-    people = pick_figure_people(first, config.n_figure_people, config.seed)
+    people = pick_figure_people(
+        first, config.n_figure_people, config.seed, dt_s=min(s.dt_s for s in scenes)
+    )
     shown = {k: e.records for k, e in evaluations.items() if "@" not in k}
     written = [plot_paths(by_name, shown, people, out_dir / "figures" / "paths.png")]
     scene_name, pid = people[0]
@@ -415,16 +436,19 @@ def run_split(
     protocol: dict[str, Any],
     data_folders: Sequence[str | Path] | dict[str, Any] = (),
     progress: bool = True,
-    title: str = "deepmotion reproduce: Table I",
-    paper: bool = True,
+    title: str | None = None,
+    paper: bool | None = None,
 ) -> Run:
     """Train every network on ``split``'s train side, evaluate every row on its test side
     (a seeded subset of ``config.max_test_people``, if set), and write the results, the
     per-episode figures and the figures into ``out_dir``. ``protocol`` (which scenes were
-    trained and tested on) is recorded in results.json's config; ``paper`` adds the
-    comparison with the paper's Table I (ETH) to results.md."""
+    trained and tested on) is recorded in results.json's config; ``title`` is that of
+    results.md and report.html (default :func:`reproduce_title`); ``paper`` adds the
+    comparison with the paper's Table I to results.md (default: on the ETH sequences only)."""
     out = Path(out_dir)
     scenes = list(scenes)
+    title = title if title is not None else reproduce_title(config, scenes)
+    paper = paper if paper is not None else is_eth(scenes)
     # The split, the test people and the two LiDAR settings.
     split.save(out / "split.json")
     test = split.test_subset(config.max_test_people, config.seed)
@@ -445,6 +469,7 @@ def run_split(
     trained = train_networks(scenes, split, out, config, advance)
     speed = pooled_mean_speed_mps(scenes, list(split.train))
     rows = table_rows(trained, speed, sim, short_sim, blind_sim)
+    sims = {key: row_sim for key, _, row_sim in rows}
     with torch_threads(config.eval_threads):
         evaluations = evaluate_rows(
             rows, scenes, test, seed=config.seed, n_resamples=config.n_resamples, advance=advance
@@ -485,9 +510,19 @@ def run_split(
         },
         split=split.to_json(),
     )
+    records = {k: e.records for k, e in evaluations.items()}
     write_results(out, results, title=title, paper=paper)
-    write_episodes(out, {k: e.records for k, e in evaluations.items()}, interaction)
+    episodes_file = write_episodes(out, records, interaction)
     write_figures(out, scenes, evaluations, trained, config)
+    write_report(
+        out,
+        results,
+        records,
+        json.loads(episodes_file.read_text()),
+        scenes,
+        sims,
+        title=title,
+    )
     advance("figures")
     bar.close()
     return Run(results, evaluations)
