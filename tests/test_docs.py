@@ -86,7 +86,9 @@ def test_every_documented_checkpoint_is_made_by_a_documented_command() -> None:
 
 
 def _measured_rows() -> dict[str, set[tuple[str, str]]]:
-    """(SPD, DTW) of each method row of every measured table outside code blocks."""
+    """(SPD, DTW) of each method row of every measured ETH table outside code blocks: the
+    tables whose first column is headed ``method`` (cross-scene and ablation tables name their
+    protocol or variant there instead)."""
     rows: dict[str, set[tuple[str, str]]] = {}
     for doc in DOCS:
         text = FENCE.sub("", doc.read_text())
@@ -99,12 +101,12 @@ def _measured_rows() -> dict[str, set[tuple[str, str]]]:
             if header is None:
                 header = cells
                 continue
-            if "SPD (m²)" not in header or "DTW (m)" not in header:
+            if header[0] != "method" or "SPD (m²)" not in header or "DTW (m)" not in header:
                 continue
             key = re.fullmatch(r"`([a-z_]+)`( \(.*\))?", cells[0])
             if key:
-                spd = cells[header.index("SPD (m²)")].split(" [")[0]
-                dtw = cells[header.index("DTW (m)")].split(" [")[0]
+                spd = cells[header.index("SPD (m²)")].split(" [")[0].strip("*")
+                dtw = cells[header.index("DTW (m)")].split(" [")[0].strip("*")
                 rows.setdefault(key.group(1), set()).add((spd, dtw))
     return rows
 
