@@ -53,7 +53,39 @@ def input_skip_convs(n_layers: int, filters: int, kernel_size: int) -> nn.Module
 def run_input_skip_convs(
     convs: nn.ModuleList, raw: torch.Tensor, activation: Callable[[torch.Tensor], torch.Tensor]
 ) -> torch.Tensor:
-    """Apply :func:`input_skip_convs` layers to ``raw`` (B, 1, W): (B, filters, W)."""
+    """Apply :func:`input_skip_convs` layers to ``raw`` (B, 1, W): (B, filters, W).
+
+    Without autograd (evaluation, precise batch norm) a large batch goes through the stack in
+    pieces of :data:`NO_GRAD_PIECE_ROWS` rows, each piece through all layers while it is still
+    in the CPU's cache: oneDNN's convolution costs ~4x more per row on a batch of thousands of
+    rows, whose every layer streams tens of megabytes through memory. The result is the same,
+    bit for bit (tests/models/test_conv_pieces.py): each row's convolution does not depend on
+    the other rows of the batch (as long as a piece has 2 rows or more: oneDNN is not used for
+    one row), and pieces start at multiples of 32 rows, so the activation's vectorised loop
+    splits every piece's elements exactly as it splits the whole batch's. With more than one
+    torch thread the batch is split among threads instead, so it is not cut in pieces.
+    """
+    rows = raw.shape[0]
+    if torch.is_grad_enabled() or rows <= NO_GRAD_PIECE_ROWS or torch.get_num_threads() != 1:
+        return _skip_convs(convs, raw, activation)
+    out = raw.new_empty((rows, convs[-1].out_channels, raw.shape[-1]))
+    for lo in range(0, rows, NO_GRAD_PIECE_ROWS):
+        hi = min(lo + NO_GRAD_PIECE_ROWS, rows)
+        if rows - hi == 1:  # never leave a last piece of one row
+            hi = rows
+        out[lo:hi] = _skip_convs(convs, raw[lo:hi], activation)
+        if hi == rows:
+            break
+    return out
+
+
+# Rows per piece of a no-autograd pass through the input-skip convolutions (a multiple of 32).
+NO_GRAD_PIECE_ROWS = 64
+
+
+def _skip_convs(
+    convs: nn.ModuleList, raw: torch.Tensor, activation: Callable[[torch.Tensor], torch.Tensor]
+) -> torch.Tensor:
     h = activation(convs[0](raw))
     for conv in convs[1:]:
         h = activation(conv(torch.cat([h, raw], dim=1)))
@@ -97,6 +129,13 @@ class StateNetwork(nn.Module):
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
         """Logits (B, T, 360), speed (B, T) and the new hidden state from features (B, T, F)."""
         raise NotImplementedError
+
+    def run_batch_norms(self, state: torch.Tensor) -> None:
+        """Run the per-step encoder on states (N, 2, 721) as far as its batch norms reach, for
+        :func:`deepmotion.training.batchnorm.recompute_batch_norm` (which reads only their
+        statistics). By default the whole :meth:`encode`; a network whose last batch norm is
+        followed by costly layers stops there."""
+        self.encode(state)
 
     def hidden_shape(self) -> tuple[int, ...] | None:
         """Shape of one episode's recurrent state, or None for non-recurrent networks."""

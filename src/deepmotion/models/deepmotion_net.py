@@ -115,13 +115,22 @@ class DeepMotionNet(StateNetwork):
 
     def encode(self, state: torch.Tensor) -> torch.Tensor:
         x = state * self.scale
-        n = x.shape[0]
-        raw = x.reshape(n * 2, 1, STATE_WIDTH)
-        h = run_input_skip_convs(self.convs, raw, torch.tanh)
+        h = self._conv_features(x)
         target = x[:, 1, SCAN_WIDTH:]
-        z = torch.cat([self.dropout(self.norm(h.reshape(n, -1))), target], dim=1)
+        z = torch.cat([self.dropout(self.norm(h)), target], dim=1)
         z = self.projection(z)
         return torch.cat([z, target], dim=1) if self.config.target_to_output else z
+
+    def _conv_features(self, x: torch.Tensor) -> torch.Tensor:
+        """The flattened convolution features (N, 2 * filters * 721) of scaled states x."""
+        n = x.shape[0]
+        raw = x.reshape(n * 2, 1, STATE_WIDTH)
+        return run_input_skip_convs(self.convs, raw, torch.tanh).reshape(n, -1)
+
+    def run_batch_norms(self, state: torch.Tensor) -> None:
+        # The batch norm is the encoder's only one: the dropout, the target and the projection
+        # after it (a 11.9k x 128 matrix product per step) are not needed for its statistics.
+        self.norm(self._conv_features(state * self.scale))
 
     def hidden_shape(self) -> tuple[int, ...] | None:
         # [h_direction, c_direction, h_speed, c_speed]

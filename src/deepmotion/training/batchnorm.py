@@ -19,7 +19,8 @@ def recompute_batch_norm(model: StateNetwork, samples: Samples, chunk_steps: int
     accuracy (29.7 % -> 2.8 % between two epochs on ETH; 10 % vs 42 % with the statistics
     recomputed over the training steps). Runs the per-step encoder over ``samples`` in chunks of
     ``chunk_steps`` steps, in the stored order (deterministic), and sets the plain average of
-    the chunks' statistics. Restores the model's train/eval mode.
+    the chunks' statistics. Restores the model's train/eval mode. Only as much of the encoder
+    runs as its batch norms need (:meth:`StateNetwork.run_batch_norms`).
     """
     norms = [m for m in model.modules() if isinstance(m, torch.nn.modules.batchnorm._BatchNorm)]
     if not norms or len(samples) < 2:
@@ -34,7 +35,7 @@ def recompute_batch_norm(model: StateNetwork, samples: Samples, chunk_steps: int
     for start in range(0, len(samples), chunk_steps):
         rows = np.arange(start, min(start + chunk_steps, len(samples)))
         if len(rows) >= 2:
-            model.encode(torch.from_numpy(samples.states(rows)))
+            model.run_batch_norms(torch.from_numpy(samples.states(rows)))
     for m, momentum in zip(norms, momenta, strict=True):
         m.momentum = momentum
     model.train(was_training)
