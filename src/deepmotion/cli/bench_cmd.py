@@ -10,7 +10,7 @@ from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import load_scenes
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import output_file, write_json
-from deepmotion.models.registry import METHODS
+from deepmotion.models.registry import METHODS, PAPER_METHODS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -38,6 +38,28 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     nets.add_argument("--out", help="write the results to this JSON file")
     nets.set_defaults(func=run_networks)
+    training = bench_sub.add_parser(
+        "training",
+        help="seconds of one training epoch (train pass, precise batch norm, evaluation)",
+    )
+    training.add_argument(
+        "--data",
+        nargs="*",
+        help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA)",
+    )
+    training.add_argument(
+        "--methods", nargs="+", choices=PAPER_METHODS, default=["deepmotion_lstm"]
+    )
+    training.add_argument("--repeats", type=int, default=3)
+    training.add_argument(
+        "--seed", type=int, default=0, help="split, initialisation and order seed"
+    )
+    training.add_argument(
+        "--max-people", type=int, default=None, help="use at most this many training people"
+    )
+    training.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    training.add_argument("--out", help="write the results to this JSON file")
+    training.set_defaults(func=run_training)
 
 
 def _at_least_one(args: argparse.Namespace, *names: str) -> None:
@@ -91,4 +113,39 @@ def run_lidar(args: argparse.Namespace) -> int:
     if args.out:
         write_json(args.out, {"lidar": results})
     print(json.dumps({"scans_per_s": {r["scene"]: round(r["scans_per_s"]) for r in results}}))
+    return 0
+
+
+def run_training(args: argparse.Namespace) -> int:
+    _at_least_one(args, "repeats", "threads")
+    if args.max_people is not None and args.max_people < 2:
+        raise DeepMotionError(f"--max-people must be >= 2, got {args.max_people}")
+    if args.out:
+        _check_out(args.out)
+    from deepmotion.benchmarks.training import bench_training
+
+    scenes = load_scenes(resolve_data(args.data))
+    results = []
+    for method in args.methods:
+        r = bench_training(
+            scenes,
+            method=method,
+            repeats=args.repeats,
+            seed=args.seed,
+            max_people=args.max_people,
+            threads=args.threads,
+        )
+        parts, m = r["parts_s"], r["metrics"]
+        print(
+            f"{method:<16} epoch {r['epoch_s']:7.2f} s  (train {parts['train']:.2f} s, precise BN "
+            f"{parts['precise_batch_norm']:.2f} s, evaluation {parts['evaluation']:.2f} s; CPU "
+            f"{r['epoch_cpu_s']:.2f} s; {r['minor_page_faults']:,} minor page faults)  "
+            f"{r['samples']['train_steps']} training steps, median of {r['repeats']}, "
+            f"{r['threads']} thread(s); train loss {m['train_loss']:.4f}, test acc(+/-10 deg) "
+            f"{100 * m['test_direction_acc_10deg']:.1f} %"
+        )
+        results.append(r)
+    if args.out:
+        write_json(args.out, {"training": results})
+    print(json.dumps({"epoch_s": {r["method"]: round(r["epoch_s"], 3) for r in results}}))
     return 0
