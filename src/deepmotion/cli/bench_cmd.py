@@ -63,9 +63,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA)",
     )
     training.add_argument(
-        "--methods", nargs="+", choices=PAPER_METHODS, default=["deepmotion_lstm"]
+        "--methods",
+        nargs="+",
+        choices=PAPER_METHODS,
+        default=["deepmotion_lstm"],
+        help="the paper's networks to time (default deepmotion_lstm)",
     )
-    training.add_argument("--repeats", type=int, default=3)
+    training.add_argument(
+        "--repeats", type=int, default=3, help="fresh timed epochs; medians reported (default 3)"
+    )
     training.add_argument(
         "--seed", type=int, default=0, help="split, initialisation and order seed"
     )
