@@ -11,7 +11,6 @@ each key's results-table row.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -27,6 +26,7 @@ from deepmotion.simulator.encoding import direction_deg
 from deepmotion.simulator.lidar import scene_walls
 from deepmotion.simulator.policy import Action, Observation, Policy
 from deepmotion.simulator.recorded import recorded_episodes
+from deepmotion.simulator.social_force import SocialForceConfig, anisotropy, social_force
 
 BASELINES = ("dwa", "sfm", "straight_line", "straight_line_oracle", "human_replay")
 
@@ -113,32 +113,6 @@ class TrackFollowerPolicy:
         )
 
 
-@dataclass(frozen=True)
-class SocialForceConfig:
-    """Social force parameters. Times in s, lengths in m, accelerations in m/s^2.
-
-    People terms are Ferrer et al.'s published values. The obstacle terms are not published;
-    ours (fixed, chosen so that the robot keeps about a body radius from walls without being
-    deflected by walls several metres away) are ``obstacle_a_mps2 = 10``, ``obstacle_b_m = 0.2``,
-    ``obstacle_d_m = 0.2`` (the robot's radius; an obstacle point has no extent), applied to the
-    single nearest obstacle point with the same anisotropy as for people.
-    """
-
-    kappa_per_s: float = 2.3
-    person_a_mps2: float = 2.66
-    person_b_m: float = 0.79
-    person_d_m: float = 0.4
-    anisotropy_lambda: float = 0.59
-    obstacle_a_mps2: float = 10.0
-    obstacle_b_m: float = 0.2
-    obstacle_d_m: float = 0.2
-    # Speeds are capped at this multiple of v0 (and by the simulator's 2.5 m/s).
-    max_speed_factor: float = 1.3
-    substeps: int = 4
-    # People beyond this centre distance exert no force (their exp term is < 1e-5 of A).
-    cutoff_m: float = 10.0
-
-
 class SocialForcePolicy:
     """The Social Force Model as used by Ferrer et al. (SPEC section 3).
 
@@ -169,10 +143,7 @@ class SocialForcePolicy:
 
     def _anisotropy(self, heading: np.ndarray, to_other: np.ndarray) -> np.ndarray:
         """w(phi) for unit headings (N, 2) and unit directions to the others (N, ..., 2)."""
-        lam = self.config.anisotropy_lambda
-        extra = (1,) * (to_other.ndim - heading.ndim)
-        cos_phi = np.sum(heading.reshape(heading.shape[:1] + extra + (2,)) * to_other, axis=-1)
-        return lam + (1.0 - lam) * (1.0 + cos_phi) / 2.0
+        return anisotropy(self.config.anisotropy_lambda, heading, to_other)
 
     def force(
         self,
@@ -184,31 +155,11 @@ class SocialForcePolicy:
         people_present: np.ndarray,
         tree: cKDTree | None,
     ) -> np.ndarray:
-        """Acceleration (N, 2) in m/s^2 on robots at ``xy_m`` (N, 2) moving at ``velocity_mps``."""
-        c = self.config
-        to_goal = goal_xy_m - xy_m
-        e_goal = to_goal / np.maximum(np.linalg.norm(to_goal, axis=1, keepdims=True), 1e-9)
-        force = c.kappa_per_s * (v0_mps[:, None] * e_goal - velocity_mps)
-        speed = np.linalg.norm(velocity_mps, axis=1, keepdims=True)
-        heading = np.where(speed > 1e-6, velocity_mps / np.maximum(speed, 1e-9), e_goal)
-
-        if people_xy_m.shape[1]:
-            away = xy_m[:, None, :] - np.nan_to_num(people_xy_m)  # (N, P, 2), other -> robot
-            dist = np.linalg.norm(away, axis=-1)
-            use = people_present & (dist < c.cutoff_m) & (dist > 1e-9)
-            n = away / np.maximum(dist, 1e-9)[..., None]
-            w = self._anisotropy(heading, -n)
-            mag = np.where(use, c.person_a_mps2 * np.exp((c.person_d_m - dist) / c.person_b_m), 0.0)
-            force += np.sum((mag * w)[..., None] * n, axis=1)
-
-        if tree is not None:
-            dist, idx = tree.query(xy_m)
-            away = xy_m - tree.data[idx]
-            n = away / np.maximum(dist, 1e-9)[:, None]
-            w = self._anisotropy(heading, -n)
-            mag = c.obstacle_a_mps2 * np.exp((c.obstacle_d_m - dist) / c.obstacle_b_m)
-            force += (mag * w)[:, None] * n
-        return force
+        """Acceleration (N, 2) in m/s^2 on robots at ``xy_m`` (N, 2) moving at ``velocity_mps``
+        (:func:`deepmotion.simulator.social_force.social_force`, without the sidestep term)."""
+        return social_force(
+            self.config, xy_m, velocity_mps, goal_xy_m, v0_mps, people_xy_m, people_present, tree
+        )
 
     def act(self, observation: Observation) -> Action:
         c = self.config
