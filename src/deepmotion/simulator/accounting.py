@@ -49,7 +49,20 @@ def people_nearby(
     and which of them touch the robot at either contact threshold (:class:`Nearby`)."""
     ids, people_xy = scene.frame_table.lookup(frames)
     present = (ids >= 0) & (ids != np.asarray(exclude)[:, None])
-    centre = np.linalg.norm(people_xy - xy_m[:, None, :], axis=-1)
+    return nearby_people(ids, people_xy, present, xy_m, config)
+
+
+def nearby_people(
+    ids: np.ndarray,
+    people_xy_m: np.ndarray,
+    present: np.ndarray,
+    xy_m: np.ndarray,
+    config: SimConfig,
+) -> Nearby:
+    """:class:`Nearby` of robots at ``xy_m`` (N, 2) among people ``ids`` (N, P) at
+    ``people_xy_m`` (N, P, 2) where ``present`` (N, P) (the replayed people of
+    :func:`people_nearby`, or a simulated crowd's)."""
+    centre = np.linalg.norm(people_xy_m - xy_m[:, None, :], axis=-1)
     gap = np.where(present, centre - config.robot_radius_m - config.person_radius_m, np.inf)
     centre = np.where(present, centre, np.inf)
     return Nearby(
@@ -131,6 +144,20 @@ class WallEvents:
         self._blocked[rows] = blocked
 
 
+@dataclass(frozen=True)
+class Disturbance:
+    """What a robot cost the people near it (centre distance within ``CrowdConfig.near_m`` at
+    some step of its episode) in a reactive crowd, each compared with themselves in the same
+    crowd simulated without the robot, from entering until leaving: ``extra_path_m`` the
+    metres they walked more (summed over them), ``delay_s`` the seconds they took longer
+    (summed), ``near_people`` how many they were. Either sum can be negative (a person pushed
+    onto a shorter line, or who left at the goal sooner)."""
+
+    extra_path_m: float
+    delay_s: float
+    near_people: int
+
+
 @dataclass
 class EpisodeRecord:
     """What happened in one episode: the robot's path, contacts, and how it ended."""
@@ -147,6 +174,9 @@ class EpisodeRecord:
     gaps_m: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     # Close contact events: centres within SimConfig.close_contact_m (0.2 m), same event rule.
     close_contacts: int = field(kw_only=True)
+    # What the robot cost the people near it (reactive crowd only; None in replay, where the
+    # people do not react): deepmotion.simulator.crowd.disturbance.
+    disturbance: Disturbance | None = field(default=None, kw_only=True)
 
 
 def smallest_gap_m(gaps_m: np.ndarray) -> float:

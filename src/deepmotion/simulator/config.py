@@ -8,6 +8,10 @@ from dataclasses import dataclass
 from deepmotion.errors import DeepMotionError
 from deepmotion.simulator.lidar import LidarConfig
 
+# How the other people move: as recorded ("replay"), or simulated by the social force model,
+# making way for the robot ("reactive": deepmotion.simulator.crowd).
+CROWD_MODES = ("replay", "reactive")
+
 
 @dataclass(frozen=True)
 class SimConfig:
@@ -30,6 +34,9 @@ class SimConfig:
     # Centre distance at or below which a people contact is also a close contact (the second
     # contact count, TrajNet++'s collision threshold); the body contact stays at both radii.
     close_contact_m: float = 0.2
+    # The other people: "replay" (as recorded, ignoring the robot) or "reactive" (simulated
+    # from their recorded starts and goals by the social force model: deepmotion.simulator.crowd).
+    crowd: str = "replay"
 
     def __post_init__(self) -> None:
         lengths = (
@@ -46,6 +53,10 @@ class SimConfig:
             raise DeepMotionError(
                 "SimConfig needs max_steps > 0, finite radii, goal_tolerance_m, wall_margin_m "
                 f"and close_contact_m >= 0 and a finite max_speed_mps > 0: {self}"
+            )
+        if self.crowd not in CROWD_MODES:
+            raise DeepMotionError(
+                f"SimConfig.crowd must be one of {', '.join(CROWD_MODES)}, got {self.crowd!r}"
             )
         self.lidar  # noqa: B018 - checks the LiDAR settings now, not at the first scan
 

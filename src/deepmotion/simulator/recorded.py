@@ -5,6 +5,12 @@ contacts follow the simulator's rules (:mod:`deepmotion.simulator.accounting`), 
 own frames: the wall contacts are the recorded moves the wall stop would have stopped, counted
 once per uninterrupted stretch. An episode ends at ``"goal"`` unless the track is longer than
 the step limit (``"timeout"``; the whole track is still kept as the path).
+
+With ``SimConfig(crowd="reactive")`` the others are the reactive crowd, which reacts to the
+replayed person: the robot is put on the track's positions one step after the other
+(``ReplayBatch.step_to``; step ``t`` is the track's ``t``-th position, at its frame when the
+track has no gaps, as in every ETH and UCY scene), and the gaps, contacts and the disturbance
+are the simulator's, among the simulated people.
 """
 
 from __future__ import annotations
@@ -14,7 +20,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from deepmotion.data.scene import Scene
+from deepmotion.data.scene import Scene, Track
 from deepmotion.simulator.accounting import (
     END_GOAL,
     END_TIMEOUT,
@@ -27,7 +33,8 @@ from deepmotion.simulator.accounting import (
     smallest_gap_m,
 )
 from deepmotion.simulator.config import SimConfig
-from deepmotion.simulator.replay import check_episode_people
+from deepmotion.simulator.crowd import CrowdConfig
+from deepmotion.simulator.replay import ReplayBatch, check_episode_people
 from deepmotion.simulator.walls import wall_stop
 
 
@@ -36,12 +43,30 @@ def _row(near: Nearby, t: int) -> Nearby:
     return Nearby(*(getattr(near, f.name)[t : t + 1] for f in dataclasses.fields(near)))
 
 
+def _recorded_wall_stops(scene: Scene, track: Track, config: SimConfig) -> np.ndarray:
+    """(T - 1,) the recorded moves of ``track`` the wall stop would have stopped."""
+    move = np.diff(track.xy_m, axis=0)
+    length = np.linalg.norm(move, axis=1)
+    direction = move / np.maximum(length, 1e-12)[:, None]
+    _, blocked = wall_stop(
+        scene.obstacle_map, track.xy_m[:-1], direction, length, margin_m=config.wall_margin_m
+    )
+    return blocked
+
+
 def recorded_episodes(
-    scene: Scene, person_ids: Sequence[int], config: SimConfig | None = None
+    scene: Scene,
+    person_ids: Sequence[int],
+    config: SimConfig | None = None,
+    *,
+    crowd_model: CrowdConfig | None = None,
 ) -> list[EpisodeRecord]:
-    """One record per person of ``person_ids``: their recorded track, scored (module doc)."""
+    """One record per person of ``person_ids``: their recorded track, scored (module doc);
+    ``crowd_model`` sets the reactive crowd's parameters (default ``CrowdConfig()``)."""
     config = config or SimConfig()
     tracks = check_episode_people(scene, person_ids)
+    if config.crowd == "reactive":
+        return _in_reactive_crowd(scene, tracks, config, crowd_model)
     out = []
     for track in tracks:
         pid = track.person_id
@@ -50,12 +75,7 @@ def recorded_episodes(
         contacts = PeopleContacts(1)
         for t in range(n):
             contacts.update(np.zeros(1, np.int64), _row(near, t))
-        move = np.diff(track.xy_m, axis=0)
-        length = np.linalg.norm(move, axis=1)
-        direction = move / np.maximum(length, 1e-12)[:, None]
-        _, blocked = wall_stop(
-            scene.obstacle_map, track.xy_m[:-1], direction, length, margin_m=config.wall_margin_m
-        )
+        blocked = _recorded_wall_stops(scene, track, config)
         walls = WallEvents(1)
         for t in range(n - 1):
             walls.update(np.zeros(1, np.int64), blocked[t : t + 1])
@@ -77,3 +97,28 @@ def recorded_episodes(
             )
         )
     return out
+
+
+def _in_reactive_crowd(
+    scene: Scene, tracks: list[Track], config: SimConfig, crowd_model: CrowdConfig | None
+) -> list[EpisodeRecord]:
+    """The recorded tracks driven through the simulator among the reactive crowd."""
+    steps = np.array([len(t) - 1 for t in tracks])
+    longest = int(steps.max())
+    # No step limit and no goal check: every episode runs along its whole track.
+    sim = dataclasses.replace(config, max_steps=max(longest, 1))
+    ids = [t.person_id for t in tracks]
+    batch = ReplayBatch(scene, ids, sim, crowd_model=crowd_model, end_at_goal=False)
+    blocked = np.zeros((len(tracks), max(longest, 1)), dtype=bool)
+    for i, track in enumerate(tracks):
+        blocked[i, : steps[i]] = _recorded_wall_stops(scene, track, config)
+    for t in range(longest):
+        if batch.done:
+            break
+        xy = np.array([track.xy_m[min(t + 1, len(track) - 1)] for track in tracks])
+        batch.step_to(xy, blocked[:, t], reached=steps == t + 1)
+    records = batch.records()
+    for record in records:
+        if record.steps > config.max_steps:
+            record.end = END_TIMEOUT
+    return records

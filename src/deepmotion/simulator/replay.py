@@ -4,6 +4,13 @@ A batch of N independent episodes advances in one call: robot ``i`` starts at pe
 ``person_ids[i]``'s first position and frame, its goal is that person's last position, and the
 other people appear, move and vanish as recorded (they do not react to the robot). Between
 annotated frames nothing is interpolated; after the recording ends nobody else is there.
+
+With ``SimConfig(crowd="reactive")`` the other people are simulated instead, one crowd per
+episode (:mod:`deepmotion.simulator.crowd`): they enter where and when the recording has them,
+walk to their recorded goals and make way for the robot. The scans, contacts, gaps and the
+privileged people fields of the observation then come from the simulated crowd, and each
+record carries the robot's :class:`~deepmotion.simulator.accounting.Disturbance` (measured
+against a robot-free twin of the same crowd, stepped alongside).
 """
 
 from __future__ import annotations
@@ -18,14 +25,23 @@ from deepmotion.simulator.accounting import (
     END_GOAL,
     END_RUNNING,
     END_TIMEOUT,
+    Disturbance,
     EpisodeRecord,
     PeopleContacts,
     WallEvents,
+    nearby_people,
     nearest_gap_m,
     people_nearby,
     smallest_gap_m,
 )
 from deepmotion.simulator.config import SimConfig
+from deepmotion.simulator.crowd import (
+    CrowdConfig,
+    ReactiveCrowd,
+    disturbance,
+    plan_crowd,
+    waiting_for,
+)
 from deepmotion.simulator.encoding import build_state, encode_target, heading_to_unit
 from deepmotion.simulator.lidar import people_around, scan_batch, scene_walls
 from deepmotion.simulator.policy import Action, Observation
@@ -64,10 +80,20 @@ class ReplayBatch:
     """
 
     def __init__(
-        self, scene: Scene, person_ids: list[int] | np.ndarray, config: SimConfig | None = None
+        self,
+        scene: Scene,
+        person_ids: list[int] | np.ndarray,
+        config: SimConfig | None = None,
+        *,
+        crowd_model: CrowdConfig | None = None,
+        end_at_goal: bool = True,
     ):
         self.scene = scene
+        # False: episodes end only at the step limit or as step_to says (recorded tracks).
+        self.end_at_goal = bool(end_at_goal)
         self.config = config or SimConfig()
+        # The reactive crowd's parameters (used with config.crowd == "reactive" only).
+        self.crowd_model = crowd_model or CrowdConfig()
         ids = np.asarray(person_ids, dtype=np.int64).reshape(-1)
         tracks = check_episode_people(scene, ids)
         self.person_ids = ids
@@ -98,25 +124,52 @@ class ReplayBatch:
         self._walls_hit = WallEvents(n)
         self._paths = [[xy.copy()] for xy in self.xy_m]
         self._gaps = [[] for _ in range(n)]
+        self._crowd: ReactiveCrowd | None = None
+        self._free: ReactiveCrowd | None = None
+        self._disturbance: list[Disturbance] | None = None
+        if self.config.crowd == "reactive":
+            plan = plan_crowd(
+                self.scene,
+                self.start_frames,
+                self.person_ids,
+                self.config.max_steps,
+                self.crowd_model,
+            )
+            self._crowd = ReactiveCrowd(self.scene, plan, self.crowd_model, self.config)
+            self._free = ReactiveCrowd(self.scene, plan, self.crowd_model, self.config)
+            self._crowd.observe_robot(self.xy_m, self.active)
         self._scan = self._scan_now(np.arange(n))
         self._scan_prev = self._scan.copy()
         self._record_contacts(np.arange(n))
-        self._check_goal(np.arange(n))
+        if self.end_at_goal:
+            self._check_goal(np.arange(n))
         return self.observation()
 
     def frames(self) -> np.ndarray:
         return self.start_frames + self.t * self.scene.frame_step
 
+    @property
+    def crowd(self) -> ReactiveCrowd | None:
+        """The simulated crowd (``crowd="reactive"``), None in replay."""
+        return self._crowd
+
     def _scan_now(self, idx: np.ndarray) -> np.ndarray:
-        people_xy, present = people_around(self.scene, self.frames()[idx], self.person_ids[idx])
+        if self._crowd is None:
+            people_xy, present = people_around(self.scene, self.frames()[idx], self.person_ids[idx])
+        else:
+            _, people_xy, _, present = self._crowd.people(idx)
         if not self.config.lidar_sees_people:
             present = np.zeros_like(present)
         return scan_batch(self._walls, self.xy_m[idx], people_xy, present, self.config.lidar)
 
     def observation(self) -> Observation:
         frames = self.frames()
-        ids, people_xy = self.scene.frame_table.lookup(frames)
-        present = (ids >= 0) & (ids != self.person_ids[:, None])
+        if self._crowd is None:
+            ids, people_xy = self.scene.frame_table.lookup(frames)
+            present = (ids >= 0) & (ids != self.person_ids[:, None])
+            people_v = self.scene.frame_table.velocities(frames)
+        else:
+            _, people_xy, people_v, present = self._crowd.people()
         target = encode_target(self.xy_m, self.goal_xy_m)
         return Observation(
             state=build_state(self._scan_prev, self._scan, target),
@@ -124,7 +177,7 @@ class ReplayBatch:
             robot_velocity_mps=self.velocity_mps.copy(),
             goal_xy_m=self.goal_xy_m,
             people_xy_m=people_xy,
-            people_velocity_mps=self.scene.frame_table.velocities(frames),
+            people_velocity_mps=people_v,
             people_present=present,
             active=self.active.copy(),
             step=self.t,
@@ -157,9 +210,45 @@ class ReplayBatch:
             margin_m=self.config.wall_margin_m,
         )
         new_xy = self.xy_m[idx] + moved_m[:, None] * direction
+        return self._move(idx, new_xy, blocked)
+
+    def step_to(
+        self,
+        xy_m: np.ndarray,
+        blocked: np.ndarray | None = None,
+        *,
+        reached: np.ndarray | None = None,
+    ) -> Observation:
+        """A scripted step: put every active robot at ``xy_m`` (N, 2), with no speed limit and
+        no wall stop (replaying a recorded track). ``blocked`` (N,) marks the moves to count
+        as wall contacts (default none); ``reached`` (N,) the episodes that end at the goal
+        after this move (default: the goal tolerance, as for :meth:`step`)."""
+        xy_m = np.asarray(xy_m, dtype=np.float64).reshape(-1, 2)
+        if xy_m.shape != (self.n, 2) or not np.isfinite(xy_m[self.active]).all():
+            raise DeepMotionError(f"step_to: expected finite positions of shape ({self.n}, 2)")
+        idx = np.nonzero(self.active)[0]
+        stopped = np.zeros(self.n, bool) if blocked is None else np.asarray(blocked, bool)
+        return self._move(idx, xy_m[idx].copy(), stopped[idx], reached=reached)
+
+    def _move(
+        self,
+        idx: np.ndarray,
+        new_xy: np.ndarray,
+        blocked: np.ndarray,
+        *,
+        reached: np.ndarray | None = None,
+    ) -> Observation:
+        """Put the robots ``idx`` at ``new_xy``, step the crowds (reactive), advance time."""
+        start_xy = self.xy_m.copy() if self._crowd is not None else None
         self.velocity_mps[idx] = (new_xy - self.xy_m[idx]) / self.scene.dt_s
         self.xy_m[idx] = new_xy
         self._walls_hit.update(idx, blocked)
+        if self._crowd is not None and self._free is not None:
+            # The crowds of running episodes, and of ended ones until their near people left.
+            rows = self.active | waiting_for(self._crowd, self._free)
+            self._crowd.step(start_xy, self.velocity_mps, self.active, rows)
+            self._free.step(start_xy, self.velocity_mps, np.zeros(self.n, dtype=bool), rows)
+            self._crowd.observe_robot(self.xy_m, self.active)
         self.t += 1
         self.steps[idx] += 1
         for i in idx:
@@ -167,16 +256,26 @@ class ReplayBatch:
         self._scan_prev[idx] = self._scan[idx]
         self._scan[idx] = self._scan_now(idx)
         self._record_contacts(idx)
-        self._check_goal(idx)
+        if reached is None:
+            if self.end_at_goal:
+                self._check_goal(idx)
+        else:
+            hit = idx[np.asarray(reached, dtype=bool)[idx]]
+            self.end[hit] = END_GOAL
+            self.active[hit] = False
         timed_out = self.active & (self.steps >= self.config.max_steps)
         self.end[timed_out] = END_TIMEOUT
         self.active &= ~timed_out
         return self.observation()
 
     def _record_contacts(self, idx: np.ndarray) -> None:
-        near = people_nearby(
-            self.scene, self.frames()[idx], self.xy_m[idx], self.person_ids[idx], self.config
-        )
+        if self._crowd is None:
+            near = people_nearby(
+                self.scene, self.frames()[idx], self.xy_m[idx], self.person_ids[idx], self.config
+            )
+        else:
+            ids, people_xy, _, present = self._crowd.people(idx)
+            near = nearby_people(ids, people_xy, present, self.xy_m[idx], self.config)
         self._contacts.update(idx, near)
         for row, gap_m in zip(idx, nearest_gap_m(near.gap_m), strict=True):
             self._gaps[row].append(float(gap_m))
@@ -211,7 +310,18 @@ class ReplayBatch:
         self.active[hit] = False
 
     # ------------------------------------------------------------------ results
+    def disturbance(self) -> list[Disturbance] | None:
+        """Each episode's :class:`Disturbance` (reactive crowd; None in replay), measured once
+        on copies of the crowds run on until the people near the robot have left."""
+        if self._crowd is None or self._free is None:
+            return None
+        if self._disturbance is None:
+            self._disturbance = disturbance(self._crowd, self._free)
+        return self._disturbance
+
     def records(self) -> list[EpisodeRecord]:
+        """One record per episode (in reactive mode with its :meth:`disturbance`)."""
+        cost = self.disturbance()
         out = []
         for i, track in enumerate(self._tracks):
             gaps = np.array(self._gaps[i])
@@ -228,6 +338,7 @@ class ReplayBatch:
                     steps=int(self.steps[i]),
                     gaps_m=gaps,
                     close_contacts=int(self.close_contacts[i]),
+                    disturbance=None if cost is None else cost[i],
                 )
             )
         return out

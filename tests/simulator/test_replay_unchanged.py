@@ -1,0 +1,57 @@
+"""The replay mode is unchanged by the reactive crowd, number for number.
+
+``data/replay_golden.json`` was written by the code before the crowd existed (commit 4dadf8e,
+``SimConfig`` without ``crowd``): every baseline's per-episode figures on the synthetic scene
+(everyone, 150-step episodes) and, step by step, sums of the observations (scans, people
+positions and velocities, presence) seen by ``sfm`` and ``straight_line``. The same runs now
+must give exactly the same numbers (JSON round trip, no tolerance).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from deepmotion.data.scene import Scene
+from deepmotion.evaluation.baselines import baseline_method, make_baseline
+from deepmotion.evaluation.results import episode_rows
+from deepmotion.simulator import ReplayBatch, SimConfig
+
+GOLDEN = json.loads((Path(__file__).parent / "data" / "replay_golden.json").read_text())
+CONFIG = SimConfig(max_steps=150)
+
+
+@pytest.mark.parametrize("key", sorted(GOLDEN["rows"]))
+def test_every_baseline_gives_the_same_episodes_as_before(synthetic_scene: Scene, key: str) -> None:
+    assert synthetic_scene.usable_people == GOLDEN["people"]
+    speed = synthetic_scene.mean_speed_mps()
+    assert speed == GOLDEN["speed_mps"]
+    records = baseline_method(key, train_speed_mps=speed).episodes(
+        synthetic_scene, GOLDEN["people"], CONFIG
+    )
+    rows = json.loads(json.dumps(episode_rows(records)))
+    assert all(row.pop("disturbance") is None for row in rows)  # null in replay, not 0
+    assert rows == GOLDEN["rows"][key]
+
+
+@pytest.mark.parametrize("key", sorted(GOLDEN["trace"]))
+def test_the_observations_are_the_same_as_before(synthetic_scene: Scene, key: str) -> None:
+    policy = make_baseline(key, train_speed_mps=synthetic_scene.mean_speed_mps())
+    batch = ReplayBatch(synthetic_scene, GOLDEN["people"], CONFIG)
+    policy.reset(batch.n)
+    obs = batch.reset()
+    trace = []
+    while not batch.done:
+        trace.append(
+            [
+                float(obs.state.astype(np.float64).sum()),
+                float(np.nansum(obs.people_xy_m)),
+                float(np.nansum(obs.people_velocity_mps)),
+                int(obs.people_present.sum()),
+            ]
+        )
+        obs = batch.step(policy.act(obs))
+    assert trace == GOLDEN["trace"][key]
