@@ -17,6 +17,10 @@ Conventions decided here (the spec is silent):
   episode with any people collision. **Close collisions** (``collisions_close``) are the same
   events at TrajNet++'s threshold: centres within ``SimConfig.close_contact_m`` (0.2 m), counted
   by the simulator's accounting like the others.
+- **Disturbance** (reactive crowd only): per episode, the extra path length (m) and the delay
+  (s) of the people who came near the robot, summed over them, and how many they were
+  (``EpisodeRecord.disturbance``, :func:`deepmotion.simulator.crowd.disturbance`). In replay the
+  people do not react, so the metric does not exist: ``summarize`` gives ``None`` (null), not 0.
 """
 
 from __future__ import annotations
@@ -145,12 +149,38 @@ METRIC_KEYS = (
 )
 
 
+# The disturbance's figures, bootstrapped with seeds after the metrics' (seed + len(METRIC_KEYS) + i).
+DISTURBANCE_KEYS = ("extra_path_m", "delay_s", "near_people")
+
+
+def disturbance_summary(
+    records: Sequence[EpisodeRecord], *, seed: int = 0, n_resamples: int = 2000
+) -> dict | None:
+    """Mean and 95 % bootstrap interval of each :data:`DISTURBANCE_KEYS` over the episodes:
+    ``{"extra_path_m", "delay_s", "near_people", "n", "ci95": {...}}``; None when an episode
+    has no disturbance (replay: the people do not react) or there is no episode."""
+    if not records or any(r.disturbance is None for r in records):
+        return None
+    out: dict = {}
+    ci: dict[str, list[float]] = {}
+    for offset, key in enumerate(DISTURBANCE_KEYS):
+        v = np.array([getattr(r.disturbance, key) for r in records], dtype=np.float64)
+        out[key] = float(v.mean())
+        ci[key] = list(
+            bootstrap_ci(v, seed=seed + len(METRIC_KEYS) + offset, n_resamples=n_resamples)
+        )
+    out["n"] = len(records)
+    out["ci95"] = ci
+    return out
+
+
 def summarize(records: Sequence[EpisodeRecord], *, seed: int = 0, n_resamples: int = 2000) -> dict:
     """Mean of every metric over the episodes, its 95 % bootstrap interval and the counts.
 
     Returns ``{"spd", "dtw", "proximity", "collisions", "wall_collisions", "target",
-    "collisions_close", "n", "proximity_n", "steps", "ci95": {metric: [low, high]}}``;
-    ``target`` is a fraction in [0, 1].
+    "collisions_close", "n", "proximity_n", "steps", "ci95": {metric: [low, high]},
+    "disturbance"}``; ``target`` is a fraction in [0, 1]; ``disturbance`` is
+    :func:`disturbance_summary` (None in replay).
     Proximity averages only the episodes in which somebody was present (``proximity_n``).
     """
     if not records:
@@ -167,4 +197,5 @@ def summarize(records: Sequence[EpisodeRecord], *, seed: int = 0, n_resamples: i
     out["proximity_n"] = int(len(values["proximity"]))
     out["steps"] = float(np.mean([r.steps for r in records]))
     out["ci95"] = ci
+    out["disturbance"] = disturbance_summary(records, seed=seed, n_resamples=n_resamples)
     return out

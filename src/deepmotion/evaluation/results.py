@@ -4,8 +4,13 @@
 "wall_collisions", "target", "n", "ci95": {metric: [low, high]}, ...}}, "config": {...},
 "split": {...}}`` with ``target`` a fraction in [0, 1]; a method entry may carry extras
 (``collisions_close``, ``proximity_n``, ``steps``, ``seconds``, ``vs_straight_line`` and
-``interaction``: :mod:`deepmotion.evaluation.comparison`). ``results.md`` is the same table for people, and for
-``reproduce`` the paper's Table I beside it with the ratios between rows.
+``interaction``: :mod:`deepmotion.evaluation.comparison`; ``disturbance``: what the robot cost
+the people near it in a reactive crowd, null in replay). ``results.md`` is the same table for
+people, and for ``reproduce`` the paper's Table I beside it with the ratios between rows.
+
+The table of ``methods`` is the one of ``config.sim.crowd``. A ``reproduce`` run in both
+worlds (``--crowd replay reactive``) keeps the replay table in ``methods`` and adds the
+reactive crowd's as ``{"reactive": {"methods": {...}, "sim": {...}}}``.
 """
 
 from __future__ import annotations
@@ -19,6 +24,8 @@ from pathlib import Path
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import write_atomic, write_json
 
+# The key of a second table, the reactive crowd's, next to the replay one (reproduce).
+REACTIVE = "reactive"
 REQUIRED_KEYS = ("spd", "dtw", "proximity", "collisions", "wall_collisions", "target", "n", "ci95")
 CI_KEYS = ("spd", "dtw", "proximity", "collisions", "wall_collisions", "target")
 
@@ -67,7 +74,17 @@ def validate_results(obj: object, *, source: str = "results.json") -> dict:
         raise DeepMotionError("expected an object with methods, config and split", file=source)
     if not isinstance(obj["methods"], dict) or not obj["methods"]:
         raise DeepMotionError("'methods' must be a non-empty object", file=source)
-    for key, entry in obj["methods"].items():
+    _validate_methods(obj["methods"], source)
+    if REACTIVE in obj:
+        extra = obj[REACTIVE]
+        if not (isinstance(extra, dict) and isinstance(extra.get("methods"), dict)):
+            raise DeepMotionError(f"'{REACTIVE}' must be an object with methods", file=source)
+        _validate_methods(extra["methods"], source)
+    return obj
+
+
+def _validate_methods(methods: dict, source: str) -> None:
+    for key, entry in methods.items():
         missing = [k for k in REQUIRED_KEYS if k not in entry]
         if missing:
             raise DeepMotionError(f"method {key!r} lacks {', '.join(missing)}", file=source)
@@ -81,7 +98,6 @@ def validate_results(obj: object, *, source: str = "results.json") -> dict:
                 raise DeepMotionError(
                     f"method {key!r}: ci95.{metric} must be [low, high]", file=source
                 )
-    return obj
 
 
 def _clean(value: object) -> object:
@@ -95,12 +111,24 @@ def _clean(value: object) -> object:
     return value
 
 
-def build_results(methods: Mapping[str, dict], config: dict, split: dict) -> dict:
-    """The results object, methods in table order."""
-    ordered = {k: dict(methods[k]) for k in sorted(methods, key=row_rank)}
-    return validate_results(
-        _clean({"methods": ordered, "config": config, "split": split}), source="results"
-    )
+def build_results(
+    methods: Mapping[str, dict],
+    config: dict,
+    split: dict,
+    *,
+    reactive: Mapping[str, dict] | None = None,
+    reactive_sim: dict | None = None,
+) -> dict:
+    """The results object, methods in table order; ``reactive`` adds the reactive crowd's
+    table (run with ``reactive_sim``) under :data:`REACTIVE`."""
+    obj: dict = {"methods": _ordered(methods), "config": config, "split": split}
+    if reactive is not None:
+        obj[REACTIVE] = {"methods": _ordered(reactive), "sim": reactive_sim or {}}
+    return validate_results(_clean(obj), source="results")
+
+
+def _ordered(methods: Mapping[str, dict]) -> dict:
+    return {k: dict(methods[k]) for k in sorted(methods, key=row_rank)}
 
 
 def row_rank(key: str) -> tuple[int, str, int, str]:
@@ -157,6 +185,25 @@ def format_table(results: dict) -> str:
             f"| {_cell(e, 'collisions', 2)} | {_cell(e, 'collisions_close', 3)} "
             f"| {_cell(e, 'wall_collisions', 2)} "
             f"| {_cell(e, 'target', 1, percent=True)} | {e['n']} | {_fmt(e.get('seconds'), 1)} |"
+        )
+    return "\n".join(lines)
+
+
+def format_disturbance(methods: dict) -> str:
+    """What each row's robot cost the people near it (reactive crowd): mean [95 % CI] of the
+    extra path and the delay summed over the people near it, and how many they were; empty
+    when no row has the figures (replay)."""
+    rows = {k: e["disturbance"] for k, e in methods.items() if e.get("disturbance")}
+    if not rows:
+        return ""
+    lines = [
+        "| method | extra path of the people near (m) | their delay (s) | people near | n |",
+        "|---|---|---|---|---|",
+    ]
+    for key, d in rows.items():
+        lines.append(
+            f"| `{key}` | {_cell(d, 'extra_path_m', 2)} | {_cell(d, 'delay_s', 2)} "
+            f"| {_cell(d, 'near_people', 1)} | {d['n']} |"
         )
     return "\n".join(lines)
 
@@ -259,6 +306,14 @@ def format_interaction(results: dict) -> str:
     return "\n".join(lines)
 
 
+DISTURBANCE_TEXT = (
+    "Per episode, the people who came within 2 m (centre distance) of the robot, each compared "
+    "with themselves in the same crowd simulated without the robot, from entering to leaving: "
+    "the metres they walked more and the seconds they took longer, summed over them; means "
+    "over the episodes with 95 % bootstrap intervals."
+)
+
+
 def format_markdown(results: dict, *, title: str, paper: bool = False) -> str:
     """The whole ``results.md``: our table, the floors, and (``paper=True``) Table I beside it."""
     cfg = results.get("config", {})
@@ -307,6 +362,35 @@ def format_markdown(results: dict, *, title: str, paper: bool = False) -> str:
             interaction,
             "",
         ]
+    disturbance = format_disturbance(results["methods"])
+    if disturbance:
+        parts += [
+            "## What the robot costs the people near it",
+            "",
+            DISTURBANCE_TEXT,
+            "",
+            disturbance,
+            "",
+        ]
+    if REACTIVE in results:
+        extra = {"methods": results[REACTIVE]["methods"]}
+        parts += [
+            "## In a reactive crowd",
+            "",
+            "The same rows with the other people simulated (`--crowd reactive`: they walk from "
+            "their recorded starts to their recorded goals and make way for the robot) instead "
+            "of replayed.",
+            "",
+            format_table(extra),
+            "",
+        ]
+        floors = format_floors(extra)
+        if floors:
+            parts += ["### Against the straight-line floor (reactive)", "", floors, ""]
+        disturbance = format_disturbance(extra["methods"])
+        if disturbance:
+            parts += ["### What the robot costs the people near it", "", DISTURBANCE_TEXT, ""]
+            parts += [disturbance, ""]
     if paper:
         parts += [
             "## Next to the paper's Table I (ETH BIWI, 30 m LiDAR)",
@@ -353,6 +437,13 @@ def episode_rows(records: list, interaction: set | None = None) -> list[dict]:
                 "collisions": r.contacts,
                 "collisions_close": r.close_contacts,
                 "wall_collisions": r.wall_contacts,
+                "disturbance": None
+                if r.disturbance is None
+                else {
+                    "extra_path_m": r.disturbance.extra_path_m,
+                    "delay_s": r.disturbance.delay_s,
+                    "near_people": r.disturbance.near_people,
+                },
             }
         )
         if interaction is not None:
@@ -361,11 +452,15 @@ def episode_rows(records: list, interaction: set | None = None) -> list[dict]:
 
 
 def write_episodes(
-    out_dir: str | Path, records_by_method: Mapping[str, list], interaction: set | None = None
+    out_dir: str | Path,
+    records_by_method: Mapping[str, list],
+    interaction: set | None = None,
+    *,
+    name: str = "episodes.json",
 ) -> Path:
-    """``episodes.json``: ``{method: [per-episode row, ...]}`` next to results.json (each row
-    flagged ``interaction`` when the subset is given)."""
+    """``episodes.json`` (or ``name``): ``{method: [per-episode row, ...]}`` next to
+    results.json (each row flagged ``interaction`` when the subset is given)."""
     return write_json(
-        Path(out_dir) / "episodes.json",
+        Path(out_dir) / name,
         {key: episode_rows(list(recs), interaction) for key, recs in records_by_method.items()},
     )
