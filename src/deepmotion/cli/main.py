@@ -22,6 +22,7 @@ from deepmotion.errors import DeepMotionError, DeepMotionWarning
 # Modules of deepmotion.cli that register subcommands, in the order --help lists them.
 COMMAND_MODULES = (
     "deepmotion.cli.data_cmd",
+    "deepmotion.cli.crowd_cmd",
     "deepmotion.cli.bench_cmd",
     "deepmotion.cli.train_cmd",
     "deepmotion.cli.evaluate_cmd",

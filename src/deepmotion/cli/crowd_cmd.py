@@ -1,0 +1,118 @@
+"""``deepmotion crowd calibrate|tune``: how far the reactive crowd is from the recordings, and
+the tuning of its parameters on training scenes."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+
+from deepmotion.data.paths import resolve_data
+from deepmotion.data.scene import load_scenes
+from deepmotion.errors import DeepMotionError
+from deepmotion.io import output_file, write_json
+from deepmotion.simulator.calibrate import TUNING_GRID, Calibration, Trial, calibrate, tune
+from deepmotion.simulator.crowd import CrowdConfig
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    crowd = sub.add_parser("crowd", help="calibrate or tune the reactive crowd")
+    crowd_sub = crowd.add_subparsers(dest="crowd_command", metavar="ACTION", required=True)
+    cal = crowd_sub.add_parser(
+        "calibrate",
+        help="simulate every person of each scene (nobody replaced) and compare with the recording",
+        description="Simulates each scene's people with the reactive crowd, nobody replaced, "
+        "and prints per scene the mean distance to the recorded positions at the same frames, "
+        "the same at the people's last frames, the share who reached their goal, simulated over "
+        "recorded time, contacts between simulated people per person (and the recording's), "
+        "and the error of walkers who ignore each other.",
+    )
+    cal.add_argument(
+        "folders",
+        nargs="*",
+        help="scenes: EWAP folders, four-column files or folders of them (default: "
+        "$DEEPMOTION_DATA)",
+    )
+    cal.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    cal.set_defaults(func=run_calibrate)
+    tn = crowd_sub.add_parser(
+        "tune",
+        help="score a grid of crowd parameters on training scenes",
+        description="Calibrates every setting of the grid (person_a_mps2 x person_b_m x "
+        "sidestep_factor x group_factor: 180 settings, see docs/evaluation.md) on the given training scenes "
+        "and prints them best first: the lowest mean error among the settings with no more "
+        "contacts per person than the recording, on every scene.",
+    )
+    tn.add_argument("folders", nargs="+", help="training scenes (never the test scenes)")
+    tn.add_argument("--top", type=int, default=10, help="settings to print (default 10)")
+    tn.add_argument("--out", help="write every trial to this JSON file")
+    tn.set_defaults(func=run_tune)
+
+
+def _fmt(x: float, digits: int) -> str:
+    return "–" if not math.isfinite(x) else f"{x:.{digits}f}"
+
+
+def format_calibration(rows: list[Calibration]) -> str:
+    """The rows as a plain-text table, one scene per line."""
+    lines = [
+        f"{'scene':<14} {'people':>6} {'error':>8} {'final':>8} {'reached':>8} "
+        f"{'time':>6} {'contacts sim / rec':>19} {'ignoring':>9}"
+    ]
+    for r in rows:
+        contacts = f"{r.contacts_per_person:.3f} / {r.recorded_contacts_per_person:.3f}"
+        lines.append(
+            f"{r.scene:<14} {r.people:>6} {_fmt(r.mean_error_m, 2):>6} m {_fmt(r.final_error_m, 2):>6} m "
+            f"{100 * r.reached:>7.1f}% {_fmt(r.time_ratio, 2):>6} {contacts:>19} "
+            f"{_fmt(r.free_error_m, 2):>7} m"
+        )
+    return "\n".join(lines)
+
+
+def run_calibrate(args: argparse.Namespace) -> int:
+    scenes = load_scenes(resolve_data(args.folders))
+    rows = [calibrate(s) for s in scenes]
+    if args.json:
+        print(json.dumps({"crowd": _crowd_json(), "scenes": [r.as_dict() for r in rows]}, indent=2))
+    else:
+        print(format_calibration(rows))
+    return 0
+
+
+def _crowd_json() -> dict:
+    return dataclasses.asdict(CrowdConfig())
+
+
+def _trial_line(trial: Trial) -> str:
+    params = " ".join(f"{k}={v:g}" for k, v in trial.params.items())
+    scenes = "  ".join(
+        f"{c.scene} {c.mean_error_m:.3f} m {c.contacts_per_person:.3f}/"
+        f"{c.recorded_contacts_per_person:.3f}"
+        for c in trial.scenes
+    )
+    mark = "ok" if trial.feasible else "--"
+    return f"{mark} {trial.objective_m:.3f} m  {params}  |  {scenes}"
+
+
+def run_tune(args: argparse.Namespace) -> int:
+    if args.top < 1:
+        raise DeepMotionError(f"--top must be >= 1, got {args.top}")
+    if args.out:
+        with output_file(args.out, overwrite=True, what="--out"):
+            pass
+    scenes = load_scenes(resolve_data(args.folders))
+    trials = tune(scenes, on_trial=lambda t: print(_trial_line(t), flush=True))
+    print(f"\nbest of {len(trials)} (ok: no more contacts than the recording on every scene):")
+    for trial in trials[: args.top]:
+        print(_trial_line(trial))
+    if args.out:
+        write_json(
+            args.out,
+            {
+                "grid": {k: list(v) for k, v in TUNING_GRID.items()},
+                "scenes": [s.name for s in scenes],
+                "trials": [t.as_dict() for t in trials],
+            },
+        )
+    return 0

@@ -1,0 +1,283 @@
+"""How far the reactive crowd is from the recording: the whole scene simulated, nobody replaced.
+
+:func:`calibrate` simulates every person of a scene with :mod:`deepmotion.simulator.crowd`
+(one crowd from the scene's first annotated frame to the last, nobody replaced, no robot) and
+compares it with the recording:
+
+* ``mean_error_m``: the mean distance between each simulated person and their recorded
+  position at the same time, over every recorded position of every person (the recorded track
+  linearly interpolated at the simulator's frames, for people annotated on other frames than
+  the scene's first; a person who has left at the goal counts where they left);
+* ``final_error_m``: the same at each person's recorded last frame, averaged over the people;
+* ``reached``: the share of people who left at their goal (the others left ``overtime_s``
+  after their recorded end, or were still there when the simulation stopped);
+* ``time_ratio``: among those, the mean of simulated time to the goal over recorded duration;
+* ``contacts_per_person``: contact events between simulated people (centres within
+  ``person_d_m``, 0.4 m; a contact lasting several steps counts once per pair) per person, and
+  ``recorded_contacts_per_person``, the same rule on the recording's annotated frames;
+* ``free_error_m``: ``mean_error_m`` of walkers who ignore each other (the same simulation with
+  no people forces), the reference the interactions should beat.
+
+:func:`tune` scores a grid of parameters on training scenes (:data:`TUNING_GRID`): the setting
+closest to the recording (lowest mean ``mean_error_m`` over the scenes) among those whose
+simulated people touch no more often than the recorded ones (``contacts_per_person <=
+recorded_contacts_per_person`` on every scene).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from deepmotion.data.scene import Scene
+from deepmotion.errors import DeepMotionError
+from deepmotion.simulator.config import SimConfig
+from deepmotion.simulator.crowd import GONE, CrowdConfig, ReactiveCrowd, plan_crowd
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """One scene's calibration figures (module doc); lengths in m."""
+
+    scene: str
+    people: int
+    mean_error_m: float
+    final_error_m: float
+    reached: float
+    time_ratio: float
+    contacts_per_person: float
+    recorded_contacts_per_person: float
+    free_error_m: float
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+class _ContactEvents:
+    """Contact events between the people of one crowd: a pair touching now that did not at the
+    previous step is a new event."""
+
+    def __init__(self, width: int):
+        self.count = 0
+        self._touching = np.zeros((width, width), dtype=bool)
+
+    def update(self, xy_m: np.ndarray, present: np.ndarray, within_m: float) -> None:
+        cols = np.nonzero(present)[0]
+        now = np.zeros_like(self._touching)
+        if len(cols) > 1:
+            d = np.linalg.norm(xy_m[cols, None, :] - xy_m[None, cols, :], axis=-1)
+            close = d <= within_m
+            np.fill_diagonal(close, False)
+            now[np.ix_(cols, cols)] = close
+        self.count += int(np.triu(now & ~self._touching).sum())
+        self._touching = now
+
+
+def recorded_contacts(scene: Scene, within_m: float) -> int:
+    """Contact events between recorded people (centres within ``within_m`` at the same
+    annotated frame; a lasting contact counts once per pair)."""
+    table = scene.frame_table
+    events, before = 0, set()
+    for f in range(len(table.frames)):
+        ids, xy = table.ids[f], table.xy_m[f]
+        keep = ids >= 0
+        ids, xy = ids[keep], xy[keep]
+        d = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=-1)
+        i, j = np.nonzero(np.triu(d <= within_m, 1))
+        now = {(int(min(a, b)), int(max(a, b))) for a, b in zip(ids[i], ids[j], strict=True)}
+        events += len(now - before)
+        before = now
+    return events
+
+
+def _simulate(
+    scene: Scene, config: CrowdConfig, sim: SimConfig
+) -> tuple[ReactiveCrowd, np.ndarray, np.ndarray, int]:
+    """The whole scene as one crowd; returns the crowd at the end, the positions (T, Q, 2)
+    (NaN where absent), the simulator's frames (T,) and the contact events."""
+    first, last = int(scene.frames[0]), int(scene.frames[-1])
+    step = scene.frame_step
+    overtime = int(np.ceil(config.overtime_s / scene.dt_s))
+    horizon = (last - first + step - 1) // step
+    plan = plan_crowd(scene, np.array([first]), np.array([-1]), horizon, config)
+    crowd = ReactiveCrowd(scene, plan, config, sim)
+    contacts = _ContactEvents(plan.ids.shape[1])
+    no_robot = (np.zeros((1, 2)), np.zeros((1, 2)), np.zeros(1, dtype=bool))
+    history = [np.where(crowd.present[0][:, None], crowd.xy_m[0], np.nan)]
+    contacts.update(crowd.xy_m[0], crowd.present[0], config.forces.person_d_m)
+    for _ in range(horizon + overtime + 1):
+        if (crowd.status == GONE).all():
+            break
+        crowd.step(*no_robot)
+        contacts.update(crowd.xy_m[0], crowd.present[0], config.forces.person_d_m)
+        history.append(np.where(crowd.present[0][:, None], crowd.xy_m[0], np.nan))
+    frames = first + step * np.arange(len(history))
+    return crowd, np.array(history), frames, contacts.count
+
+
+def _errors(
+    scene: Scene, crowd: ReactiveCrowd, history: np.ndarray, frames: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Every person-frame's distance to the recording (pooled) and each person's distance at
+    their recorded last frame."""
+    pooled, final = [], []
+    for q, pid in enumerate(crowd.plan.ids[0]):
+        if pid < 0:
+            continue
+        track = scene.track(int(pid))
+        inside = (frames >= track.frames[0]) & (frames <= track.frames[-1])
+        at = frames[inside]
+        recorded = np.stack(
+            [
+                np.interp(at, track.frames, track.xy_m[:, 0]),
+                np.interp(at, track.frames, track.xy_m[:, 1]),
+            ],
+            axis=1,
+        )
+        simulated = history[inside, q]
+        # After leaving, a person counts where they were last (at the goal, for most).
+        seen = np.isfinite(simulated[:, 0])
+        if not seen.any():
+            continue
+        d = np.linalg.norm(_hold_last(simulated, seen) - recorded, axis=1)
+        d = d[np.isfinite(d)]  # from entering on
+        pooled.append(d)
+        final.append(d[-1])
+    return np.concatenate(pooled) if pooled else np.zeros(0), np.array(final)
+
+
+def _hold_last(xy: np.ndarray, seen: np.ndarray) -> np.ndarray:
+    """``xy`` (T, 2) with every unseen row after the first seen one set to the last seen."""
+    index = np.where(seen, np.arange(len(xy)), -1)
+    index = np.maximum.accumulate(index)
+    return np.where((index >= 0)[:, None], xy[np.maximum(index, 0)], np.nan)
+
+
+def calibrate(
+    scene: Scene,
+    config: CrowdConfig | None = None,
+    sim: SimConfig | None = None,
+    *,
+    free: bool = True,
+) -> Calibration:
+    """The calibration figures of ``scene`` (module doc); ``free=False`` skips the reference
+    simulation of walkers who ignore each other (``free_error_m`` is then NaN)."""
+    config = config or CrowdConfig()
+    sim = sim or SimConfig()
+    if len(scene.frames) == 0:
+        raise DeepMotionError(f"scene {scene.name!r} has no annotated frames to calibrate on")
+    crowd, history, frames, contacts = _simulate(scene, config, sim)
+    pooled, final = _errors(scene, crowd, history, frames)
+    free_pooled = np.zeros(0)
+    if free:
+        ignoring = with_params(config, person_a_mps2=0.0, sidestep_factor=0.0)
+        free_pooled, _ = _errors(scene, *_simulate(scene, ignoring, sim)[:3])
+    used = crowd.plan.ids[0] >= 0
+    reached = crowd.reached[0][used]
+    tracks = [scene.track(int(p)) for p in crowd.plan.ids[0][used]]
+    recorded_s = np.array([(t.frames[-1] - t.frames[0]) / scene.frame_step for t in tracks])
+    taken_s = (crowd.left_step[0] - crowd.plan.enter_step[0])[used]
+    ratio = taken_s[reached] / np.maximum(recorded_s[reached], 1.0)
+    n = int(used.sum())
+    return Calibration(
+        scene=scene.name,
+        people=n,
+        mean_error_m=float(pooled.mean()) if len(pooled) else float("nan"),
+        final_error_m=float(final.mean()) if len(final) else float("nan"),
+        reached=float(reached.sum() / max(n, 1)),
+        time_ratio=float(ratio.mean()) if len(ratio) else float("nan"),
+        contacts_per_person=contacts / max(n, 1),
+        recorded_contacts_per_person=recorded_contacts(scene, config.forces.person_d_m) / max(n, 1),
+        free_error_m=float(free_pooled.mean()) if len(free_pooled) else float("nan"),
+    )
+
+
+# The parameters :func:`tune` may vary: the social force terms and the crowd's own.
+FORCE_PARAMS = ("kappa_per_s", "person_a_mps2", "person_b_m", "anisotropy_lambda")
+CROWD_PARAMS = ("sidestep_factor", "group_factor")
+# The grid of ``deepmotion crowd tune`` (docs/evaluation.md, "Reactive crowd"): 180 settings.
+TUNING_GRID: dict[str, tuple[float, ...]] = {
+    "person_a_mps2": (1.5, 2.66, 4.0, 6.0, 8.0),
+    "person_b_m": (0.1, 0.15, 0.2, 0.3, 0.4, 0.6),
+    "sidestep_factor": (0.5, 1.0, 2.0),
+    "group_factor": (0.3, 1.0),
+}
+
+
+def with_params(config: CrowdConfig, **params: float) -> CrowdConfig:
+    """``config`` with some of :data:`FORCE_PARAMS` and :data:`CROWD_PARAMS` replaced."""
+    unknown = sorted(set(params) - set(FORCE_PARAMS) - set(CROWD_PARAMS))
+    if unknown:
+        raise DeepMotionError(
+            f"unknown crowd parameter {', '.join(unknown)}; expected some of "
+            f"{', '.join(FORCE_PARAMS + CROWD_PARAMS)}"
+        )
+    forces = {k: float(v) for k, v in params.items() if k in FORCE_PARAMS}
+    own = {k: float(v) for k, v in params.items() if k in CROWD_PARAMS}
+    return dataclasses.replace(config, forces=dataclasses.replace(config.forces, **forces), **own)
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One setting of :func:`tune`: its parameters, each training scene's calibration, the
+    objective (the mean over the scenes of ``mean_error_m``) and whether it is feasible (on
+    every scene no more contacts per person than the recording has)."""
+
+    params: dict[str, float]
+    scenes: tuple[Calibration, ...]
+    objective_m: float
+    feasible: bool
+
+    def as_dict(self) -> dict:
+        return {
+            "params": self.params,
+            "objective_m": self.objective_m,
+            "feasible": self.feasible,
+            "scenes": [c.as_dict() for c in self.scenes],
+        }
+
+
+def tune(
+    scenes: Sequence[Scene],
+    grid: Mapping[str, Sequence[float]] | None = None,
+    base: CrowdConfig | None = None,
+    *,
+    on_trial: Callable[[Trial], None] | None = None,
+) -> list[Trial]:
+    """Calibrate every setting of ``grid`` (default :data:`TUNING_GRID`; the full product of
+    its values, on top of ``base``) on ``scenes`` (training scenes only) and return the trials
+    best first: the feasible ones by objective, then the others by their excess of contacts
+    over the recording's."""
+    grid = dict(TUNING_GRID if grid is None else grid)
+    base = base or CrowdConfig()
+    if not scenes:
+        raise DeepMotionError("tune needs at least one training scene")
+    names = sorted(grid)
+    trials = []
+    for values in itertools.product(*(grid[k] for k in names)):
+        params = {k: float(v) for k, v in zip(names, values, strict=True)}
+        config = with_params(base, **params)
+        figures = tuple(calibrate(s, config, free=False) for s in scenes)
+        trial = Trial(
+            params=params,
+            scenes=figures,
+            objective_m=float(np.mean([c.mean_error_m for c in figures])),
+            feasible=all(c.contacts_per_person <= c.recorded_contacts_per_person for c in figures),
+        )
+        trials.append(trial)
+        if on_trial is not None:
+            on_trial(trial)
+    return sorted(trials, key=_rank)
+
+
+def _rank(trial: Trial) -> tuple[int, float]:
+    if trial.feasible:
+        return (0, trial.objective_m)
+    excess = sum(
+        max(c.contacts_per_person - c.recorded_contacts_per_person, 0.0) for c in trial.scenes
+    )
+    return (1, excess)
