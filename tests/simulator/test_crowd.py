@@ -207,7 +207,7 @@ def test_reactive_mode_has_a_disturbance_and_replay_does_not(synthetic_scene: Sc
     # The privileged people fields come from the simulated crowd.
     batch = ReplayBatch(synthetic_scene, people, REACTIVE)
     obs = batch.observation()
-    ids, xy, vel, present = batch.crowd.people()
+    ids, xy, _vel, present = batch.crowd.people()
     np.testing.assert_array_equal(obs.people_present, present)
     np.testing.assert_array_equal(obs.people_xy_m[present], xy[present])
     assert not np.isin(ids, people[:1]).any(axis=1)[0]  # episode 0's person is not in its crowd

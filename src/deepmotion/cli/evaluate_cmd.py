@@ -16,7 +16,7 @@ from deepmotion.pipeline.evaluate import (
     run_evaluate,
 )
 from deepmotion.pipeline.outputs import open_out_dir
-from deepmotion.simulator.config import SimConfig
+from deepmotion.simulator.config import CROWD_MODES, SimConfig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -61,6 +61,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"episode step limit (default {SimConfig.max_steps})",
     )
     p.add_argument(
+        "--crowd",
+        choices=CROWD_MODES,
+        default=SimConfig.crowd,
+        help="the other people: replay (as recorded, default) or reactive (simulated from "
+        "their recorded starts and goals, making way for the robot; adds the disturbance)",
+    )
+    p.add_argument(
         "--seed",
         type=int,
         default=EvaluateRequest.seed,
@@ -81,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         method=args.method,
         split_side=args.split,
         seed=args.seed,
-        sim=SimConfig(lidar_range_m=args.lidar_range_m, max_steps=args.max_steps),
+        sim=SimConfig(lidar_range_m=args.lidar_range_m, max_steps=args.max_steps, crowd=args.crowd),
         figures=not args.no_figures,
     )
     folders = resolve_data(args.data)

@@ -11,7 +11,7 @@ from deepmotion.data.scene import Scene, load_scenes
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.baselines import BASELINES
 from deepmotion.io import output_file
-from deepmotion.simulator.config import SimConfig
+from deepmotion.simulator.config import CROWD_MODES, SimConfig
 from deepmotion.simulator.policy import Policy
 
 
@@ -47,6 +47,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=int,
         default=SimConfig.max_steps,
         help=f"episode step limit (default {SimConfig.max_steps})",
+    )
+    p.add_argument(
+        "--crowd",
+        choices=CROWD_MODES,
+        default=SimConfig.crowd,
+        help="the other people: replay (as recorded, default) or reactive (simulated, making "
+        "way; their recorded positions are drawn as rings beside them)",
     )
     p.add_argument(
         "--speed-mps",
@@ -98,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
 
     scene = pick_scene(load_scenes(resolve_data(args.data)), args.scene)
     policy = make_policy(args, scene)
-    config = SimConfig(lidar_range_m=args.lidar_range_m, max_steps=args.max_steps)
+    config = SimConfig(lidar_range_m=args.lidar_range_m, max_steps=args.max_steps, crowd=args.crowd)
     if args.fps is not None and not (math.isfinite(args.fps) and args.fps > 0):
         raise DeepMotionError(f"--fps must be a finite number > 0, got {args.fps}")
     if Path(args.out).suffix.lower() != ".gif":
@@ -115,9 +122,16 @@ def run(args: argparse.Namespace) -> int:
             fps=args.fps,
             ray_step=args.ray_step,
         )
+    cost = record.disturbance
     print(
         f"wrote {args.out}: {n_frames} frames, {policy.name} on {scene.name} person "
         f"{args.person}: {record.end} after {record.steps} steps, {record.contacts} contacts, "
         f"{record.wall_contacts} wall contacts"
+        + (
+            ""
+            if cost is None
+            else f"; the {cost.near_people} people near it walked {cost.extra_path_m:.2f} m "
+            f"more and took {cost.delay_s:.1f} s longer"
+        )
     )
     return 0

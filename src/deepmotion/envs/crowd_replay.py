@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,7 +15,7 @@ from gymnasium import spaces
 from deepmotion.data.scene import Scene, load_scene
 from deepmotion.errors import DeepMotionError
 from deepmotion.simulator.accounting import END_GOAL, END_TIMEOUT
-from deepmotion.simulator.config import SimConfig
+from deepmotion.simulator.config import CROWD_MODES, SimConfig
 from deepmotion.simulator.encoding import N_BINS, STATE_WIDTH, build_state
 from deepmotion.simulator.policy import Action, Observation
 from deepmotion.simulator.replay import ReplayBatch, starts_at_goal
@@ -38,7 +39,8 @@ class RewardConfig:
 
 
 class CrowdReplayEnv(gym.Env):
-    """A robot replaces one recorded pedestrian of a scene; everyone else replays the data.
+    """A robot replaces one recorded pedestrian of a scene; everyone else replays the data
+    (or, with ``crowd="reactive"``, is simulated and makes way for the robot).
 
     ## Description
 
@@ -107,12 +109,16 @@ class CrowdReplayEnv(gym.Env):
 
     ```python
     gymnasium.make("deepmotion/CrowdReplay-v0", scene="path/to/seq_eth",
-                   config=SimConfig(), people=None, observation="dict",
+                   config=SimConfig(), crowd=None, people=None, observation="dict",
                    reward=RewardConfig(), render_mode=None)
     ```
 
     * ``scene``: a loaded ``Scene`` or the path of a folder in the EWAP layout.
     * ``config``: ``SimConfig`` (LiDAR range, radii, goal tolerance, max steps, max speed).
+    * ``crowd``: ``"replay"`` or ``"reactive"`` (default: ``config.crowd``, ``"replay"``). In a
+      reactive crowd the other people are simulated from their recorded starts and goals by
+      the social force model and avoid the robot (``deepmotion.simulator.crowd``); the scans,
+      contacts and gaps come from them, and ``render`` draws their recorded positions as rings.
     * ``people``: the person ids episodes may replace (e.g. a test split); default all usable.
     * ``observation``: ``"dict"`` or ``"state"`` (see above).
     * ``reward``: a ``RewardConfig`` or ``None``.
@@ -130,6 +136,7 @@ class CrowdReplayEnv(gym.Env):
         scene: Scene | str | Path,
         *,
         config: SimConfig | None = None,
+        crowd: str | None = None,
         people: list[int] | None = None,
         observation: str = "dict",
         reward: RewardConfig | None = RewardConfig(),
@@ -137,6 +144,12 @@ class CrowdReplayEnv(gym.Env):
     ):
         self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
         self.config = config or SimConfig()
+        if crowd is not None:
+            if crowd not in CROWD_MODES:
+                raise DeepMotionError(
+                    f"crowd must be one of {', '.join(CROWD_MODES)}, got {crowd!r}"
+                )
+            self.config = dataclasses.replace(self.config, crowd=crowd)
         if observation not in OBSERVATION_MODES:
             raise DeepMotionError(
                 f"observation must be one of {OBSERVATION_MODES}, got {observation!r}"
@@ -278,7 +291,10 @@ class CrowdReplayEnv(gym.Env):
                 title=f"{self.scene.name} person {person_id}",
             )
             self._canvas = (person_id, canvas)
-        frame = snapshot(self.last_observation, self.path_xy_m, self.config.n_beams)
+        recorded = int(self._batch.frames()[0]) if self.config.crowd == "reactive" else None
+        frame = snapshot(
+            self.last_observation, self.path_xy_m, self.config.n_beams, recorded_frame=recorded
+        )
         return self._canvas[1].draw(frame)
 
     # ------------------------------------------------------------------ helpers

@@ -23,6 +23,7 @@ from deepmotion.evaluation.runner import (
 )
 from deepmotion.pipeline.policies import network_policy, torch_threads
 from deepmotion.simulator.config import SimConfig
+from deepmotion.simulator.crowd import CrowdConfig
 
 SPLIT_SIDES = ("test", "all")
 
@@ -101,6 +102,14 @@ def straight_line_speed_mps(scenes: list[Scene], split: Split | None) -> float:
     return pooled_mean_speed_mps(scenes, train)
 
 
+def crowd_record(*sims: SimConfig) -> dict:
+    """What results.json's config records of the reactive crowd: its parameters
+    (``crowd_model``) when one of ``sims`` has it; nothing in replay."""
+    if any(s.crowd == "reactive" for s in sims):
+        return {"crowd_model": dataclasses.asdict(CrowdConfig())}
+    return {}
+
+
 def run_evaluate(
     request: EvaluateRequest,
     scenes: list[Scene],
@@ -142,6 +151,7 @@ def run_evaluate(
             "split_side": request.split_side,
             "seed": request.seed,
             "sim": dataclasses.asdict(request.sim),
+            **crowd_record(request.sim),
             "straight_line_speed_mps": speed,
             "data": [str(f) for f in data_folders or []],
         },

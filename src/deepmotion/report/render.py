@@ -1,13 +1,17 @@
 """Animations of one episode: the map, the people, the robot's LiDAR rays, its goal and the
 replaced person's real path, drawn with matplotlib (Agg) and written as a GIF with Pillow.
 
+In a reactive crowd (``SimConfig(crowd="reactive")``) the people drawn are the simulated ones,
+and the same people's recorded positions at that frame are drawn beside them as hollow rings,
+so that one sees who made way and how far.
+
 A GIF of an episode of ``T`` steps has ``T + 1`` frames: the starting state, then one frame
 after every step. Every frame is shown for ``scene.dt_s`` (0.4 s) unless ``fps`` is given.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -31,17 +35,32 @@ class Snapshot:
     scan_m: np.ndarray  # (n_beams,), current scan
     people_xy_m: np.ndarray  # (P, 2), present people only
     path_xy_m: np.ndarray  # (t + 1, 2), the robot's path so far
+    # (R, 2): the recorded positions of the others at this frame (reactive crowd), else (0, 2).
+    recorded_xy_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
-def snapshot(obs: Observation, path_xy_m: np.ndarray, n_beams: int, index: int = 0) -> Snapshot:
-    """The ``index``-th robot of a simulator observation as a :class:`Snapshot`."""
+def snapshot(
+    obs: Observation,
+    path_xy_m: np.ndarray,
+    n_beams: int,
+    index: int = 0,
+    *,
+    recorded_frame: int | None = None,
+) -> Snapshot:
+    """The ``index``-th robot of a simulator observation as a :class:`Snapshot`; with
+    ``recorded_frame``, the others' recorded positions at that frame too (reactive crowd)."""
     present = obs.people_present[index]
+    recorded = np.zeros((0, 2))
+    if recorded_frame is not None:
+        ids, xy = obs.scene.positions_at(int(recorded_frame))
+        recorded = xy[ids != obs.person_ids[index]]
     return Snapshot(
         step=int(obs.step),
         robot_xy_m=obs.robot_xy_m[index].copy(),
         scan_m=obs.state[index, 1, :n_beams].astype(np.float64),
         people_xy_m=obs.people_xy_m[index][present].copy(),
         path_xy_m=np.asarray(path_xy_m, dtype=np.float64).copy(),
+        recorded_xy_m=recorded,
     )
 
 
@@ -110,7 +129,13 @@ class EpisodeCanvas:
         self.rays_free = LineCollection([], colors="tab:orange", linewidths=0.3, alpha=0.15)
         ax.add_collection(self.rays_free)
         ax.add_collection(self.rays_hit)
-        (self.people,) = ax.plot([], [], "o", color="tab:blue", ms=6, ls="none", label="people")
+        people = "people (simulated)" if config.crowd == "reactive" else "people"
+        (self.people,) = ax.plot([], [], "o", color="tab:blue", ms=6, ls="none", label=people)
+        (self.recorded,) = ax.plot(
+            [], [], "o", mfc="none", mec="tab:blue", alpha=0.45, ms=6, ls="none"
+        )
+        if config.crowd == "reactive":
+            self.recorded.set_label("people (recorded)")
         (self.path,) = ax.plot([], [], "-", color="tab:red", lw=1.5, label="robot")
         (self.robot,) = ax.plot([], [], "o", color="tab:red", ms=8, ls="none")
         self.text = ax.set_title("", fontsize=9)
@@ -125,6 +150,7 @@ class EpisodeCanvas:
         self.rays_hit.set_segments(list(segments[hit]))
         self.rays_free.set_segments(list(segments[~hit]))
         self.people.set_data(snap.people_xy_m[:, 0], snap.people_xy_m[:, 1])
+        self.recorded.set_data(snap.recorded_xy_m[:, 0], snap.recorded_xy_m[:, 1])
         self.path.set_data(snap.path_xy_m[:, 0], snap.path_xy_m[:, 1])
         self.robot.set_data([snap.robot_xy_m[0]], [snap.robot_xy_m[1]])
         head = f"{self.title}  " if self.title else ""
@@ -139,14 +165,20 @@ def run_recorded_episode(
     """Run one closed-loop episode and keep a :class:`Snapshot` of every state (steps + 1)."""
     config = config or SimConfig()
     batch = ReplayBatch(scene, [int(person_id)], config)
+    reactive = config.crowd == "reactive"
     policy.reset(1)
     obs = batch.reset()
     path = [obs.robot_xy_m[0].copy()]
-    snaps = [snapshot(obs, np.array(path), config.n_beams)]
+
+    def snap() -> Snapshot:
+        frame = int(batch.frames()[0]) if reactive else None
+        return snapshot(obs, np.array(path), config.n_beams, recorded_frame=frame)
+
+    snaps = [snap()]
     while not batch.done:
         obs = batch.step(policy.act(obs))
         path.append(obs.robot_xy_m[0].copy())
-        snaps.append(snapshot(obs, np.array(path), config.n_beams))
+        snaps.append(snap())
     return batch.records()[0], snaps
 
 
