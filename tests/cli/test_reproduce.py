@@ -81,9 +81,10 @@ def test_evaluate_needs_a_checkpoint_or_a_method(tmp_path: Path) -> None:
 def quick_run(synthetic_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("reproduce") / "out"
     # The smallest settings: --quick (1 epoch, few people), 4 test people, 20-step episodes,
-    # two rounds of one epoch for deepmotion_plus.
+    # two rounds of one epoch for deepmotion_plus; both worlds (replayed and reactive people).
     args = ["reproduce", "--data", str(synthetic_dir), "--out", str(out), "--quick"]
     small = ["--test-people", "4", "--max-steps", "20", "--plus-round-epochs", "1", "1"]
+    small += ["--crowd", "reactive", "replay"]
     code = main([*args, "--no-progress", *small])
     assert code == 0
     return out
@@ -125,6 +126,31 @@ def test_reproduce_quick_writes_results_and_figures(quick_run: Path) -> None:
     assert set(episodes) == ROWS
     flags = {key: [e["interaction"] for e in rows] for key, rows in episodes.items()}
     assert len({tuple(f) for f in flags.values()}) == 1  # the same subset for every row
+
+
+def test_reproduce_in_both_worlds_keeps_replay_in_methods_and_adds_reactive(
+    quick_run: Path,
+) -> None:
+    results = load_results(quick_run / "results.json")
+    assert results["config"]["sim"]["crowd"] == "replay"
+    assert results["config"]["reproduce"]["crowds"] == ["replay", "reactive"]
+    assert "crowd_model" in results["config"]
+    reactive = results["reactive"]
+    assert reactive["sim"]["crowd"] == "reactive"
+    assert list(reactive["methods"]) == ROW_ORDER
+    for key, entry in results["methods"].items():
+        assert entry["disturbance"] is None, key  # replay: the metric does not exist
+        other = reactive["methods"][key]
+        assert other["n"] == entry["n"] and other["disturbance"]["n"] == entry["n"], key
+        assert other["vs_straight_line"]["n"] == entry["n"], key
+        assert other.get("lidar_sees_people", True) is not key.endswith("@blind"), key
+    assert reactive["methods"]["human_replay"]["spd"] == 0.0
+    # The recorded tracks among the reactive crowd meet other (simulated) people.
+    episodes = json.loads((quick_run / "episodes_reactive.json").read_text())
+    assert set(episodes) == ROWS
+    assert all(e["disturbance"] is not None for rows in episodes.values() for e in rows)
+    md = (quick_run / "results.md").read_text()
+    assert "## In a reactive crowd" in md and "costs the people near it" in md
 
 
 def test_evaluate_a_checkpoint_uses_its_saved_split(

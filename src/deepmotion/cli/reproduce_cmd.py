@@ -21,6 +21,7 @@ from deepmotion.pipeline.cross_scene import (
 )
 from deepmotion.pipeline.outputs import open_out_dir
 from deepmotion.pipeline.reproduce import LEARNED, ReproduceConfig, run_reproduce
+from deepmotion.simulator.config import CROWD_MODES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -95,6 +96,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"train and table only these networks (default: all, {' '.join(LEARNED)})",
     )
     p.add_argument(
+        "--crowd",
+        nargs="+",
+        choices=CROWD_MODES,
+        metavar="MODE",
+        help="the worlds every row is evaluated in: replay (the recorded people, default) "
+        "and/or reactive (a simulated crowd that makes way; adds the disturbance). With both, "
+        "results.json keeps the replay table in 'methods' and adds the reactive one under "
+        "'reactive' (episodes in episodes_reactive.json)",
+    )
+    p.add_argument(
         "--train-minutes",
         type=float,
         help="optional wall-clock cap for the five trainings together, for slow machines "
@@ -158,6 +169,8 @@ def run(args: argparse.Namespace) -> int:
         config = dataclasses.replace(config, plus_round_epochs=tuple(args.plus_round_epochs))
     if args.networks is not None:
         config = dataclasses.replace(config, networks=tuple(args.networks))
+    if args.crowd is not None:
+        config = dataclasses.replace(config, crowds=tuple(args.crowd))
     if args.train_minutes is not None:
         if args.train_minutes < 0:
             raise DeepMotionError(f"--train-minutes must be >= 0, got {args.train_minutes}")

@@ -45,8 +45,9 @@ from deepmotion.evaluation.baselines import BASELINES, baseline_method
 from deepmotion.evaluation.comparison import add_comparisons
 from deepmotion.evaluation.results import build_results, row_rank, write_episodes, write_results
 from deepmotion.evaluation.runner import ClosedLoop, EpisodeSource, Evaluation, evaluate
+from deepmotion.pipeline.evaluate import crowd_record
 from deepmotion.pipeline.policies import network_policy, torch_threads
-from deepmotion.simulator.config import SimConfig
+from deepmotion.simulator.config import CROWD_MODES, SimConfig
 
 PAPER_LEARNED = ("deepmotion_lstm", "deepmotion_conv", "grp", "emp")
 PLUS = "deepmotion_plus"
@@ -113,6 +114,9 @@ class ReproduceConfig:
     n_figure_people: int = 6
     quick: bool = False
     networks: tuple[str, ...] = LEARNED
+    # The worlds every row is evaluated in: "replay" (the recorded people) and/or "reactive"
+    # (a simulated crowd that makes way; results.json's "reactive" table when both).
+    crowds: tuple[str, ...] = ("replay",)
 
     def __post_init__(self) -> None:
         networks = tuple(str(m) for m in self.networks)
@@ -123,6 +127,17 @@ class ReproduceConfig:
                 f"{' '.join(networks) or 'none'}"
             )
         object.__setattr__(self, "networks", tuple(m for m in LEARNED if m in networks))
+        crowds = tuple(str(c) for c in self.crowds)
+        if (
+            not crowds
+            or any(c not in CROWD_MODES for c in crowds)
+            or len(set(crowds)) != len(crowds)
+        ):
+            raise DeepMotionError(
+                f"crowds must be one or both of {', '.join(CROWD_MODES)}, each once; got "
+                f"{' '.join(crowds) or 'none'}"
+            )
+        object.__setattr__(self, "crowds", tuple(c for c in CROWD_MODES if c in crowds))
         if self.plus_round_epochs is not None:
             object.__setattr__(
                 self, "plus_round_epochs", tuple(int(e) for e in self.plus_round_epochs)
@@ -377,6 +392,8 @@ class Run:
 
     results: dict
     evaluations: dict[str, Evaluation]
+    # Every crowd mode's evaluations (``evaluations`` is the first mode's).
+    by_crowd: dict[str, dict[str, Evaluation]] = field(default_factory=dict)
 
 
 def run_reproduce(
@@ -428,12 +445,16 @@ def run_split(
     # The split, the test people and the two LiDAR settings.
     split.save(out / "split.json")
     test = split.test_subset(config.max_test_people, config.seed)
-    sim = SimConfig(lidar_range_m=config.lidar_range_m, max_steps=config.max_steps)
+    sim = SimConfig(
+        lidar_range_m=config.lidar_range_m, max_steps=config.max_steps, crowd=config.crowds[0]
+    )
     short_sim = dataclasses.replace(sim, lidar_range_m=config.short_lidar_range_m)
     blind_sim = dataclasses.replace(sim, lidar_sees_people=False)
+    # One table per crowd mode: replay (the recorded people) and/or reactive (simulated).
+    sims = {mode: dataclasses.replace(sim, crowd=mode) for mode in config.crowds}
     n_short = len(set(SHORT_RANGE_METHODS) & set(config.networks))
     n_rows = 2 * len(config.networks) + n_short + len(BASELINES)
-    n_tasks = len(config.networks) + n_rows + 1
+    n_tasks = len(config.networks) + n_rows * len(sims) + 1
     desc = "reproduce" if protocol["name"] == "pooled_split" else f"test on {'+'.join(test)}"
     bar = tqdm(total=n_tasks, desc=desc, unit="task", disable=not progress)
 
@@ -444,28 +465,47 @@ def run_split(
     # Train the networks, then evaluate every row on the same test people.
     trained = train_networks(scenes, split, out, config, advance)
     speed = pooled_mean_speed_mps(scenes, list(split.train))
-    rows = table_rows(trained, speed, sim, short_sim, blind_sim)
-    with torch_threads(config.eval_threads):
-        evaluations = evaluate_rows(
-            rows, scenes, test, seed=config.seed, n_resamples=config.n_resamples, advance=advance
+    by_crowd: dict[str, dict[str, Evaluation]] = {}
+    for mode, mode_sim in sims.items():
+        rows = table_rows(
+            trained,
+            speed,
+            mode_sim,
+            dataclasses.replace(short_sim, crowd=mode),
+            dataclasses.replace(blind_sim, crowd=mode),
         )
+        with torch_threads(config.eval_threads):
+            by_crowd[mode] = evaluate_rows(
+                rows,
+                scenes,
+                test,
+                seed=config.seed,
+                n_resamples=config.n_resamples,
+                advance=advance,
+            )
+    evaluations = by_crowd[config.crowds[0]]
 
     # Report: results.json / .md, the per-episode figures, the figures.
-    methods = {k: e.summary for k, e in evaluations.items()}
-    for method, run in trained.items():
-        methods[method]["train_seconds"] = run.train_seconds
-    for method in trained:
-        methods[blind_key(method)]["lidar_sees_people"] = False
-        short = range_key(method, short_sim.lidar_range_m)
-        if short in methods:
-            methods[short]["lidar_range_m"] = short_sim.lidar_range_m
-    interaction = add_comparisons(
-        methods,
-        {k: e.records for k, e in evaluations.items()},
-        scenes,
-        seed=config.seed,
-        n_resamples=config.n_resamples,
-    )
+    tables, interactions = {}, {}
+    for mode, evals in by_crowd.items():
+        methods = {k: e.summary for k, e in evals.items()}
+        for method, run in trained.items():
+            methods[method]["train_seconds"] = run.train_seconds
+        for method in trained:
+            methods[blind_key(method)]["lidar_sees_people"] = False
+            short = range_key(method, short_sim.lidar_range_m)
+            if short in methods:
+                methods[short]["lidar_range_m"] = short_sim.lidar_range_m
+        interactions[mode] = add_comparisons(
+            methods,
+            {k: e.records for k, e in evals.items()},
+            scenes,
+            seed=config.seed,
+            n_resamples=config.n_resamples,
+        )
+        tables[mode] = methods
+    methods = tables[config.crowds[0]]
+    second = config.crowds[1] if len(config.crowds) > 1 else None
     data = dict(data_folders) if isinstance(data_folders, dict) else [str(f) for f in data_folders]
     results = build_results(
         methods,
@@ -482,12 +522,24 @@ def run_split(
             "scenes": [s.name for s in scenes],
             "test_people": test,
             "training": {m: run.notes for m, run in trained.items()},
+            **crowd_record(*sims.values()),
         },
         split=split.to_json(),
+        reactive=None if second is None else tables[second],
+        reactive_sim=None if second is None else dataclasses.asdict(sims[second]),
     )
     write_results(out, results, title=title, paper=paper)
-    write_episodes(out, {k: e.records for k, e in evaluations.items()}, interaction)
+    write_episodes(
+        out, {k: e.records for k, e in evaluations.items()}, interactions[config.crowds[0]]
+    )
+    if second is not None:
+        write_episodes(
+            out,
+            {k: e.records for k, e in by_crowd[second].items()},
+            interactions[second],
+            name=f"episodes_{second}.json",
+        )
     write_figures(out, scenes, evaluations, trained, config)
     advance("figures")
     bar.close()
-    return Run(results, evaluations)
+    return Run(results, evaluations, by_crowd)
