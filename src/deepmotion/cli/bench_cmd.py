@@ -7,7 +7,7 @@ import json
 
 from deepmotion.benchmarks.lidar import bench_lidar
 from deepmotion.data.paths import resolve_data
-from deepmotion.data.scene import load_scenes
+from deepmotion.data.scene import load_scenes, pooled_mean_speed_mps
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import output_file, write_json
 from deepmotion.models.registry import METHODS
@@ -27,6 +27,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     lidar.add_argument("--repeats", type=int, default=7)
     lidar.add_argument("--out", help="write the results to this JSON file")
     lidar.set_defaults(func=run_lidar)
+    crowd = bench_sub.add_parser(
+        "crowd",
+        help="episode-steps per second of a baseline with the replayed and the reactive crowd",
+        description="Runs a non-learned method (default sfm) on the test people of the seeded "
+        "split (or everyone, --split all) in both worlds, alternating them --repeats times, "
+        "and prints each one's median episode-steps per second and the ratio.",
+    )
+    crowd.add_argument(
+        "--data",
+        nargs="*",
+        help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA)",
+    )
+    crowd.add_argument("--method", default="sfm", choices=("sfm", "dwa", "straight_line"))
+    crowd.add_argument("--split", choices=("test", "all"), default="test")
+    crowd.add_argument("--seed", type=int, default=0, help="split seed (default 0)")
+    crowd.add_argument("--repeats", type=int, default=3)
+    crowd.add_argument("--out", help="write the results to this JSON file")
+    crowd.set_defaults(func=run_crowd)
     nets = bench_sub.add_parser(
         "networks", help="policy-step latency (batch 1) and throughput (batch 256) of each network"
     )
@@ -73,6 +91,36 @@ def run_networks(args: argparse.Namespace) -> int:
     if args.out:
         write_json(args.out, {"networks": results})
     print(json.dumps({r["method"]: round(1e3 * r["policy_latency_s"], 3) for r in results}))
+    return 0
+
+
+def run_crowd(args: argparse.Namespace) -> int:
+    _at_least_one(args, "repeats")
+    if args.out:
+        _check_out(args.out)
+    from deepmotion.benchmarks.crowd import bench_crowd
+    from deepmotion.data.split import split_people
+
+    scenes = load_scenes(resolve_data(args.data))
+    split = split_people(scenes, seed=args.seed)
+    if args.split == "all":
+        people = {s.name: s.usable_people for s in scenes}
+        train = [(s.name, p) for s in scenes for p in s.usable_people]
+    else:
+        people = {s.name: split.people("test", s.name) for s in scenes}
+        train = list(split.train)
+    speed = pooled_mean_speed_mps(scenes, train)
+    r = bench_crowd(scenes, people, method=args.method, train_speed_mps=speed, repeats=args.repeats)
+    for mode in ("replay", "reactive"):
+        m = r[mode]
+        print(
+            f"{args.method} {mode:<8} {r['episodes']} episodes, {m['episode_steps']} episode-steps "
+            f"in {m['median_s']:.2f} s: {m['episode_steps_per_s']:>8.0f} episode-steps/s "
+            f"(median of {r['repeats']})"
+        )
+    print(f"reactive is {r['slowdown']:.2f} x slower than replay")
+    if args.out:
+        write_json(args.out, {"crowd": r})
     return 0
 
 
