@@ -40,7 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "tune",
         help="score a grid of crowd parameters on training scenes",
         description="Calibrates every setting of the grid (person_a_mps2 x person_b_m x "
-        "sidestep_factor x group_factor: 180 settings, see docs/evaluation.md) on the given training scenes "
+        "sidestep_factor x group_factor: 180 settings, see docs/crowd.md) on the given training scenes "
         "and prints them best first: the lowest mean error among the settings with no more "
         "contacts per person than the recording, on every scene.",
     )

@@ -199,7 +199,7 @@ def calibrate(
 # The parameters :func:`tune` may vary: the social force terms and the crowd's own.
 FORCE_PARAMS = ("kappa_per_s", "person_a_mps2", "person_b_m", "anisotropy_lambda")
 CROWD_PARAMS = ("sidestep_factor", "group_factor")
-# The grid of ``deepmotion crowd tune`` (docs/evaluation.md, "Reactive crowd"): 180 settings.
+# The grid of ``deepmotion crowd tune`` (docs/crowd.md): 180 settings.
 TUNING_GRID: dict[str, tuple[float, ...]] = {
     "person_a_mps2": (1.5, 2.66, 4.0, 6.0, 8.0),
     "person_b_m": (0.1, 0.15, 0.2, 0.3, 0.4, 0.6),

@@ -47,8 +47,10 @@ from deepmotion.simulator.social_force import SocialForceConfig, social_force
 WAITING, PRESENT, GONE = 0, 1, 2
 # The entry step of an empty slot (later than any episode; small enough not to overflow).
 NEVER = 2**40
-# The parameters tuned on the UCY training scenes (docs/evaluation.md, "Reactive crowd").
-TUNED_FORCES = SocialForceConfig()
+# The force parameters chosen by ``deepmotion crowd tune`` on the UCY scenes (zara01,
+# students001; never the ETH test scenes), see docs/crowd.md: the sfm baseline's values but a
+# stronger (A = 6 m/s^2 for 2.66) and much shorter-ranged (B = 0.1 m for 0.79) repulsion.
+TUNED_FORCES = SocialForceConfig(person_a_mps2=6.0, person_b_m=0.1)
 
 
 @dataclass(frozen=True)
@@ -70,14 +72,14 @@ class CrowdConfig:
     """
 
     forces: SocialForceConfig = TUNED_FORCES
-    sidestep_factor: float = 1.0
+    sidestep_factor: float = 0.5
     goal_tolerance_m: float = 0.5
     overtime_s: float = 30.0
     min_speed_cap_mps: float = 0.5
     wall_cutoff_m: float = 2.0
     near_m: float = 2.0
     neighbours: int = 10
-    group_factor: float = 0.3
+    group_factor: float = 1.0
     robot_in_group: bool = True
 
     def __post_init__(self) -> None:
