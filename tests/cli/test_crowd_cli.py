@@ -48,6 +48,24 @@ def test_evaluate_in_a_reactive_crowd_reports_the_disturbance(
             assert entry["vs_straight_line"]["n"] == entry["n"]
 
 
+def test_evaluate_with_a_people_blind_lidar_records_it(
+    synthetic_dir: Path, tmp_path: Path, capsys
+) -> None:
+    out = tmp_path / "blind"
+    args = [
+        "evaluate",
+        "--method",
+        "straight_line",
+        "--data",
+        str(synthetic_dir),
+        "--out",
+        str(out),
+    ]
+    assert main([*args, "--crowd", "reactive", "--people-blind", "--no-figures"]) == 0
+    sim = load_results(out / "results.json")["config"]["sim"]
+    assert sim["lidar_sees_people"] is False and sim["crowd"] == "reactive"
+
+
 def test_an_unknown_crowd_mode_is_refused(synthetic_dir: Path, tmp_path: Path, capsys) -> None:
     with pytest.raises(SystemExit):
         main(

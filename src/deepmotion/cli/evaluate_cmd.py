@@ -68,6 +68,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "their recorded starts and goals, making way for the robot; adds the disturbance)",
     )
     p.add_argument(
+        "--people-blind",
+        action="store_true",
+        help="a LiDAR that sees the static map only (reproduce's METHOD@blind rows); contacts "
+        "and gaps still count the people",
+    )
+    p.add_argument(
         "--seed",
         type=int,
         default=EvaluateRequest.seed,
@@ -88,7 +94,12 @@ def run(args: argparse.Namespace) -> int:
         method=args.method,
         split_side=args.split,
         seed=args.seed,
-        sim=SimConfig(lidar_range_m=args.lidar_range_m, max_steps=args.max_steps, crowd=args.crowd),
+        sim=SimConfig(
+            lidar_range_m=args.lidar_range_m,
+            max_steps=args.max_steps,
+            crowd=args.crowd,
+            lidar_sees_people=not args.people_blind,
+        ),
         figures=not args.no_figures,
     )
     folders = resolve_data(args.data)
