@@ -88,7 +88,8 @@ def test_every_documented_checkpoint_is_made_by_a_documented_command() -> None:
 def _measured_rows() -> dict[str, set[tuple[str, str]]]:
     """(SPD, DTW) of each method row of every measured ETH table outside code blocks: the
     tables whose first column is headed ``method`` (cross-scene and ablation tables name their
-    protocol or variant there instead)."""
+    protocol or variant there instead), in the replayed crowd (the reactive crowd's tables have
+    the disturbance columns, "people near")."""
     rows: dict[str, set[tuple[str, str]]] = {}
     for doc in DOCS:
         text = FENCE.sub("", doc.read_text())
@@ -102,6 +103,8 @@ def _measured_rows() -> dict[str, set[tuple[str, str]]]:
                 header = cells
                 continue
             if header[0] != "method" or "SPD (m²)" not in header or "DTW (m)" not in header:
+                continue
+            if any("people near" in h for h in header):  # the reactive crowd's tables
                 continue
             key = re.fullmatch(r"`([a-z_]+)`( \(.*\))?", cells[0])
             if key:

@@ -17,7 +17,7 @@ from deepmotion.pipeline.evaluate import (
 )
 from deepmotion.pipeline.outputs import open_out_dir
 from deepmotion.pipeline.reproduce import LEARNED as NETWORK_KEYS
-from deepmotion.simulator.config import SimConfig
+from deepmotion.simulator.config import CROWD_MODES, SimConfig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -67,6 +67,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"episode step limit (default {SimConfig.max_steps})",
     )
     p.add_argument(
+        "--crowd",
+        choices=CROWD_MODES,
+        default=SimConfig.crowd,
+        help="the other people: replay (as recorded, default) or reactive (simulated from "
+        "their recorded starts and goals, making way for the robot; adds the disturbance)",
+    )
+    p.add_argument(
+        "--people-blind",
+        action="store_true",
+        help="a LiDAR that sees the static map only (reproduce's METHOD@blind rows); contacts "
+        "and gaps still count the people",
+    )
+    p.add_argument(
         "--seed",
         type=int,
         default=EvaluateRequest.seed,
@@ -102,7 +115,12 @@ def run(args: argparse.Namespace) -> int:
         method=args.method,
         split_side=args.split,
         seed=args.seed,
-        sim=SimConfig(lidar_range_m=args.lidar_range_m, max_steps=args.max_steps),
+        sim=SimConfig(
+            lidar_range_m=args.lidar_range_m,
+            max_steps=args.max_steps,
+            crowd=args.crowd,
+            lidar_sees_people=not args.people_blind,
+        ),
         figures=not args.no_figures,
     )
     folders = resolve_data(args.data)
