@@ -88,6 +88,7 @@ def show_warning(
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # for "continue with: ..."
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

@@ -8,7 +8,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
+from pathlib import Path
 
+from deepmotion.cli.main import Terminated
+from deepmotion.cli.run_options import add_run_options, executor_of, report_saved
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import load_scenes
 from deepmotion.data.split import cross_scene_split
@@ -21,6 +24,7 @@ from deepmotion.pipeline.cross_scene import (
 )
 from deepmotion.pipeline.outputs import open_out_dir
 from deepmotion.pipeline.reproduce import LEARNED, ReproduceConfig, run_reproduce
+from deepmotion.pipeline.resume import saved_lines
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -110,6 +114,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--overwrite", action="store_true", help="write into an existing --out folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_run_options(p)
     p.set_defaults(func=run)
 
 
@@ -169,20 +174,30 @@ def run(args: argparse.Namespace) -> int:
         scenes = load_scenes(folders)
         if protocol == "leave_one_out":
             check_leave_one_out(scenes)  # before --out is made
+    if args.resume:
+        check_resumable(args.out)
+    executor = executor_of(args)
     start = time.perf_counter()
     progress = not args.no_progress
-    with open_out_dir(args.out, overwrite=args.overwrite) as out:
-        if protocol == "cross_scene":
-            data = {"train_data": list(args.train_data), "test_data": list(args.test_data)}
-            results = run_cross_scene(
-                train_scenes, test_scenes, out, config, data_folders=data, progress=progress
-            ).results
-        elif protocol == "leave_one_out":
-            results = run_leave_one_out(
-                scenes, out, config, data_folders=folders, progress=progress
-            )
-        else:
-            results = run_reproduce(scenes, out, config, data_folders=folders, progress=progress)
+    runs = {"executor": executor, "resume": args.resume, "progress": progress}
+    try:
+        with executor, open_out_dir(args.out, overwrite=args.overwrite or args.resume) as out:
+            if args.resume:
+                print(f"resuming {out} from what it saved:")
+                for line in saved_lines(training_folders(out)):
+                    print(f"  {line}")
+            if protocol == "cross_scene":
+                data = {"train_data": list(args.train_data), "test_data": list(args.test_data)}
+                results = run_cross_scene(
+                    train_scenes, test_scenes, out, config, data_folders=data, **runs
+                ).results
+            elif protocol == "leave_one_out":
+                results = run_leave_one_out(scenes, out, config, data_folders=folders, **runs)
+            else:
+                results = run_reproduce(scenes, out, config, data_folders=folders, **runs)
+    except (KeyboardInterrupt, Terminated):
+        report_saved("reproduce", training_folders(Path(args.out)), args)
+        raise
     if protocol == "leave_one_out":
         for fold in results["config"]["protocol"]["folds"]:
             print(f"fold {fold['test_scenes'][0]} (trained on {', '.join(fold['train_scenes'])}):")
@@ -199,3 +214,20 @@ def run(args: argparse.Namespace) -> int:
         )
     )
     return 0
+
+
+def training_folders(out: Path) -> dict[str, Path]:
+    """Every training folder of a reproduce run in ``out`` ({shown name: folder})."""
+    found = sorted(out.glob("runs/*")) + sorted(out.glob("folds/*/runs/*"))
+    return {str(p.relative_to(out)): p for p in found if p.is_dir()}
+
+
+def check_resumable(out_dir: str) -> None:
+    """``--resume`` needs a reproduce run in ``out_dir`` that has saved some training."""
+    out = Path(out_dir)
+    if not out.is_dir() or not training_folders(out):
+        raise DeepMotionError(
+            "nothing to resume: no training was saved here (no runs/ folder); start the run "
+            "without --resume",
+            file=out,
+        )

@@ -38,6 +38,7 @@ from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.metrics import METRIC_KEYS, per_episode
 from deepmotion.evaluation.results import build_results, format_table
 from deepmotion.io import write_atomic, write_json
+from deepmotion.pipeline.executor import Executor
 from deepmotion.pipeline.reproduce import ReproduceConfig, Run, cross_scene_protocol, run_split
 
 FOLDS_DIR = "folds"
@@ -57,6 +58,8 @@ def run_cross_scene(
     *,
     data_folders: dict[str, Any] | None = None,
     progress: bool = True,
+    executor: Executor | None = None,
+    resume: bool = False,
 ) -> Run:
     """Train on every usable person of ``train_scenes``, evaluate every row on every usable
     person of ``test_scenes``; writes into ``out_dir`` (opened with ``open_out_dir``)."""
@@ -71,6 +74,8 @@ def run_cross_scene(
         protocol=cross_scene_protocol(train_scenes, test_scenes),
         data_folders=data_folders or {},
         progress=progress,
+        executor=executor,
+        resume=resume,
         title=f"deepmotion reproduce: trained on {_names(train_scenes)}, tested on "
         f"{_names(test_scenes)}",
         paper=False,
@@ -94,6 +99,8 @@ def run_leave_one_out(
     *,
     data_folders: Sequence[str | Path] = (),
     progress: bool = True,
+    executor: Executor | None = None,
+    resume: bool = False,
 ) -> dict:
     """One fold per scene (train on the others, test on it) into ``out_dir/folds/SCENE``,
     then the mean over folds into ``out_dir``; returns the top-level results object."""
@@ -113,6 +120,8 @@ def run_leave_one_out(
             config,
             data_folders={"data": [str(f) for f in data_folders]},
             progress=progress,
+            executor=executor,
+            resume=resume,
         )
     methods = mean_over_folds(
         {name: run.evaluations for name, run in folds.items()},

@@ -34,7 +34,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tqdm import tqdm
 
@@ -46,9 +46,14 @@ from deepmotion.evaluation.baselines import BASELINES, baseline_method
 from deepmotion.evaluation.comparison import add_comparisons
 from deepmotion.evaluation.results import build_results, row_rank, write_episodes, write_results
 from deepmotion.evaluation.runner import ClosedLoop, EpisodeSource, Evaluation, evaluate
+from deepmotion.pipeline.executor import Executor, LocalExecutor, Task
 from deepmotion.pipeline.policies import network_policy, torch_threads
+from deepmotion.pipeline.resume import clear_run, resume_mode, running_runs
 from deepmotion.report.html import write_report
 from deepmotion.simulator.config import SimConfig
+
+if TYPE_CHECKING:
+    from deepmotion.training.plus_train import PlusTrainConfig
 
 PAPER_LEARNED = ("deepmotion_lstm", "deepmotion_conv", "grp", "emp")
 PLUS = "deepmotion_plus"
@@ -181,45 +186,93 @@ def train_networks(
     out: Path,
     config: ReproduceConfig,
     advance: Callable[[str], None],
+    *,
+    executor: Executor | None = None,
+    resume: bool = False,
 ) -> dict[str, TrainedRun]:
-    """Train every network of ``config.networks`` on ``split`` into ``out/runs/METHOD``."""
-    trained = {}
+    """Train every network of ``config.networks`` on ``split`` into ``out/runs/METHOD``, one
+    task each (:func:`train_task`) on ``executor`` (default: in this process). With
+    ``resume``, a finished run is kept and an interrupted one goes on from its ``last.pt``
+    (:func:`deepmotion.pipeline.resume.resume_mode`)."""
     shares = sum(BUDGET_SHARE[m] for m in config.networks)
+    tasks = []
     for method in config.networks:
-        budget = None
+        budget_s = None
         if config.train_minutes:
-            share = BUDGET_SHARE[method] / shares
-            budget = TimeBudget(60.0 * config.train_minutes * share)
+            budget_s = 60.0 * config.train_minutes * BUDGET_SHARE[method] / shares
         run_dir = out / "runs" / method
-        t0 = time.perf_counter()
+        expected = plus_config(config).to_json() if method == PLUS else None
+        mode = resume_mode(method, run_dir, expected) if resume else "new"
+        tasks.append(
+            Task(
+                f"train {method}",
+                train_task,
+                (method, list(scenes), split, run_dir, config, budget_s, mode),
+            )
+        )
+    executor = executor or LocalExecutor(1)
+    runs_dir = out / "runs"
+    done = executor.run(
+        tasks,
+        on_done=lambda i, task, _: advance(f"trained {config.networks[i]}"),
+        poll=lambda: advance_note(advance, running_runs(runs_dir, config.networks)),
+    )
+    trained = {}
+    for method, (seconds, notes) in zip(config.networks, done, strict=True):
+        run = TrainedRun(method, out / "runs" / method, seconds, notes)
+        network_policy(run.checkpoint, method, run.notes)  # fail early, not after the others
+        trained[method] = run
+    return trained
+
+
+def advance_note(advance: Callable[..., None], note: str | None) -> None:
+    """Show ``note`` (which runs are at which epoch) beside the bar, without a step."""
+    if note:
+        advance(note, 0)
+
+
+def train_task(
+    method: str,
+    scenes: list[Scene],
+    split: Split,
+    run_dir: Path,
+    config: ReproduceConfig,
+    budget_s: float | None,
+    mode: str = "new",
+) -> tuple[float, dict[str, Any]]:
+    """Train ``method`` into ``run_dir`` (``mode``: "new", "resume" from last.pt, "done": kept
+    as it is, or "restart": the run's files removed first); its training seconds and notes."""
+    budget = None if budget_s is None else TimeBudget(budget_s)
+    t0 = time.perf_counter()
+    if mode == "restart":
+        clear_run(run_dir)
+    if mode != "done":
         if method == PLUS:
             _train_plus(scenes, split, run_dir, config, budget)
         else:
-            _train_paper_network(method, scenes, split, run_dir, config, budget)
-        run = TrainedRun(method, run_dir, round(time.perf_counter() - t0, 1))
-        unit = "round" if method == PLUS else "epoch"
-        run.notes["stopped"] = (
-            "training finished"
-            if budget is None or budget.stopped_after is None
-            else f"time budget ({budget.budget_s:.0f} s) reached after {unit} "
-            f"{budget.stopped_after}"
-        )
-        run.notes["train_seconds"] = run.train_seconds
-        network_policy(run.checkpoint, method, run.notes)  # fail early, not after the others
-        metrics_file = run_dir / "metrics.json"
-        if metrics_file.is_file():
-            metrics = json.loads(metrics_file.read_text())
-            if method == PLUS:
-                run.notes.update(
-                    rounds=len(metrics.get("rounds", [])), best_round=metrics.get("best_round")
-                )
-            else:
-                run.notes.update(
-                    epochs=len(metrics.get("epochs", [])), best_epoch=metrics.get("best_epoch")
-                )
-        trained[method] = run
-        advance(f"trained {method}")
-    return trained
+            _train_paper_network(method, scenes, split, run_dir, config, budget, mode == "resume")
+    seconds = round(time.perf_counter() - t0, 1)
+    unit = "round" if method == PLUS else "epoch"
+    notes: dict[str, Any] = {
+        "stopped": "training finished"
+        if budget is None or budget.stopped_after is None
+        else f"time budget ({budget.budget_s:.0f} s) reached after {unit} {budget.stopped_after}"
+    }
+    metrics_file = run_dir / "metrics.json"
+    if metrics_file.is_file():
+        metrics = json.loads(metrics_file.read_text())
+        if mode in ("done", "resume"):
+            seconds = round(float(metrics.get("train_time_s", seconds)), 1)
+        if method == PLUS:
+            notes.update(
+                rounds=len(metrics.get("rounds", [])), best_round=metrics.get("best_round")
+            )
+        else:
+            notes.update(
+                epochs=len(metrics.get("epochs", [])), best_epoch=metrics.get("best_epoch")
+            )
+    notes["train_seconds"] = seconds
+    return seconds, notes
 
 
 def _train_paper_network(
@@ -229,6 +282,7 @@ def _train_paper_network(
     run_dir: Path,
     config: ReproduceConfig,
     budget: TimeBudget | None,
+    resume: bool = False,
 ) -> None:
     from deepmotion.training.train import TrainConfig, train_run
 
@@ -243,8 +297,21 @@ def _train_paper_network(
         run_dir,
         split=split,
         progress=False,
+        resume=resume,
         on_epoch_end=budget,
     )
+
+
+def plus_config(config: ReproduceConfig) -> PlusTrainConfig:
+    """The settings ``deepmotion_plus`` is trained with in a run of ``config``."""
+    from deepmotion.pipeline.plus import plus_train_config
+
+    fields: dict[str, Any] = {"seed": config.seed, "lidar_range_m": config.lidar_range_m}
+    if config.plus_round_epochs is not None:
+        fields["round_epochs"] = config.plus_round_epochs
+    if config.max_people is not None:
+        fields["max_people"] = config.max_people
+    return plus_train_config(**fields)
 
 
 def _train_plus(
@@ -254,15 +321,10 @@ def _train_plus(
     config: ReproduceConfig,
     budget: TimeBudget | None,
 ) -> None:
-    from deepmotion.pipeline.plus import plus_train_config, train_plus_run
+    from deepmotion.pipeline.plus import train_plus_run
 
-    fields: dict[str, Any] = {"seed": config.seed, "lidar_range_m": config.lidar_range_m}
-    if config.plus_round_epochs is not None:
-        fields["round_epochs"] = config.plus_round_epochs
-    if config.max_people is not None:
-        fields["max_people"] = config.max_people
     train_plus_run(
-        plus_train_config(**fields),
+        plus_config(config),
         list(scenes),
         run_dir,
         split=split,
@@ -271,47 +333,87 @@ def _train_plus(
     )
 
 
+@dataclass(frozen=True)
+class RowSource:
+    """What a row runs, as plain values a task can carry to another process: a network's
+    checkpoint (``checkpoint``) or a baseline (``baseline``, ``train_speed_mps``)."""
+
+    key: str
+    checkpoint: Path | None = None
+    baseline: str | None = None
+    train_speed_mps: float | None = None
+
+    def build(self) -> EpisodeSource:
+        """The row's method (a network loads its checkpoint afresh: a fresh recurrent state)."""
+        if self.checkpoint is not None:
+            return ClosedLoop(network_policy(self.checkpoint, self.key))
+        return baseline_method(str(self.baseline), train_speed_mps=self.train_speed_mps)
+
+
 def table_rows(
     trained: dict[str, TrainedRun],
     train_speed_mps: float,
     sim: SimConfig,
     short_sim: SimConfig,
     blind_sim: SimConfig | None = None,
-) -> list[tuple[str, EpisodeSource, SimConfig]]:
-    """Every row of the table as ``(key, method, simulator settings)``, in table order: each
-    network, then its short-range row (:data:`SHORT_RANGE_METHODS`) and its people-blind row
-    (``blind_sim``; default ``sim`` with ``lidar_sees_people=False``), then the baselines.
-    Every row of a network loads its checkpoint afresh (a fresh recurrent state)."""
+) -> list[tuple[str, RowSource, SimConfig]]:
+    """Every row of the table as ``(key, what it runs, simulator settings)``, in table order:
+    each network, then its short-range row (:data:`SHORT_RANGE_METHODS`) and its people-blind
+    row (``blind_sim``; default ``sim`` with ``lidar_sees_people=False``), then the baselines."""
     blind_sim = blind_sim or dataclasses.replace(sim, lidar_sees_people=False)
-    rows: list[tuple[str, EpisodeSource, SimConfig]] = []
+    rows: list[tuple[str, RowSource, SimConfig]] = []
     for m, run in trained.items():
         variants = [(m, sim)]
         if m in SHORT_RANGE_METHODS:
             variants.append((range_key(m, short_sim.lidar_range_m), short_sim))
         variants.append((blind_key(m), blind_sim))
-        rows += [(key, ClosedLoop(network_policy(run.checkpoint, key)), s) for key, s in variants]
-    rows += [(k, baseline_method(k, train_speed_mps=train_speed_mps), sim) for k in BASELINES]
+        rows += [(key, RowSource(key, checkpoint=run.checkpoint), s) for key, s in variants]
+    rows += [(k, RowSource(k, baseline=k, train_speed_mps=train_speed_mps), sim) for k in BASELINES]
     return sorted(rows, key=lambda row: row_rank(row[0]))
 
 
+def evaluate_task(
+    source: RowSource,
+    scenes: list[Scene],
+    people: Split | dict[str, list[int]],
+    sim: SimConfig,
+    seed: int,
+    n_resamples: int,
+    threads: int = 1,
+) -> Evaluation:
+    """Evaluate one row (a task: every argument plain and picklable)."""
+    with torch_threads(threads):
+        return evaluate(
+            source.build(), scenes, people, sim, key=source.key, seed=seed, n_resamples=n_resamples
+        )
+
+
 def evaluate_rows(
-    rows: Sequence[tuple[str, EpisodeSource, SimConfig]],
+    rows: Sequence[tuple[str, RowSource, SimConfig]],
     scenes: Sequence[Scene],
     people: Split | dict[str, list[int]],
     *,
     seed: int,
     n_resamples: int,
     advance: Callable[[str], None] | None = None,
+    executor: Executor | None = None,
+    threads: int = 1,
 ) -> dict[str, Evaluation]:
-    """Evaluate each ``(key, method, sim_config)`` on the same people."""
-    out = {}
-    for key, method, sim in rows:
-        out[key] = evaluate(
-            method, scenes, people, sim, key=key, seed=seed, n_resamples=n_resamples
+    """Evaluate each ``(key, source, sim_config)`` on the same people, one task per row on
+    ``executor`` (default: in this process)."""
+    tasks = [
+        Task(
+            f"evaluate {key}",
+            evaluate_task,
+            (source, list(scenes), people, sim, seed, n_resamples, threads),
         )
-        if advance is not None:
-            advance(key)
-    return out
+        for key, source, sim in rows
+    ]
+    executor = executor or LocalExecutor(1)
+    done = executor.run(
+        tasks, on_done=None if advance is None else lambda i, task, _: advance(rows[i][0])
+    )
+    return {key: ev for (key, _, _), ev in zip(rows, done, strict=True)}
 
 
 ETH_SCENES = ("seq_eth", "seq_hotel")
@@ -407,6 +509,8 @@ def run_reproduce(
     *,
     data_folders: Sequence[str | Path] = (),
     progress: bool = True,
+    executor: Executor | None = None,
+    resume: bool = False,
 ) -> dict:
     """Train, evaluate and report on a seeded 2/3 - 1/3 split of the people pooled over
     ``scenes`` (the default protocol; see the module docstring); returns the results object.
@@ -424,6 +528,8 @@ def run_reproduce(
         protocol=default_protocol(scenes),
         data_folders=data_folders,
         progress=progress,
+        executor=executor,
+        resume=resume,
     ).results
 
 
@@ -438,6 +544,8 @@ def run_split(
     progress: bool = True,
     title: str | None = None,
     paper: bool | None = None,
+    executor: Executor | None = None,
+    resume: bool = False,
 ) -> Run:
     """Train every network on ``split``'s train side, evaluate every row on its test side
     (a seeded subset of ``config.max_test_people``, if set), and write the results, the
@@ -461,19 +569,25 @@ def run_split(
     desc = "reproduce" if protocol["name"] == "pooled_split" else f"test on {'+'.join(test)}"
     bar = tqdm(total=n_tasks, desc=desc, unit="task", disable=not progress)
 
-    def advance(what: str) -> None:
+    def advance(what: str, steps: int = 1) -> None:
         bar.set_postfix_str(what)
-        bar.update(1)
+        bar.update(steps)
 
     # Train the networks, then evaluate every row on the same test people.
-    trained = train_networks(scenes, split, out, config, advance)
+    trained = train_networks(scenes, split, out, config, advance, executor=executor, resume=resume)
     speed = pooled_mean_speed_mps(scenes, list(split.train))
     rows = table_rows(trained, speed, sim, short_sim, blind_sim)
     sims = {key: row_sim for key, _, row_sim in rows}
-    with torch_threads(config.eval_threads):
-        evaluations = evaluate_rows(
-            rows, scenes, test, seed=config.seed, n_resamples=config.n_resamples, advance=advance
-        )
+    evaluations = evaluate_rows(
+        rows,
+        scenes,
+        test,
+        seed=config.seed,
+        n_resamples=config.n_resamples,
+        advance=advance,
+        executor=executor,
+        threads=config.eval_threads,
+    )
 
     # Report: results.json / .md, the per-episode figures, the figures.
     methods = {k: e.summary for k, e in evaluations.items()}

@@ -1,0 +1,140 @@
+"""Resuming long runs (``reproduce --resume``, ``sweep --resume``): what a training folder holds,
+what to do with it, and what to tell the user when a run is interrupted.
+
+A paper network's training saves ``last.pt`` after every epoch (:mod:`deepmotion.training.state`):
+resumed, it goes on from the epoch after the last one saved and ends with the same weights as
+an uninterrupted run. ``deepmotion_plus`` trains in rounds and saves no ``last.pt``: a finished
+run (every round in metrics.json, best.pt there, the same settings) is kept, an unfinished one
+starts over.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from deepmotion.errors import DeepMotionError
+from deepmotion.io import PROBE_PREFIX
+from deepmotion.training.run_folder import RUN_FILES
+
+PLUS = "deepmotion_plus"  # its training saves no last.pt
+
+# What resume_mode returns: start a new run, resume from last.pt, keep a finished run as it
+# is, or remove an unfinished run's files and start over.
+MODES = ("new", "resume", "done", "restart")
+
+
+def _metrics(run_dir: Path) -> dict[str, Any] | None:
+    try:
+        obj = json.loads((run_dir / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return obj if isinstance(obj, dict) else None
+
+
+def plus_finished(run_dir: Path, expected_config: dict[str, Any]) -> bool:
+    """True if ``run_dir`` holds a finished ``deepmotion_plus`` run of ``expected_config``
+    (its settings as ``PlusTrainConfig.to_json()``); a finished run of other settings is an
+    error (resuming would mix two configurations)."""
+    metrics = _metrics(run_dir)
+    if metrics is None or not (run_dir / "best.pt").is_file():
+        return False
+    saved = metrics.get("config") or {}
+    changed = sorted(k for k, v in expected_config.items() if _plain(saved.get(k)) != _plain(v))
+    if changed:
+        raise DeepMotionError(
+            f"cannot resume: this {PLUS} run was trained with other settings "
+            f"({', '.join(changed)}); use the original settings or a new --out folder",
+            file=run_dir,
+        )
+    rounds = metrics.get("rounds") or []
+    return len(rounds) == len(expected_config["round_epochs"])
+
+
+def _plain(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
+
+
+def resume_mode(method: str, run_dir: Path, plus_config: dict[str, Any] | None = None) -> str:
+    """What ``--resume`` does with the training folder ``run_dir`` of ``method`` (one of
+    :data:`MODES`); ``plus_config``: deepmotion_plus's settings (``PlusTrainConfig.to_json()``)."""
+    if not run_dir.is_dir() or not any(run_dir.iterdir()):
+        return "new"
+    if method != PLUS:
+        # A run killed in its first epoch has no last.pt; a new run starts over its files.
+        return "resume" if (run_dir / "last.pt").is_file() else "new"
+    if plus_config is None:
+        raise DeepMotionError(f"resume_mode: {PLUS} needs its training settings")
+    return "done" if plus_finished(run_dir, plus_config) else "restart"
+
+
+def clear_run(run_dir: Path) -> None:
+    """Remove a training run's own files (and temporary files) from ``run_dir``; anything
+    else stays (a new run then refuses the folder)."""
+    if not run_dir.is_dir():
+        return
+    for path in run_dir.iterdir():
+        own = path.name in RUN_FILES or (
+            path.name.endswith(".tmp") and any(path.name.startswith(f".{n}.") for n in RUN_FILES)
+        )
+        if (own or path.name.startswith(PROBE_PREFIX)) and path.is_file():
+            path.unlink()
+
+
+def run_progress(run_dir: Path) -> tuple[int, int, str] | None:
+    """(done, total, unit) of the training in ``run_dir`` ("epoch" or "round"), or None if it
+    has saved nothing yet."""
+    metrics = _metrics(run_dir)
+    if metrics is None:
+        return None
+    config = metrics.get("config") or {}
+    if "rounds" in metrics:
+        return len(metrics["rounds"]), len(config.get("round_epochs") or []), "round"
+    total = int(config.get("epochs", 0))
+    done = len(metrics.get("epochs") or [])
+    if metrics.get("finished"):
+        total = done
+    return done, total, "epoch"
+
+
+def running_runs(runs: dict[str, Path] | Path, names: Sequence[str] = ()) -> str | None:
+    """A short note of the trainings under way ("emp epoch 3/12, grp epoch 1/12"): ``runs``
+    maps a name to its training folder (or is a folder holding ``NAME/`` for each of
+    ``names``). None when none has saved an epoch and not finished."""
+    if isinstance(runs, Path):
+        runs = {n: runs / n for n in names}
+    notes = []
+    for name, run_dir in runs.items():
+        progress = run_progress(run_dir)
+        if progress is not None and progress[0] < progress[1]:
+            done, total, unit = progress
+            notes.append(f"{name} {unit} {done}/{total}")
+    return ", ".join(notes) or None
+
+
+def saved_lines(runs: dict[str, Path]) -> list[str]:
+    """One line per training folder of ``runs`` ({name: folder}): what an interrupted run has
+    saved there and what ``--resume`` will do with it."""
+    lines = []
+    for name, run_dir in runs.items():
+        progress = run_progress(run_dir)
+        if progress is None:
+            if run_dir.is_dir():
+                lines.append(f"{name}: no epoch saved yet (starts again)")
+            continue
+        done, total, unit = progress
+        if done >= total:
+            lines.append(f"{name}: finished ({done} {unit}s), kept")
+        elif unit == "epoch":
+            lines.append(
+                f"{name}: {done} of {total} epochs saved in {run_dir / 'last.pt'} "
+                f"(resumes at epoch {done + 1})"
+            )
+        else:
+            lines.append(
+                f"{name}: {done} of {total} rounds done; {PLUS} saves no last.pt, so its "
+                "training starts over"
+            )
+    return lines
