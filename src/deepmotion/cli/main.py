@@ -26,6 +26,7 @@ COMMAND_MODULES = (
     "deepmotion.cli.train_cmd",
     "deepmotion.cli.evaluate_cmd",
     "deepmotion.cli.reproduce_cmd",
+    "deepmotion.cli.sweep_cmd",
     "deepmotion.cli.demo_cmd",
     "deepmotion.cli.render_cmd",
     "deepmotion.cli.export_cmd",
