@@ -1,0 +1,41 @@
+"""The execution layer: the same results in task order whatever runs them, one torch thread
+per task, errors as they were raised, a clear message without Ray."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import pytest
+import torch
+
+from deepmotion.errors import DeepMotionError
+from deepmotion.pipeline.executor import LocalExecutor, RayExecutor, Task, make_executor
+
+
+def test_local_processes_give_the_in_process_results_in_task_order() -> None:
+    tasks = [Task(f"f{n}", math.factorial, (n,)) for n in (12, 3, 7, 1)]
+    tasks.append(Task("threads", torch.get_num_threads))
+    seen = []
+    with LocalExecutor(2) as pool:
+        parallel = pool.run(tasks, on_done=lambda i, task, result: seen.append(task.name))
+        again = pool.run(tasks[:2])  # the workers are kept between runs
+    assert parallel == LocalExecutor(1).run(tasks) == [479001600, 6, 5040, 1, 1]
+    assert again == [479001600, 6]
+    assert sorted(seen) == sorted(t.name for t in tasks)
+
+
+def test_a_task_error_reaches_the_caller() -> None:
+    bad = [Task("ok", math.factorial, (3,)), Task("bad", LocalExecutor, (0,))]
+    with LocalExecutor(2) as pool, pytest.raises(DeepMotionError, match="--jobs must be >= 1"):
+        pool.run(bad)
+    with pytest.raises(DeepMotionError, match="--jobs must be >= 1"):
+        make_executor(jobs=0)
+
+
+def test_without_ray_the_error_says_what_to_install(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    with pytest.raises(DeepMotionError, match=r"pip install 'deepmotion\[ray\]'"):
+        RayExecutor("auto")
+    with pytest.raises(DeepMotionError, match="deepmotion"):
+        make_executor(ray_address="auto")
