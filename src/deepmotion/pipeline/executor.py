@@ -90,6 +90,7 @@ def default_jobs() -> int:
 def _worker_init() -> None:
     """A worker leaves Ctrl-C to the calling process (which stops it) and uses one thread."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _stop)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     import torch
 
@@ -178,15 +179,28 @@ def _result(future: cf.Future, task: Task) -> Any:
         ) from None
 
 
+class Stopped(BaseException):
+    """Raised in a worker told to stop (SIGTERM) while it runs a task: the task's ``finally``
+    blocks run (temporary files removed, folder locks released) and the worker exits."""
+
+
+def _stop(signum: int, frame: object) -> None:
+    raise Stopped
+
+
 def _stop_workers(pool: cf.ProcessPoolExecutor) -> None:
-    """Terminate the pool's worker processes (an interruption or a failed task: no task goes
-    on writing after the command has stopped)."""
-    processes = getattr(pool, "_processes", None) or {}
-    for process in list(processes.values()):
+    """Stop the pool's worker processes now (an interruption or a failed task: no task goes on
+    writing after the command has stopped): pending tasks are cancelled, running ones get
+    SIGTERM (:class:`Stopped` in the task), and a worker still alive after a while is killed."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
         if process.is_alive():
             process.terminate()
-    for process in list(processes.values()):
-        process.join(timeout=10)
+    for process in processes:
+        process.join(timeout=20)
+        if process.is_alive():
+            process.kill()
 
 
 class RayExecutor:
