@@ -26,7 +26,9 @@ import concurrent.futures as cf
 import multiprocessing
 import os
 import signal
-from collections.abc import Callable, Sequence
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -117,10 +119,11 @@ class LocalExecutor:
         tasks = list(tasks)
         if self.jobs == 1 or len(tasks) <= 1:
             results = []
-            for i, task in enumerate(tasks):
-                results.append(run_task(task))
-                if on_done is not None:
-                    on_done(i, task, results[-1])
+            with _polling(poll):
+                for i, task in enumerate(tasks):
+                    results.append(run_task(task))
+                    if on_done is not None:
+                        on_done(i, task, results[-1])
             return results
         pool = self._pool(len(tasks))
         clean = False
@@ -167,6 +170,28 @@ class LocalExecutor:
 
     def __exit__(self, *exc: object) -> None:
         self.close(stop=exc[0] is not None)
+
+
+@contextmanager
+def _polling(poll: PollCallback | None) -> Iterator[None]:
+    """Call ``poll`` about once a second from a helper thread while the block runs (the tasks
+    run in this thread, which keeps Ctrl-C)."""
+    if poll is None:
+        yield
+        return
+    stop = threading.Event()
+
+    def loop() -> None:
+        while not stop.wait(POLL_S):
+            poll()
+
+    thread = threading.Thread(target=loop, name="deepmotion-progress", daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join()
 
 
 def _result(future: cf.Future, task: Task) -> Any:

@@ -574,20 +574,26 @@ def run_split(
         bar.update(steps)
 
     # Train the networks, then evaluate every row on the same test people.
-    trained = train_networks(scenes, split, out, config, advance, executor=executor, resume=resume)
-    speed = pooled_mean_speed_mps(scenes, list(split.train))
-    rows = table_rows(trained, speed, sim, short_sim, blind_sim)
-    sims = {key: row_sim for key, _, row_sim in rows}
-    evaluations = evaluate_rows(
-        rows,
-        scenes,
-        test,
-        seed=config.seed,
-        n_resamples=config.n_resamples,
-        advance=advance,
-        executor=executor,
-        threads=config.eval_threads,
-    )
+    try:
+        trained = train_networks(
+            scenes, split, out, config, advance, executor=executor, resume=resume
+        )
+        speed = pooled_mean_speed_mps(scenes, list(split.train))
+        rows = table_rows(trained, speed, sim, short_sim, blind_sim)
+        sims = {key: row_sim for key, _, row_sim in rows}
+        evaluations = evaluate_rows(
+            rows,
+            scenes,
+            test,
+            seed=config.seed,
+            n_resamples=config.n_resamples,
+            advance=advance,
+            executor=executor,
+            threads=config.eval_threads,
+        )
+    except BaseException:  # an interruption: the bar's line ends before the message
+        bar.close()
+        raise
 
     # Report: results.json / .md, the per-episode figures, the figures.
     methods = {k: e.summary for k, e in evaluations.items()}
