@@ -228,6 +228,6 @@ def check_resumable(out_dir: str) -> None:
     if not out.is_dir() or not training_folders(out):
         raise DeepMotionError(
             "nothing to resume: no training was saved here (no runs/ folder); start the run "
-            "without --resume",
+            "without --resume (and with --overwrite if the folder holds other files)",
             file=out,
         )
