@@ -113,4 +113,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # ``python -m deepmotion.cli.main``: run the package's copy of this module, whose
+    # Terminated the subcommands catch (this one, ``__main__``, is a second copy).
+    from deepmotion.cli import main as package_main
+
+    sys.exit(package_main.main())

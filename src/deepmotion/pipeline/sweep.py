@@ -59,7 +59,7 @@ from deepmotion.pipeline.reproduce import (
     plus_config,
     train_task,
 )
-from deepmotion.pipeline.resume import resume_mode, running_runs
+from deepmotion.pipeline.resume import resume_mode, running_runs, saved_lines
 from deepmotion.simulator.config import SimConfig
 
 METHODS = (*LEARNED, *BASELINES)
@@ -297,8 +297,12 @@ def run_sweep(
             todo.append((method, seed, fold, folder))
     if resume:
         say(
-            f"resuming {out}: {len(cells)} of {len(cells) + len(todo)} cells complete and verified, skipped"
+            f"resuming {out}: {len(cells)} of {len(cells) + len(todo)} cells complete and "
+            "verified, skipped"
         )
+        started = {cell_name(m, s, f): d / "run" for m, s, f, d in todo if (d / "run").is_dir()}
+        for line in saved_lines(started):
+            say(f"  {line}")
     tasks = [
         Task(
             cell_name(m, s, f),
