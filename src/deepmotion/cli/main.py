@@ -27,6 +27,7 @@ COMMAND_MODULES = (
     "deepmotion.cli.train_cmd",
     "deepmotion.cli.evaluate_cmd",
     "deepmotion.cli.reproduce_cmd",
+    "deepmotion.cli.sweep_cmd",
     "deepmotion.cli.demo_cmd",
     "deepmotion.cli.render_cmd",
     "deepmotion.cli.export_cmd",
@@ -89,6 +90,7 @@ def show_warning(
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # for "continue with: ..."
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
@@ -112,4 +114,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # ``python -m deepmotion.cli.main``: run the package's copy of this module, whose
+    # Terminated the subcommands catch (this one, ``__main__``, is a second copy).
+    from deepmotion.cli import main as package_main
+
+    sys.exit(package_main.main())
