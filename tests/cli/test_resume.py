@@ -42,7 +42,16 @@ def test_an_interrupted_reproduce_resumes_to_the_uninterrupted_results(
     out = tmp_path / "interrupted"
     env = {**os.environ, "PYTHONPATH": str(Path(deepmotion.__file__).parents[1])}
     cmd = [sys.executable, "-m", "deepmotion.cli.main", *_args(synthetic_dir, out, 2)]
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # A shell that starts the tests in the background hands them SIGINT ignored, and a child
+    # would inherit that: give the command Ctrl-C's default behaviour, as in a terminal.
+    proc = subprocess.Popen(
+        cmd,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     deadline = time.monotonic() + 300
     while not list(out.glob("runs/*/last.pt")) and proc.poll() is None:
         assert time.monotonic() < deadline, "no epoch saved in 5 minutes"
