@@ -150,12 +150,10 @@ def _protocol_args(args: argparse.Namespace) -> str:
     return "leave_one_out" if args.leave_one_out else "pooled_split"
 
 
-def run(args: argparse.Namespace) -> int:
-    protocol = _protocol_args(args)
-    folders = [] if protocol == "cross_scene" else resolve_data(args.data)
-    config = (
-        ReproduceConfig.quick_config(args.seed) if args.quick else ReproduceConfig(seed=args.seed)
-    )
+def training_config(args: argparse.Namespace, *, seed: int) -> ReproduceConfig:
+    """The reproduce settings of ``--quick``, ``--epochs``, ``--test-people``, ``--max-steps`` and
+    ``--plus-round-epochs`` (shared by ``reproduce`` and ``sweep``), each checked."""
+    config = ReproduceConfig.quick_config(seed) if args.quick else ReproduceConfig(seed=seed)
     for flag, field, value in (
         ("--epochs", "epochs", args.epochs),
         ("--test-people", "max_test_people", args.test_people),
@@ -172,6 +170,13 @@ def run(args: argparse.Namespace) -> int:
                 f"{' '.join(map(str, args.plus_round_epochs))}"
             )
         config = dataclasses.replace(config, plus_round_epochs=tuple(args.plus_round_epochs))
+    return config
+
+
+def run(args: argparse.Namespace) -> int:
+    protocol = _protocol_args(args)
+    folders = [] if protocol == "cross_scene" else resolve_data(args.data)
+    config = training_config(args, seed=args.seed)
     if args.networks is not None:
         config = dataclasses.replace(config, networks=tuple(args.networks))
     if args.crowd is not None:

@@ -4,18 +4,16 @@ table of the mean ± sd over seeds with the differences that hold across seeds."
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
 from pathlib import Path
 
 from deepmotion.cli.main import Terminated
-from deepmotion.cli.reproduce_cmd import _protocol_args
+from deepmotion.cli.reproduce_cmd import _protocol_args, training_config
 from deepmotion.cli.run_options import add_run_options, executor_of, report_saved
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import load_scenes
 from deepmotion.errors import DeepMotionError
 from deepmotion.pipeline.outputs import open_out_dir
-from deepmotion.pipeline.reproduce import ReproduceConfig
 from deepmotion.pipeline.sweep import (
     CELLS_DIR,
     METHODS,
@@ -96,24 +94,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def config_of(args: argparse.Namespace) -> ReproduceConfig:
-    config = ReproduceConfig.quick_config() if args.quick else ReproduceConfig()
-    for flag, name, value in (
-        ("--epochs", "epochs", args.epochs),
-        ("--test-people", "max_test_people", args.test_people),
-        ("--max-steps", "max_steps", args.max_steps),
-    ):
-        if value is not None:
-            if value < 1:
-                raise DeepMotionError(f"{flag} must be >= 1, got {value}")
-            config = dataclasses.replace(config, **{name: value})
-    if args.plus_round_epochs is not None:
-        if min(args.plus_round_epochs) < 0 or sum(args.plus_round_epochs) < 1:
-            raise DeepMotionError("--plus-round-epochs needs epochs >= 0 and at least one in all")
-        config = dataclasses.replace(config, plus_round_epochs=tuple(args.plus_round_epochs))
-    return config
-
-
 def cell_folders(out: Path) -> dict[str, Path]:
     """The training folders of the sweep's unfinished network cells ({cell: folder})."""
     found = sorted(out.glob(f"{CELLS_DIR}/*/seed*/*/run"))
@@ -126,7 +106,7 @@ def cell_folders(out: Path) -> dict[str, Path]:
 
 def run(args: argparse.Namespace) -> int:
     protocol = _protocol_args(args)
-    config = config_of(args)
+    config = training_config(args, seed=0)
     if protocol == "cross_scene":
         train, test = load_scenes(args.train_data), load_scenes(args.test_data)
         scenes, folds = train + test, cross_scene_fold(train, test)
