@@ -48,7 +48,7 @@ from deepmotion.data.split import Split, cross_scene_split, split_people
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.baselines import BASELINES
 from deepmotion.evaluation.metrics import bootstrap_ci, per_episode
-from deepmotion.io import write_atomic, write_json
+from deepmotion.io import json_safe, write_atomic, write_json
 from deepmotion.pipeline.executor import Executor, LocalExecutor, Task
 from deepmotion.pipeline.reproduce import (
     LEARNED,
@@ -246,26 +246,16 @@ def run_cell(
         "format": CELL_FORMAT,
         "version": CELL_VERSION,
         "settings": cell_settings(method, seed, fold, config),
-        "summary": _finite(ev.summary),
+        "summary": json_safe(ev.summary),
         "episodes": {
             "keys": [[r.scene, int(r.person_id)] for r in ev.records],
-            **{m: _finite(values[m].tolist()) for m in DIFF_METRICS},
+            **{m: json_safe(values[m].tolist()) for m in DIFF_METRICS},
         },
         "checkpoint_sha256": None if checkpoint is None else sha256(checkpoint),
         "training": training,
     }
     write_json(folder / "cell.json", cell)
     return cell
-
-
-def _finite(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    return value
 
 
 def run_sweep(
@@ -405,7 +395,7 @@ def summarize_sweep(
                         "seed": s,
                         "n": len(d),
                         "mean": float(d.mean()) if len(d) else None,
-                        "ci95": _finite(list(ci)),
+                        "ci95": json_safe(list(ci)),
                     }
                 )
             differences.append(
@@ -418,7 +408,7 @@ def summarize_sweep(
                     "holds": _holds(per_seed),
                 }
             )
-    return _finite(
+    return json_safe(
         {
             "command": "sweep",
             "version": __version__,

@@ -36,6 +36,7 @@ import numpy as np
 from deepmotion import __version__
 from deepmotion.data.scene import Scene
 from deepmotion.evaluation.baselines import BASELINES
+from deepmotion.io import json_safe
 from deepmotion.report.render import obstacle_raster
 from deepmotion.simulator.accounting import EpisodeRecord
 from deepmotion.simulator.config import SimConfig
@@ -103,17 +104,6 @@ def cm(xy_m: np.ndarray) -> list[int]:
     """Positions (n, 2) in metres as a flat list of integer centimetres ``[x0, y0, ...]``."""
     arr = np.asarray(xy_m, dtype=np.float64).reshape(-1)
     return [int(v) for v in np.rint(arr * 100.0)]
-
-
-def _finite(value: object) -> object:
-    """A JSON-safe number: NaN and inf become None (nested containers too)."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    return value
 
 
 def versions() -> dict[str, str]:
@@ -345,7 +335,7 @@ def report_data(
             "crowd": crowd_data(scene, np.concatenate(needed[name])),
         }
     any_sim = sims.get(keys[0], SimConfig()) if keys else SimConfig()
-    return _finite(
+    return json_safe(
         {
             "title": title,
             "methods": keys,
