@@ -1,4 +1,5 @@
-"""Small scene builders for tests: write EWAP-layout folders with chosen geometry."""
+"""Small scene builders for tests (EWAP-layout folders with chosen geometry, four-column
+files) and a comparison helper for results written twice."""
 
 from __future__ import annotations
 
@@ -53,3 +54,16 @@ def metric_homography(pixel_m: float, rows: int) -> np.ndarray:
 def rotation_about_origin(deg: float) -> np.ndarray:
     c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+# The fields of results and metrics files that depend on the machine's speed.
+TIMINGS = ("seconds", "train_seconds", "time_s", "train_time_s")
+
+
+def without_timings(obj: object) -> object:
+    """``obj`` (parsed JSON) without its timing fields, for comparing two runs."""
+    if isinstance(obj, dict):
+        return {k: without_timings(v) for k, v in obj.items() if k not in TIMINGS}
+    if isinstance(obj, list):
+        return [without_timings(v) for v in obj]
+    return obj

@@ -17,7 +17,7 @@ from deepmotion.data.synthetic import SyntheticSceneConfig, write_synthetic_scen
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.results import load_results
 from deepmotion.pipeline.reproduce import ReproduceConfig
-from tests.helpers import write_four_column
+from tests.helpers import without_timings, write_four_column
 
 ROWS = ["emp", "emp@blind", "dwa", "sfm", "straight_line", "straight_line_oracle", "human_replay"]
 QUICK = ["--quick", "--networks", "emp", "--test-people", "3", "--max-steps", "10"]
@@ -121,6 +121,14 @@ def test_leave_one_scene_out_writes_each_fold_and_the_mean(
         assert entry["n"] == 6 and entry["n_folds"] == 2
     assert results["methods"]["human_replay"]["ci95"]["dtw"] == [0.0, 0.0]
     assert results["split"]["folds"]["a"]["file"] == "folds/a/split.json"
+    # The folds are trained together, before any is evaluated: fold b is still exactly the
+    # train-on-a, test-on-b run.
+    alone = tmp_path / "alone"
+    argv = ["reproduce", "--train-data", str(a), "--test-data", str(b), "--out", str(alone)]
+    assert main([*argv, *QUICK, "--no-progress"]) == 0
+    assert without_timings(load_results(alone / "results.json")["methods"]) == without_timings(
+        folds["b"]["methods"]
+    )
     md = (out / "results.md").read_text()
     assert "## Mean over folds" in md and "## Per fold: DTW and target" in md
     assert "## Fold a: tested on a, trained on b" in md and "## Fold b" in md

@@ -14,16 +14,7 @@ from pathlib import Path
 
 import deepmotion
 from deepmotion.cli.main import main
-
-TIMINGS = ("seconds", "train_seconds", "time_s", "train_time_s")
-
-
-def without_timings(obj: object) -> object:
-    if isinstance(obj, dict):
-        return {k: without_timings(v) for k, v in obj.items() if k not in TIMINGS}
-    if isinstance(obj, list):
-        return [without_timings(v) for v in obj]
-    return obj
+from tests.helpers import without_timings
 
 
 def _args(data: Path, out: Path, jobs: int) -> list[str]:

@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from deepmotion import __version__
 from deepmotion.data.scene import Scene
@@ -39,7 +40,16 @@ from deepmotion.evaluation.metrics import METRIC_KEYS, per_episode
 from deepmotion.evaluation.results import build_results, format_table
 from deepmotion.io import write_atomic, write_json
 from deepmotion.pipeline.executor import Executor
-from deepmotion.pipeline.reproduce import ReproduceConfig, Run, cross_scene_protocol, run_split
+from deepmotion.pipeline.reproduce import (
+    ReproduceConfig,
+    Run,
+    TrainedRun,
+    TrainingJob,
+    cross_scene_protocol,
+    run_split,
+    run_training_jobs,
+    training_jobs,
+)
 
 FOLDS_DIR = "folds"
 # Figures of each fold kept in the mean entry of a row (``folds``: {scene: {...}}).
@@ -60,9 +70,11 @@ def run_cross_scene(
     progress: bool = True,
     executor: Executor | None = None,
     resume: bool = False,
+    trained: dict[str, TrainedRun] | None = None,
 ) -> Run:
-    """Train on every usable person of ``train_scenes``, evaluate every row on every usable
-    person of ``test_scenes``; writes into ``out_dir`` (opened with ``open_out_dir``)."""
+    """Train on every usable person of ``train_scenes`` (unless ``trained`` gives the networks
+    trained so already), evaluate every row on every usable person of ``test_scenes``; writes
+    into ``out_dir`` (opened with ``open_out_dir``)."""
     config = config or ReproduceConfig()
     train_scenes, test_scenes = list(train_scenes), list(test_scenes)
     split = cross_scene_split(train_scenes, test_scenes, seed=config.seed)
@@ -76,6 +88,7 @@ def run_cross_scene(
         progress=progress,
         executor=executor,
         resume=resume,
+        trained=trained,
         title=f"deepmotion reproduce: trained on {_names(train_scenes)}, tested on "
         f"{_names(test_scenes)}",
         paper=False,
@@ -108,20 +121,41 @@ def run_leave_one_out(
     scenes = list(scenes)
     check_leave_one_out(scenes)
     out = Path(out_dir)
-    folds: dict[str, Run] = {}
+    # Every fold's trainings first, all at once (the longest first: with several workers the
+    # folds train side by side), then each fold's evaluations and files.
+    jobs: list[TrainingJob] = []
     for scene in scenes:
         fold_dir = out / FOLDS_DIR / scene.name
         fold_dir.mkdir(parents=True, exist_ok=True)
         others = [s for s in scenes if s is not scene]
+        split = cross_scene_split(others, [scene], seed=config.seed)
+        split.save(fold_dir / "split.json")
+        jobs += training_jobs(
+            others + [scene], split, fold_dir, config, resume=resume, label_prefix=f"{scene.name}/"
+        )
+    bar = tqdm(total=len(jobs), desc="train the folds", unit="run", disable=not progress)
+
+    def advance(what: str, steps: int = 1) -> None:
+        bar.set_postfix_str(what)
+        bar.update(steps)
+
+    try:
+        runs = run_training_jobs(jobs, advance, executor)
+    finally:
+        bar.close()
+    per_fold = len(config.networks)
+    folds: dict[str, Run] = {}
+    for k, scene in enumerate(scenes):
+        others = [s for s in scenes if s is not scene]
         folds[scene.name] = run_cross_scene(
             others,
             [scene],
-            fold_dir,
+            out / FOLDS_DIR / scene.name,
             config,
             data_folders={"data": [str(f) for f in data_folders]},
             progress=progress,
             executor=executor,
-            resume=resume,
+            trained={run.method: run for run in runs[k * per_fold : (k + 1) * per_fold]},
         )
     methods = mean_over_folds(
         {name: run.evaluations for name, run in folds.items()},

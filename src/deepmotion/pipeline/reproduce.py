@@ -195,22 +195,46 @@ class TimeBudget:
         return True
 
 
-def train_networks(
+# Relative training seconds of the networks on the same people (measured: `reproduce --jobs 2`
+# on ETH, seed 0, over deepmotion_lstm's 316 s). The longest trainings are started first, so
+# that the last one to start is a short one and the cores finish together.
+TRAIN_COST = {
+    PLUS: 1.78,
+    "grp": 1.25,
+    "deepmotion_conv": 1.07,
+    "deepmotion_lstm": 1.0,
+    "emp": 0.47,
+}
+
+
+@dataclass(frozen=True)
+class TrainingJob:
+    """One network to train for a table: the task's arguments, named ``label`` in progress
+    notes, with its estimated cost (:data:`TRAIN_COST` times the recorded frames it trains on)."""
+
+    label: str
+    method: str
+    run_dir: Path
+    cost: float
+    task: Task
+
+
+def training_jobs(
     scenes: Sequence[Scene],
     split: Split,
     out: Path,
     config: ReproduceConfig,
-    advance: Callable[[str], None],
     *,
-    executor: Executor | None = None,
     resume: bool = False,
-) -> dict[str, TrainedRun]:
-    """Train every network of ``config.networks`` on ``split`` into ``out/runs/METHOD``, one
-    task each (:func:`train_task`) on ``executor`` (default: in this process). With
-    ``resume``, a finished run is kept and an interrupted one goes on from its ``last.pt``
-    (:func:`deepmotion.pipeline.resume.resume_mode`)."""
+    label_prefix: str = "",
+) -> list[TrainingJob]:
+    """A job per network of ``config.networks`` (in that order), trained on ``split`` into
+    ``out/runs/METHOD``. With ``resume``, a finished run is kept and an interrupted one goes
+    on from its ``last.pt`` (:func:`deepmotion.pipeline.resume.resume_mode`)."""
     shares = sum(BUDGET_SHARE[m] for m in config.networks)
-    tasks = []
+    by_name = {s.name: s for s in scenes}
+    frames = sum(len(by_name[name].track(pid)) for name, pid in split.train)
+    jobs = []
     for method in config.networks:
         budget_s = None
         if config.train_minutes:
@@ -218,26 +242,56 @@ def train_networks(
         run_dir = out / "runs" / method
         expected = plus_config(config).to_json() if method == PLUS else None
         mode = resume_mode(method, run_dir, expected) if resume else "new"
-        tasks.append(
-            Task(
-                f"train {method}",
-                train_task,
-                (method, list(scenes), split, run_dir, config, budget_s, mode),
-            )
+        label = f"{label_prefix}{method}"
+        task = Task(
+            f"train {label}",
+            train_task,
+            (method, list(scenes), split, run_dir, config, budget_s, mode),
         )
+        jobs.append(TrainingJob(label, method, run_dir, TRAIN_COST[method] * frames, task))
+    return jobs
+
+
+def run_training_jobs(
+    jobs: Sequence[TrainingJob],
+    advance: Callable[..., None],
+    executor: Executor | None = None,
+) -> list[TrainedRun]:
+    """Run ``jobs`` on ``executor`` (default: in this process), the costliest first (each
+    result is the same whichever order they run in); their trained runs in ``jobs``' order.
+    A checkpoint that cannot be loaded fails here, before anything is evaluated."""
+    order = sorted(range(len(jobs)), key=lambda i: (-jobs[i].cost, i))
     executor = executor or LocalExecutor(1)
-    runs_dir = out / "runs"
+    runs = {jobs[i].label: jobs[i].run_dir for i in order}
     done = executor.run(
-        tasks,
-        on_done=lambda i, task, _: advance(f"trained {config.networks[i]}"),
-        poll=lambda: advance_note(advance, running_runs(runs_dir, config.networks)),
+        [jobs[i].task for i in order],
+        on_done=lambda k, task, _: advance(f"trained {jobs[order[k]].label}"),
+        poll=lambda: advance_note(advance, running_runs(runs)),
     )
-    trained = {}
-    for method, (seconds, notes) in zip(config.networks, done, strict=True):
-        run = TrainedRun(method, out / "runs" / method, seconds, notes)
-        network_policy(run.checkpoint, method, run.notes)  # fail early, not after the others
-        trained[method] = run
-    return trained
+    results: list[TrainedRun | None] = [None] * len(jobs)
+    for i, (seconds, notes) in zip(order, done, strict=True):
+        job = jobs[i]
+        run = TrainedRun(job.method, job.run_dir, seconds, notes)
+        network_policy(run.checkpoint, job.method, run.notes)  # fail early, not after the others
+        results[i] = run
+    return [run for run in results if run is not None]
+
+
+def train_networks(
+    scenes: Sequence[Scene],
+    split: Split,
+    out: Path,
+    config: ReproduceConfig,
+    advance: Callable[..., None],
+    *,
+    executor: Executor | None = None,
+    resume: bool = False,
+) -> dict[str, TrainedRun]:
+    """Train every network of ``config.networks`` on ``split`` into ``out/runs/METHOD``, one
+    task each (:func:`train_task`, the longest first) on ``executor`` (default: in this
+    process); see :func:`training_jobs` for ``resume``."""
+    jobs = training_jobs(scenes, split, out, config, resume=resume)
+    return {run.method: run for run in run_training_jobs(jobs, advance, executor)}
 
 
 def advance_note(advance: Callable[..., None], note: str | None) -> None:
@@ -563,8 +617,10 @@ def run_split(
     paper: bool | None = None,
     executor: Executor | None = None,
     resume: bool = False,
+    trained: dict[str, TrainedRun] | None = None,
 ) -> Run:
-    """Train every network on ``split``'s train side, evaluate every row on its test side
+    """Train every network on ``split``'s train side (unless ``trained`` gives them, trained
+    on it already), evaluate every row on its test side
     (a seeded subset of ``config.max_test_people``, if set), and write the results, the
     per-episode figures and the figures into ``out_dir``. ``protocol`` (which scenes were
     trained and tested on) is recorded in results.json's config; ``title`` is that of
@@ -586,7 +642,7 @@ def run_split(
     sims = {mode: dataclasses.replace(sim, crowd=mode) for mode in config.crowds}
     n_short = len(set(SHORT_RANGE_METHODS) & set(config.networks))
     n_rows = 2 * len(config.networks) + n_short + len(BASELINES)
-    n_tasks = len(config.networks) + n_rows * len(sims) + 1
+    n_tasks = (0 if trained else len(config.networks)) + n_rows * len(sims) + 1
     desc = "reproduce" if protocol["name"] == "pooled_split" else f"test on {'+'.join(test)}"
     bar = tqdm(total=n_tasks, desc=desc, unit="task", disable=not progress)
 
@@ -596,9 +652,10 @@ def run_split(
 
     # Train the networks, then evaluate every row on the same test people.
     try:
-        trained = train_networks(
-            scenes, split, out, config, advance, executor=executor, resume=resume
-        )
+        if trained is None:
+            trained = train_networks(
+                scenes, split, out, config, advance, executor=executor, resume=resume
+            )
         speed = pooled_mean_speed_mps(scenes, list(split.train))
         by_crowd: dict[str, dict[str, Evaluation]] = {}
         row_sims: dict[str, SimConfig] = {}  # the first crowd's rows, for the report
