@@ -50,7 +50,6 @@ def test_train_deepmotion_plus_runs_its_round_trainer(
     [
         ("deepmotion_plus", ["--epochs", "3"], ["--epochs", "--round-epochs"]),
         ("deepmotion_plus", ["--patience", "2"], ["--patience"]),
-        ("deepmotion_plus", ["--resume"], ["--resume"]),
         ("deepmotion_plus", ["--no-rotate"], ["--no-rotate"]),
         ("deepmotion_plus", ["--sigma", "nan"], ["--sigma"]),
         ("deepmotion_plus", ["--round-epochs", "0"], ["--round-epochs"]),

@@ -27,16 +27,25 @@ def test_paper_networks_resume_from_last_pt_and_start_over_without_it(tmp_path: 
     assert "resumes at epoch 2" in saved_lines({"emp": run})[0]
 
 
-def test_deepmotion_plus_keeps_a_finished_run_and_restarts_an_unfinished_one(
+def test_deepmotion_plus_keeps_a_finished_run_and_resumes_an_unfinished_one(
     tmp_path: Path,
 ) -> None:
     run = tmp_path / "plus"
     run.mkdir()
+    (run / "split.json").write_text("{}")  # killed before its first epoch was saved
+    assert resume_mode("deepmotion_plus", run, PLUS) == "restart"
+    assert "no epoch saved yet" in saved_lines({"deepmotion_plus": run})[0]
+    (run / "last.pt").write_bytes(b"")  # epochs of round 0 saved
+    assert resume_mode("deepmotion_plus", run, PLUS) == "resume"
+    assert "round 1 saved in" in saved_lines({"deepmotion_plus": run})[0]
     (run / "best.pt").write_bytes(b"")
+    (run / "rollouts_1.npz").write_bytes(b"")
+    (run / ".rollouts_1.npz.abc123.tmp").write_bytes(b"")
     (run / "metrics.json").write_text(json.dumps({"config": PLUS, "rounds": [{}]}))
     (run / "notes.txt").write_text("mine")
-    assert resume_mode("deepmotion_plus", run, PLUS) == "restart"
-    assert "starts over" in saved_lines({"deepmotion_plus": run})[0]
+    assert resume_mode("deepmotion_plus", run, PLUS) == "resume"
+    assert "1 of 2 rounds done" in saved_lines({"deepmotion_plus": run})[0]
+    assert running_runs({"deepmotion_plus": run}) == "deepmotion_plus round 1/2"
     (run / "metrics.json").write_text(json.dumps({"config": PLUS, "rounds": [{}, {}]}))
     assert resume_mode("deepmotion_plus", run, PLUS) == "done"
     with pytest.raises(DeepMotionError, match="other settings"):

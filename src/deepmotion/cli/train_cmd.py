@@ -21,7 +21,7 @@ from deepmotion.training.train import TrainConfig, train_run
 
 PLUS = "deepmotion_plus"
 # Flags of the epoch trainer that deepmotion_plus's round trainer has no use for.
-EPOCH_ONLY = (("epochs", "--epochs"), ("patience", "--patience"), ("resume", "--resume"))
+EPOCH_ONLY = (("epochs", "--epochs"), ("patience", "--patience"))
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -32,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Train one network on a seeded 2/3 of the people (pooled over the scenes) "
         "and report open-loop test figures every epoch. deepmotion_plus trains in rounds "
         "instead (--round-epochs) and reports closed-loop validation figures every round; "
-        "--epochs, --patience, --no-rotate and --resume are for the paper networks only.",
+        "--epochs, --patience and --no-rotate are for the paper networks only.",
     )
     p.add_argument("--method", required=True, choices=METHODS, help="the network to train")
     p.add_argument(
@@ -123,7 +123,8 @@ def run(args: argparse.Namespace) -> int:
 
 def run_plus(args: argparse.Namespace) -> int:
     """``train --method deepmotion_plus``: the round trainer, with the flags that apply to it
-    (--round-epochs, --seed, --sigma, --batch, --max-people, --split, --threads, --quiet)."""
+    (--round-epochs, --seed, --sigma, --batch, --max-people, --split, --threads, --resume,
+    --quiet)."""
     from deepmotion.pipeline.plus import plus_train_config, train_plus_run
 
     given = [flag for name, flag in EPOCH_ONLY if getattr(args, name) not in (None, False)]
@@ -132,7 +133,7 @@ def run_plus(args: argparse.Namespace) -> int:
     if given:
         raise DeepMotionError(
             f"{', '.join(given)}: not for deepmotion_plus, which trains in rounds "
-            "(--round-epochs E0 E1 ...) with no early stopping, rotation switch or resume"
+            "(--round-epochs E0 E1 ...) with no early stopping or rotation switch"
         )
     values: dict = {"seed": args.seed, "threads": args.threads, "max_people": args.max_people}
     if args.round_epochs is not None:
@@ -151,6 +152,8 @@ def run_plus(args: argparse.Namespace) -> int:
     config = plus_train_config(**values)
     scenes = load_scenes(resolve_data(args.data))
     split = Split.load(args.split) if args.split else None
-    best = train_plus_run(config, scenes, Path(args.out), split=split, progress=not args.quiet)
+    best = train_plus_run(
+        config, scenes, Path(args.out), split=split, progress=not args.quiet, resume=args.resume
+    )
     print(best)
     return 0

@@ -2,9 +2,9 @@
 run folder under the same rules as the paper networks' (``train`` and ``reproduce``).
 
 The trainer itself (:func:`deepmotion.training.plus_train.train_plus`) is used as it is: it
-trains in rounds (``round_epochs``: the epochs of round 0, then of each rollout round) and keeps
-the round with the best closed-loop validation score as ``best.pt``; it has no ``last.pt`` and
-no resume.
+trains in rounds (``round_epochs``: the epochs of round 0, then of each rollout round), keeps
+the round with the best closed-loop validation score as ``best.pt`` and saves ``last.pt`` after
+every epoch, from which ``resume`` continues an interrupted run.
 """
 
 from __future__ import annotations
@@ -50,20 +50,23 @@ def train_plus_run(
     model_config: PlusConfig | None = None,
     progress: bool = True,
     on_round_end: RoundCallback | None = None,
+    resume: bool = False,
 ) -> Path:
     """Train ``deepmotion_plus`` (``model_config``: its sizes and decision settings, default
     ``PlusConfig()``) into ``out_dir`` (created, probed for writing and locked while
     the run writes it, as ``train_run`` does); the path of ``best.pt``. A folder holding a run
-    already, or files that are not a run's own, is refused before any work."""
+    already (unless ``resume``: then it goes on from its ``last.pt``), or files that are not a
+    run's own, is refused before any work."""
     out_dir = Path(out_dir)
     with output_dir(out_dir, what="--out"), folder_lock(out_dir):
-        if (out_dir / "best.pt").exists() or (out_dir / "metrics.json").exists():
-            raise DeepMotionError(
-                "a training run is already here (deepmotion_plus has no --resume); choose "
-                "another --out",
-                file=out_dir,
-            )
-        check_new_run_folder(out_dir)
+        if not resume:
+            if any((out_dir / n).exists() for n in ("best.pt", "metrics.json", "last.pt")):
+                raise DeepMotionError(
+                    "a training run is already here; pass --resume to continue it or choose "
+                    "another --out",
+                    file=out_dir,
+                )
+            check_new_run_folder(out_dir)
         return train_plus(
             config,
             scenes,
@@ -72,4 +75,5 @@ def train_plus_run(
             model_config=model_config,
             progress=progress,
             on_round_end=on_round_end,
+            resume=resume,
         )

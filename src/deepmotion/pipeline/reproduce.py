@@ -317,7 +317,7 @@ def train_task(
         clear_run(run_dir)
     if mode != "done":
         if method == PLUS:
-            _train_plus(scenes, split, run_dir, config, budget)
+            _train_plus(scenes, split, run_dir, config, budget, mode == "resume")
         else:
             _train_paper_network(method, scenes, split, run_dir, config, budget, mode == "resume")
     seconds = round(time.perf_counter() - t0, 1)
@@ -389,6 +389,7 @@ def _train_plus(
     run_dir: Path,
     config: ReproduceConfig,
     budget: TimeBudget | None,
+    resume: bool = False,
 ) -> None:
     from deepmotion.pipeline.plus import train_plus_run
 
@@ -399,6 +400,7 @@ def _train_plus(
         split=split,
         progress=False,
         on_round_end=budget,
+        resume=resume,
     )
 
 

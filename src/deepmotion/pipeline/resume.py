@@ -1,11 +1,11 @@
 """Resuming long runs (``reproduce --resume``, ``sweep --resume``): what a training folder holds,
 what to do with it, and what to tell the user when a run is interrupted.
 
-A paper network's training saves ``last.pt`` after every epoch (:mod:`deepmotion.training.state`):
-resumed, it goes on from the epoch after the last one saved and ends with the same weights as
-an uninterrupted run. ``deepmotion_plus`` trains in rounds and saves no ``last.pt``: a finished
-run (every round in metrics.json, best.pt there, the same settings) is kept, an unfinished one
-starts over.
+Every training saves ``last.pt`` after every epoch (a paper network's:
+:mod:`deepmotion.training.state`; ``deepmotion_plus``'s, which trains in rounds, also after
+each round's aggregation of its own states: :mod:`deepmotion.training.plus_state`): resumed, it
+goes on from the epoch after the last one saved and ends with the same weights as an
+uninterrupted run. A finished run is kept as it is.
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ from typing import Any
 
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import PROBE_PREFIX
-from deepmotion.training.run_folder import RUN_FILES
+from deepmotion.training.run_folder import is_run_file
 
-PLUS = "deepmotion_plus"  # its training saves no last.pt
+PLUS = "deepmotion_plus"  # trains in rounds: finished when every round is in metrics.json
 
 # What resume_mode returns: start a new run, resume from last.pt, keep a finished run as it
 # is, or remove an unfinished run's files and start over.
@@ -67,7 +67,10 @@ def resume_mode(method: str, run_dir: Path, plus_config: dict[str, Any] | None =
         return "resume" if (run_dir / "last.pt").is_file() else "new"
     if plus_config is None:
         raise DeepMotionError(f"resume_mode: {PLUS} needs its training settings")
-    return "done" if plus_finished(run_dir, plus_config) else "restart"
+    if plus_finished(run_dir, plus_config):
+        return "done"
+    # Killed before its first epoch was saved: its files are removed and it starts over.
+    return "resume" if (run_dir / "last.pt").is_file() else "restart"
 
 
 def clear_run(run_dir: Path) -> None:
@@ -76,10 +79,7 @@ def clear_run(run_dir: Path) -> None:
     if not run_dir.is_dir():
         return
     for path in run_dir.iterdir():
-        own = path.name in RUN_FILES or (
-            path.name.endswith(".tmp") and any(path.name.startswith(f".{n}.") for n in RUN_FILES)
-        )
-        if (own or path.name.startswith(PROBE_PREFIX)) and path.is_file():
+        if (is_run_file(path.name) or path.name.startswith(PROBE_PREFIX)) and path.is_file():
             path.unlink()
 
 
@@ -119,9 +119,12 @@ def saved_lines(runs: dict[str, Path]) -> list[str]:
     saved there and what ``--resume`` will do with it."""
     lines = []
     for name, run_dir in runs.items():
+        last = run_dir / "last.pt"
         progress = run_progress(run_dir)
         if progress is None:
-            if run_dir.is_dir():
+            if last.is_file():  # deepmotion_plus during its first round
+                lines.append(f"{name}: epochs of round 1 saved in {last} (resumes there)")
+            elif run_dir.is_dir():
                 lines.append(f"{name}: no epoch saved yet (starts again)")
             continue
         done, total, unit = progress
@@ -129,12 +132,13 @@ def saved_lines(runs: dict[str, Path]) -> list[str]:
             lines.append(f"{name}: finished ({done} {unit}s), kept")
         elif unit == "epoch":
             lines.append(
-                f"{name}: {done} of {total} epochs saved in {run_dir / 'last.pt'} "
-                f"(resumes at epoch {done + 1})"
+                f"{name}: {done} of {total} epochs saved in {last} (resumes at epoch {done + 1})"
+            )
+        elif last.is_file():
+            lines.append(
+                f"{name}: {done} of {total} rounds done, the epochs since saved in {last} "
+                "(resumes there)"
             )
         else:
-            lines.append(
-                f"{name}: {done} of {total} rounds done; {PLUS} saves no last.pt, so its "
-                "training starts over"
-            )
+            lines.append(f"{name}: {done} of {total} rounds done, no last.pt (starts again)")
     return lines

@@ -19,8 +19,10 @@ person's velocity (m/s, on person beams only), both per beam, beams within
 ``perception_near_m`` counting ``1 + perception_near_weight`` times. Adam.
 
 Outputs in ``out_dir``: ``best.pt``, ``split.json``, ``metrics.json`` (per round: samples,
-losses, validation figures, time), ``training_curve.png``; written atomically. Seeded: the same
-seed gives the same weights.
+losses, validation figures, time), ``training_curve.png``, and ``last.pt`` with
+``rollouts_ROUND.npz`` to resume an interrupted run (:mod:`deepmotion.training.plus_state`;
+the rollout files are removed when the run finishes); written atomically. Seeded: the same
+seed gives the same weights, resumed or not.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ from deepmotion.data.scene import Scene
 from deepmotion.data.split import Split, split_people
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import write_json
-from deepmotion.models.checkpoint import save_checkpoint
+from deepmotion.models.checkpoint import checkpoint_payload, model_from_payload, save_checkpoint
 from deepmotion.models.plus import PlusConfig, PlusNet, min_pool
 from deepmotion.models.policy import NetworkPolicy
 from deepmotion.simulator.config import SimConfig
@@ -57,6 +59,15 @@ from deepmotion.training.plus_data import (
     perturbed_samples,
     recorded_samples,
     rollout_samples,
+)
+from deepmotion.training.plus_state import (
+    LAST_FILE,
+    PlusTrainState,
+    load_plus_state,
+    load_rollouts,
+    rollout_file,
+    save_plus_state,
+    save_rollouts,
 )
 
 METHOD = "deepmotion_plus"
@@ -303,24 +314,80 @@ def train_plus(
     model_config: PlusConfig | None = None,
     progress: bool = True,
     on_round_end: RoundCallback | None = None,
+    resume: bool = False,
 ) -> Path:
     """Train ``deepmotion_plus`` on ``scenes`` into ``out_dir``; the path of ``best.pt``.
 
     ``on_round_end(round, row)`` is called after each round's files are written; returning
-    False stops the run there.
+    False stops the run there. With ``resume``, the interrupted run in ``out_dir`` goes on from
+    its ``last.pt`` (:mod:`deepmotion.training.plus_state`; the same settings required) and
+    ends with the weights of an uninterrupted run.
     """
     out_dir = Path(out_dir)
-    if (out_dir / "best.pt").exists() or (out_dir / "metrics.json").exists():
+    last = out_dir / LAST_FILE
+    resumed = None
+    if resume:
+        if not last.is_file():
+            raise DeepMotionError(
+                "nothing to resume: no last.pt here (start the run without --resume)",
+                file=out_dir,
+            )
+        resumed = _resumed_run(last, config, split, out_dir)
+        model_config, split = resumed[1], resumed[2]
+    elif (out_dir / "best.pt").exists() or (out_dir / "metrics.json").exists() or last.exists():
         raise DeepMotionError("a training run is already here; choose another --out", file=out_dir)
     model_config = model_config or PlusConfig()
-    split = split or split_people(scenes, seed=config.seed)
-    split.save(out_dir / "split.json")
+    if resumed is None:
+        split = split or split_people(scenes, seed=config.seed)
+        split.save(out_dir / "split.json")
+    assert split is not None
     threads = torch.get_num_threads()
     torch.set_num_threads(config.threads)
     try:
-        return _run(config, scenes, out_dir, split, model_config, progress, on_round_end)
+        return _run(
+            config,
+            scenes,
+            out_dir,
+            split,
+            model_config,
+            progress,
+            on_round_end,
+            None if resumed is None else (resumed[0], resumed[3]),
+        )
     finally:
         torch.set_num_threads(threads)
+
+
+def _resumed_run(
+    last: Path, config: PlusTrainConfig, split: Split | None, out_dir: Path
+) -> tuple[PlusTrainState, PlusConfig, Split, dict[str, Any]]:
+    """The saved state, model settings, split and model weights of the run in ``out_dir``,
+    checked against ``config`` and ``split``."""
+    state, saved_config, model = load_plus_state(last, len(config.round_epochs))
+    ours = config.to_json()
+    changed = sorted(
+        k for k in ours if k != "threads" and _plain(saved_config.get(k)) != _plain(ours[k])
+    )
+    if changed:
+        raise DeepMotionError(
+            f"cannot resume with other settings ({', '.join(changed)}); use the original "
+            "settings or a new --out folder",
+            file=last,
+        )
+    net, meta = model_from_payload(model, last)
+    if meta.method != METHOD or not isinstance(meta.model_config, PlusConfig):
+        raise DeepMotionError(f"last.pt holds a {meta.method} model, not {METHOD}", file=last)
+    split_path = out_dir / "split.json"
+    if not split_path.is_file():
+        raise DeepMotionError("the run has last.pt but no split.json; cannot resume", file=out_dir)
+    saved_split = Split.load(split_path)
+    if split is not None and split != saved_split:
+        raise DeepMotionError("the given split differs from the run's split.json", file=split_path)
+    return state, meta.model_config, saved_split, net.state_dict()
+
+
+def _plain(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
 
 
 def _run(
@@ -331,6 +398,7 @@ def _run(
     model_config: PlusConfig,
     progress: bool,
     on_round_end: RoundCallback | None,
+    resumed: tuple[PlusTrainState, dict[str, Any]] | None = None,
 ) -> Path:
     seeds = streams(config.seed)
     labels = config.label_config(model_config)
@@ -341,7 +409,8 @@ def _run(
     rng = np.random.default_rng(seeds["epochs"])
     t_start = time.perf_counter()
 
-    # Data: recorded and perturbed states of the training people.
+    # Data: recorded and perturbed states of the training people (built again, the same, when
+    # resumed: they are drawn from the seed).
     parts = []
     for name, ids in train_people.items():
         if ids:
@@ -363,13 +432,37 @@ def _run(
     torch_gen = torch.Generator().manual_seed(torch_seed(seeds["dropout"]))
     del torch_gen  # no dropout in this network; the stream stays reserved
 
-    history: list[dict[str, Any]] = []
-    best = (np.inf, -1)
+    state = PlusTrainState(numpy_rng=rng.bit_generator.state)
+    if resumed is not None:
+        # Where the interrupted run was: its weights, optimiser, generator and rollout states.
+        state, weights = resumed
+        model.load_state_dict(weights)
+        optimizer.load_state_dict(state.optimizer)
+        rng.bit_generator.state = state.numpy_rng
+        done = state.round if state.aggregated else state.round - 1
+        samples = concatenate(
+            [samples, *(load_rollouts(rollout_file(out_dir, r)) for r in range(1, done + 1))]
+        )
+        if progress:
+            print(f"resumed at round {state.round}, epoch {state.epochs_done}")
+    elapsed_before_s = state.train_time_s  # the interrupted run's training time
     best_path = out_dir / "best.pt"
-    for rnd, epochs in enumerate(config.round_epochs):
+
+    def save(round_start: float, round_before_s: float) -> None:
+        now = time.perf_counter()
+        state.numpy_rng = rng.bit_generator.state
+        state.optimizer = optimizer.state_dict()
+        state.round_time_s = round_before_s + now - round_start
+        state.train_time_s = elapsed_before_s + now - t_start
+        model_payload = checkpoint_payload(model, model_config, config, split)
+        save_plus_state(out_dir / LAST_FILE, state, config.to_json(), model_payload)
+
+    for rnd in range(state.round, len(config.round_epochs)):
+        epochs = config.round_epochs[rnd]
         start = time.perf_counter()
+        round_before_s = state.round_time_s  # this round's time before a resume (else 0)
         # Aggregate the policy's own states (every round after the first).
-        if rnd > 0:
+        if rnd > 0 and not state.aggregated:
             added = []
             for name, ids in train_people.items():
                 if not ids:
@@ -385,11 +478,20 @@ def _run(
                         rng=rng,
                     )
                 )
-            samples = concatenate([samples, *added])
-        # Train.
-        losses = {}
-        for _ in range(epochs):
-            losses = train_epoch(model, optimizer, samples, config, rng)
+            new = (
+                concatenate(added)
+                if any(len(a) for a in added)
+                else samples.take(np.zeros(0, np.int64))
+            )
+            save_rollouts(rollout_file(out_dir, rnd), new)
+            samples = concatenate([samples, new])
+            state.aggregated = True
+            save(start, round_before_s)
+        # Train, saving the state after every epoch.
+        for _ in range(state.epochs_done, epochs):
+            state.losses = train_epoch(model, optimizer, samples, config, rng)
+            state.epochs_done += 1
+            save(start, round_before_s)
         # Validate in closed loop on the validation people.
         records = []
         for name, ids in val_people.items():
@@ -405,27 +507,35 @@ def _run(
             "epochs": epochs,
             "samples": len(samples),
             "samples_by_kind": np.bincount(samples.kind, minlength=3).tolist(),
-            **{f"train_{k}": v for k, v in losses.items()},
+            **{f"train_{k}": v for k, v in state.losses.items()},
             **{f"val_{k}": v for k, v in val.items()},
-            "time_s": time.perf_counter() - start,
+            "time_s": round_before_s + time.perf_counter() - start,
         }
-        history.append(row)
+        state.history.append(row)
         score = val.get("score", -rnd)
-        if score < best[0]:
-            best = (score, rnd)
+        if score < state.best_score:
+            state.best_score, state.best_round = score, rnd
             save_checkpoint(
                 best_path, model, model_config, config, split, {"round": rnd, "metrics": row}
             )
+        # The round is closed: the next one starts with its aggregation.
+        state.round, state.epochs_done, state.aggregated = rnd + 1, 0, False
+        state.losses = {}
+        state.finished = state.round == len(config.round_epochs)
+        save(time.perf_counter(), 0.0)
         _write_metrics(
-            out_dir, config, model_config, history, best[1], time.perf_counter() - t_start
+            out_dir, config, model_config, state.history, state.best_round, state.train_time_s
         )
         if progress:
-            print(_round_line(row, best[1] == rnd))
+            print(_round_line(row, state.best_round == rnd))
         if on_round_end is not None and on_round_end(rnd, row) is False:
             break
+    if state.finished:
+        for r in range(1, len(config.round_epochs)):
+            rollout_file(out_dir, r).unlink(missing_ok=True)
     from deepmotion.training.curve import plot_plus_curve
 
-    plot_plus_curve(history, out_dir / "training_curve.png", title=METHOD)
+    plot_plus_curve(state.history, out_dir / "training_curve.png", title=METHOD)
     return best_path
 
 

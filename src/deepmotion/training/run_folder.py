@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from deepmotion.errors import DeepMotionError
@@ -15,9 +16,15 @@ RUN_FILES = ("split.json", "last.pt", "best.pt", "metrics.json", "training_curve
 FIRST_EPOCH_FILES = ("split.json", "best.pt")
 
 
-def _is_temporary_of(name: str, names: tuple[str, ...]) -> bool:
-    """True for a temporary file an interrupted atomic write of one of ``names`` leaves."""
-    return name.endswith(".tmp") and any(name.startswith(f".{n}.") for n in names)
+# deepmotion_plus also keeps the states of each rollout round until it finishes.
+ROLLOUT_FILES = re.compile(r"rollouts_[0-9]+\.npz")
+
+
+def is_run_file(name: str) -> bool:
+    """True for a file a training run writes into its folder (or a temporary one of them)."""
+    if name.endswith(".tmp") and name.startswith("."):
+        name = name[1:].rsplit(".", 2)[0]
+    return name in RUN_FILES or ROLLOUT_FILES.fullmatch(name) is not None
 
 
 def check_new_run_folder(out_dir: Path) -> None:
@@ -30,7 +37,7 @@ def check_new_run_folder(out_dir: Path) -> None:
         if p.name not in FIRST_EPOCH_FILES
         and p.name != LOCK_NAME
         and not p.name.startswith(PROBE_PREFIX)
-        and not _is_temporary_of(p.name, RUN_FILES)
+        and not (p.name.endswith(".tmp") and is_run_file(p.name))
     )
     if foreign:
         shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
