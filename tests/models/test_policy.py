@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from deepmotion.errors import DeepMotionError
+from deepmotion.models.fast import flush_denormals
 from deepmotion.models.policy import NetworkPolicy
 from deepmotion.models.registry import METHODS, build_model
 from deepmotion.simulator.policy import Observation, Policy
@@ -108,3 +109,27 @@ def test_drives_the_replay_simulator(synthetic_scene) -> None:
         obs = batch.step(policy.act(obs))
         steps += 1
     assert steps > 0 and len(batch.records()) == len(people)
+
+
+def test_subnormal_weights_are_flushed_while_acting_and_change_no_action() -> None:
+    tiny = torch.finfo(torch.float32).tiny
+    with flush_denormals():
+        with flush_denormals():
+            assert float(torch.tensor([tiny / 4]) * 1.0) == 0.0
+        assert float(torch.tensor([tiny / 4]) * 1.0) == 0.0  # the contexts nest
+    assert float(torch.tensor([tiny / 4]) * 1.0) > 0.0  # set back to torch's default
+    # A trained deepmotion_plus's dead weights: thousands of subnormal values.
+    torch.manual_seed(0)
+    model = build_model("deepmotion_plus", TINY["deepmotion_plus"]).eval()
+    with torch.no_grad():
+        for param in model.parameters():
+            small = param.abs() < param.abs().median() / 4
+            param[small] = tiny / 4
+    policy = NetworkPolicy(model, "deepmotion_plus")
+    policy.reset(6)
+    state = _state(6, seed=2)
+    action = policy.act(_observation(state))
+    with torch.no_grad():
+        logits, speed, _ = model(torch.from_numpy(state))
+    np.testing.assert_array_equal(action.heading_deg, logits.argmax(-1).numpy() + 0.5)
+    np.testing.assert_allclose(action.speed_mps, np.maximum(speed.numpy(), 0), atol=1e-5)

@@ -3,18 +3,23 @@
 A "policy step" is :meth:`NetworkPolicy.act` on an observation: numpy -> torch, the network
 (fast inference path), argmax and clipping. The plain PyTorch forward of the training module is
 timed beside it, and for each network the operators where the plain forward spends its time
-(torch profiler, self CPU time per step).
+(torch profiler, self CPU time per step). Fresh weights by default; ``checkpoints`` times
+trained networks (``deepmotion bench networks --checkpoint best.pt``): a trained network can be
+slower than a fresh one where its weights hold subnormal numbers, which the policy flushes to
+zero (:func:`deepmotion.models.fast.flush_denormals`).
 """
 
 from __future__ import annotations
 
 import statistics
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
 
 from deepmotion.benchmarks.timing import median_seconds
+from deepmotion.models.base import StateNetwork
 from deepmotion.models.cost import model_cost
 from deepmotion.models.policy import NetworkPolicy
 from deepmotion.models.registry import METHODS, build_model
@@ -65,8 +70,11 @@ def bench_network(
     large_batch: int = 256,
     steps_per_run: int = 200,
     seed: int = 0,
+    model: StateNetwork | None = None,
 ) -> dict:
-    """Latency (s) of one policy step at ``small_batch`` and steps/s at ``large_batch``.
+    """Latency (s) of one policy step at ``small_batch`` and steps/s at ``large_batch`` of
+    ``model`` (default: a freshly initialised ``method`` network, seeded; pass a trained one,
+    ``load_checkpoint``, to time what a robot will run).
 
     Latency: the median (and 10th percentile) of ``repeats * steps_per_run`` individually timed
     steps, and the process CPU time per step; on a shared machine the wall-clock median of
@@ -74,9 +82,10 @@ def bench_network(
     CPU time do not.
     """
     rng = np.random.default_rng(seed)
-    with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(seed)
-        model = build_model(method).eval()
+    if model is None:
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            model = build_model(method).eval()
     policy = NetworkPolicy(model, method)
     plain = NetworkPolicy(model, method, fast=False)
     inner = steps_per_run  # policy steps per timed run at batch 1 (sub-ms steps need a window)
@@ -116,14 +125,25 @@ def bench_networks(
     repeats: int = 7,
     threads: int = 1,
     steps_per_run: int = 200,
+    checkpoints: tuple[str | Path, ...] = (),
 ) -> list[dict]:
-    """:func:`bench_network` for each method with ``threads`` torch threads (restored after)."""
+    """:func:`bench_network` for each method (fresh weights) and each trained checkpoint, with
+    ``threads`` torch threads (restored after)."""
+    from deepmotion.models.checkpoint import load_checkpoint
+
     previous = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
-        return [
+        results = [
             dict(bench_network(m, repeats=repeats, steps_per_run=steps_per_run), threads=threads)
             for m in methods
         ]
+        for path in checkpoints:
+            model, meta = load_checkpoint(path)
+            row = bench_network(
+                meta.method, repeats=repeats, steps_per_run=steps_per_run, model=model
+            )
+            results.append(dict(row, threads=threads, checkpoint=str(path)))
+        return results
     finally:
         torch.set_num_threads(previous)

@@ -70,9 +70,17 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--methods",
         nargs="+",
         choices=METHODS,
-        default=list(METHODS),
+        default=None,
         metavar="KEY",
-        help=f"the networks to time (default all: {', '.join(METHODS)})",
+        help=f"the networks to time, with fresh weights (default all: {', '.join(METHODS)}; "
+        "none with --checkpoint unless given)",
+    )
+    nets.add_argument(
+        "--checkpoint",
+        nargs="+",
+        default=[],
+        metavar="PATH",
+        help="also time these trained networks (best.pt files), as a robot would run them",
     )
     nets.add_argument(
         "--repeats", type=int, default=7, help="timed runs; the median is reported (default 7)"
@@ -132,12 +140,18 @@ def run_networks(args: argparse.Namespace) -> int:
         _check_out(args.out)
     from deepmotion.benchmarks.networks import bench_networks
 
+    methods = args.methods if args.methods is not None else [] if args.checkpoint else METHODS
     results = bench_networks(
-        tuple(args.methods), repeats=args.repeats, threads=args.threads, steps_per_run=args.steps
+        tuple(methods),
+        repeats=args.repeats,
+        threads=args.threads,
+        steps_per_run=args.steps,
+        checkpoints=tuple(args.checkpoint),
     )
     for r in results:
+        name = r["method"] + (" (trained)" if "checkpoint" in r else "")
         print(
-            f"{r['method']:<16} {r['parameters']:>10,} params  {r['multiply_adds_per_step'] / 1e6:6.2f} M MACs  "
+            f"{name:<26} {r['parameters']:>10,} params  {r['multiply_adds_per_step'] / 1e6:6.2f} M MACs  "
             f"policy step {1e3 * r['policy_latency_s']:6.3f} ms median, {1e3 * r['policy_cpu_s_per_step']:6.3f} ms CPU "
             f"(plain PyTorch {1e3 * r['plain_latency_s']:6.3f} ms) "
             f"at batch {r['small_batch']}  {r['throughput_steps_per_s']:>8.0f} steps/s at batch "
@@ -145,7 +159,14 @@ def run_networks(args: argparse.Namespace) -> int:
         )
     if args.out:
         write_json(args.out, {"networks": results})
-    print(json.dumps({r["method"]: round(1e3 * r["policy_latency_s"], 3) for r in results}))
+    print(
+        json.dumps(
+            {
+                r.get("checkpoint", r["method"]): round(1e3 * r["policy_latency_s"], 3)
+                for r in results
+            }
+        )
+    )
     return 0
 
 

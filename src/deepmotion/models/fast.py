@@ -34,6 +34,28 @@ SMALL_BATCH = 8  # up to this many states, the native convolution beats oneDNN's
 
 
 @contextlib.contextmanager
+def flush_denormals() -> Iterator[None]:
+    """Treat subnormal floats (below 1.2e-38) as zero on this thread's CPU while inside.
+
+    Adam with weight decay drives the weights of units that get no gradient towards zero, and
+    ``deepmotion_plus``'s trained weights hold thousands of subnormal values; every arithmetic
+    operation on one is many times slower on x86 CPUs (its forward and backward pass 3x
+    slower). A product with a subnormal is itself below 1.2e-38 and vanishes in any sum with a
+    normal number, so the outputs are unchanged in practice (tested: the same 250 ETH
+    episodes, path for path). The switch is per thread (torch's intra-op threads keep theirs)
+    and torch has no getter for it: whether it was on is read from a subnormal product, and
+    restored on the way out (so the contexts nest).
+    """
+    tiny = torch.finfo(torch.float32).tiny
+    was_on = bool(torch.tensor(tiny / 4) * 1.0 == 0.0)
+    torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(was_on)
+
+
+@contextlib.contextmanager
 def small_batch_context(batch: int) -> Iterator[None]:
     """Disable oneDNN convolutions for ``batch <= SMALL_BATCH`` states (faster there).
 

@@ -53,6 +53,7 @@ from deepmotion.pipeline.executor import Executor, LocalExecutor, Task
 from deepmotion.pipeline.reproduce import (
     LEARNED,
     PLUS,
+    TRAIN_COST,
     ReproduceConfig,
     RowSource,
     evaluate_task,
@@ -230,8 +231,10 @@ def run_cell(
         run_dir = folder / "run"
         expected = plus_config(cfg).to_json() if method == PLUS else None
         mode = resume_mode(method, run_dir, expected) if resume else "new"
-        if mode == "resume" and not (run_dir / "best.pt").is_file():
-            mode = "restart"  # last.pt without best.pt: not a run this sweep wrote
+        if mode == "resume" and method != PLUS and not (run_dir / "best.pt").is_file():
+            # A paper network writes best.pt before last.pt: not a run this sweep wrote.
+            # (deepmotion_plus writes best.pt at its first round's end, after last.pt.)
+            mode = "restart"
         _, training = train_task(method, fold_scenes, split, run_dir, cfg, None, mode)
         checkpoint = run_dir / "best.pt"
         source = RowSource(method, checkpoint=checkpoint)
@@ -293,6 +296,8 @@ def run_sweep(
         started = {cell_name(m, s, f): d / "run" for m, s, f, d in todo if (d / "run").is_dir()}
         for line in saved_lines(started):
             say(f"  {line}")
+    # The longest trainings start first (baselines last), so the workers finish together.
+    todo.sort(key=lambda cell: -TRAIN_COST.get(cell[0], 0.0))
     tasks = [
         Task(
             cell_name(m, s, f),

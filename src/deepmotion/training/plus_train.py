@@ -43,6 +43,7 @@ from deepmotion.data.split import Split, split_people
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import write_json
 from deepmotion.models.checkpoint import checkpoint_payload, model_from_payload, save_checkpoint
+from deepmotion.models.fast import flush_denormals
 from deepmotion.models.plus import PlusConfig, PlusNet, min_pool
 from deepmotion.models.policy import NetworkPolicy
 from deepmotion.simulator.config import SimConfig
@@ -235,9 +236,13 @@ def train_epoch(
         rows = np.sort(order[lo : lo + config.batch_size])
         if len(rows) < 2:
             continue
-        loss, parts = _loss(model, _tensors(samples, weights, rows), config)
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
+        # Adam's weight decay leaves subnormal weights, which make the passes up to 3x slower:
+        # flushed to zero there, where their products vanish in sums anyway. Not in the
+        # optimiser step: Adam's normalised update of a subnormal weight is not negligible.
+        with flush_denormals():
+            loss, parts = _loss(model, _tensors(samples, weights, rows), config)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
         optimizer.step()
         totals["loss"] += float(loss.detach()) * len(rows)
         for k, v in parts.items():
