@@ -10,7 +10,13 @@ import pytest
 import torch
 
 from deepmotion.errors import DeepMotionError
-from deepmotion.pipeline.executor import LocalExecutor, RayExecutor, Task, make_executor
+from deepmotion.pipeline.executor import (
+    LocalExecutor,
+    RayExecutor,
+    Task,
+    make_executor,
+    start_order,
+)
 
 
 def test_local_processes_give_the_in_process_results_in_task_order() -> None:
@@ -39,3 +45,23 @@ def test_without_ray_the_error_says_what_to_install(monkeypatch: pytest.MonkeyPa
         RayExecutor("auto")
     with pytest.raises(DeepMotionError, match="deepmotion"):
         make_executor(ray_address="auto")
+
+
+def test_start_order_lets_the_workers_finish_together() -> None:
+    # deepmotion_plus, deepmotion_lstm, deepmotion_conv, grp, emp (seconds, as measured).
+    costs = [411.0, 316.0, 338.0, 395.0, 148.0]
+
+    def finish(order: list[int], workers: int) -> float:
+        free = [0.0] * workers
+        for i in order:
+            free[free.index(min(free))] += costs[i]
+        return max(free)
+
+    longest_first = [0, 3, 2, 1, 4]
+    assert start_order(costs, 1) == longest_first
+    assert start_order(costs, None) == longest_first  # workers unknown (a Ray cluster)
+    best = start_order(costs, 2)
+    assert sorted(best) == list(range(5))
+    assert finish(longest_first, 2) == 875.0  # plus+lstm+emp | grp+conv
+    assert finish(best, 2) == 806.0  # plus+grp | conv+lstm+emp: the best split there is
+    assert start_order(costs * 2, 2) == sorted(range(10), key=lambda i: -(costs * 2)[i])

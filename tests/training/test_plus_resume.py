@@ -120,5 +120,5 @@ def test_resume_needs_a_state_and_the_same_settings(
             resume=True,
         )
     (other / "last.pt").write_bytes(b"not a state")
-    with pytest.raises(DeepMotionError, match="last.pt"):
+    with pytest.raises(DeepMotionError, match=r"last\.pt"):
         _train(synthetic_scene, other, resume=True)

@@ -121,7 +121,8 @@ def run_leave_one_out(
     scenes = list(scenes)
     check_leave_one_out(scenes)
     out = Path(out_dir)
-    # Every fold's trainings first, all at once (the longest first: with several workers the
+    # Every fold's trainings first, all at once (in the order that lets the workers finish
+    # together: with several workers the
     # folds train side by side), then each fold's evaluations and files.
     jobs: list[TrainingJob] = []
     for scene in scenes:

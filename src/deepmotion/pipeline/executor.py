@@ -23,6 +23,7 @@ again.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import itertools
 import multiprocessing
 import os
 import signal
@@ -39,6 +40,8 @@ DoneCallback = Callable[[int, "Task", Any], None]
 # Called about once a second while tasks run (e.g. to show their progress).
 PollCallback = Callable[[], None]
 POLL_S = 1.0
+# start_order tries every order of up to this many tasks (7! = 5040 simulated schedules).
+MAX_ORDERED = 7
 RAY_HINT = "pip install 'deepmotion[ray]'"
 
 
@@ -82,6 +85,31 @@ class Executor(Protocol):
     def __enter__(self) -> Executor: ...
 
     def __exit__(self, *exc: object) -> None: ...
+
+
+def start_order(costs: Sequence[float], workers: int | None) -> list[int]:
+    """The order in which to hand tasks of estimated ``costs`` to ``workers`` workers that each
+    take the next task when free, so that the last one finishes earliest: every order is tried
+    for up to :data:`MAX_ORDERED` tasks (the executor's list scheduling simulated), more tasks
+    or an unknown number of workers go longest first. Ties keep the given order."""
+    n = len(costs)
+    longest_first = sorted(range(n), key=lambda i: (-costs[i], i))
+    if workers is None or workers < 2 or n <= workers or n > MAX_ORDERED:
+        return longest_first
+
+    def finish(order: Sequence[int]) -> float:
+        free = [0.0] * workers
+        for i in order:
+            k = free.index(min(free))  # the first worker to be free takes the next task
+            free[k] += costs[i]
+        return max(free)
+
+    best, best_s = longest_first, finish(longest_first)
+    for order in itertools.permutations(range(n)):
+        t = finish(order)
+        if t < best_s - 1e-9 * max(best_s, 1.0):
+            best, best_s = list(order), t
+    return best
 
 
 def default_jobs() -> int:

@@ -47,7 +47,7 @@ from deepmotion.evaluation.comparison import add_comparisons
 from deepmotion.evaluation.results import build_results, row_rank, write_episodes, write_results
 from deepmotion.evaluation.runner import ClosedLoop, EpisodeSource, Evaluation, evaluate
 from deepmotion.pipeline.evaluate import crowd_record
-from deepmotion.pipeline.executor import Executor, LocalExecutor, Task
+from deepmotion.pipeline.executor import Executor, LocalExecutor, Task, start_order
 from deepmotion.pipeline.policies import network_policy, torch_threads
 from deepmotion.pipeline.resume import clear_run, resume_mode, running_runs
 from deepmotion.report.html import write_report
@@ -196,10 +196,10 @@ class TimeBudget:
 
 
 # Relative training seconds of the networks on the same people (measured: `reproduce --jobs 2`
-# on ETH, seed 0, over deepmotion_lstm's 316 s). The longest trainings are started first, so
-# that the last one to start is a short one and the cores finish together.
+# on ETH, seed 0, over deepmotion_lstm's 316 s). The trainings are started in the order that
+# lets the workers finish together (pipeline.executor.start_order).
 TRAIN_COST = {
-    PLUS: 1.78,
+    PLUS: 1.3,
     "grp": 1.25,
     "deepmotion_conv": 1.07,
     "deepmotion_lstm": 1.0,
@@ -257,11 +257,12 @@ def run_training_jobs(
     advance: Callable[..., None],
     executor: Executor | None = None,
 ) -> list[TrainedRun]:
-    """Run ``jobs`` on ``executor`` (default: in this process), the costliest first (each
-    result is the same whichever order they run in); their trained runs in ``jobs``' order.
-    A checkpoint that cannot be loaded fails here, before anything is evaluated."""
-    order = sorted(range(len(jobs)), key=lambda i: (-jobs[i].cost, i))
+    """Run ``jobs`` on ``executor`` (default: in this process) in the order that should let its
+    workers finish together (:func:`~deepmotion.pipeline.executor.start_order` of their costs;
+    each result is the same whichever order they run in); their trained runs in ``jobs``'
+    order. A checkpoint that cannot be loaded fails here, before anything is evaluated."""
     executor = executor or LocalExecutor(1)
+    order = start_order([job.cost for job in jobs], getattr(executor, "jobs", None))
     runs = {jobs[i].label: jobs[i].run_dir for i in order}
     done = executor.run(
         [jobs[i].task for i in order],
@@ -288,7 +289,7 @@ def train_networks(
     resume: bool = False,
 ) -> dict[str, TrainedRun]:
     """Train every network of ``config.networks`` on ``split`` into ``out/runs/METHOD``, one
-    task each (:func:`train_task`, the longest first) on ``executor`` (default: in this
+    task each (:func:`train_task`, see :func:`run_training_jobs` for the order) on ``executor`` (default: in this
     process); see :func:`training_jobs` for ``resume``."""
     jobs = training_jobs(scenes, split, out, config, resume=resume)
     return {run.method: run for run in run_training_jobs(jobs, advance, executor)}
