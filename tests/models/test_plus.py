@@ -175,6 +175,125 @@ def test_slowing_down_drops_to_a_safe_speed_level() -> None:
     assert float(speed) == pytest.approx(1.5)
 
 
+def _reference_clearance(
+    net: PlusNet, prob: torch.Tensor, velocity_mps: torch.Tensor, pooled_m: torch.Tensor
+) -> torch.Tensor:
+    """The clearance computed plainly: step by step and kind by kind, ``|r|^2 + |p|^2 - 2 r.p``
+    for every robot position ``r`` and point ``p``, the points of the other kind 1e6 m^2 away."""
+    c = net.config
+    units = net.beam_units
+    is_person = prob > c.person_threshold
+    centres = (pooled_m + c.person_radius_m)[..., None] * units
+    velocity = velocity_mps[..., :1] * units + velocity_mps[..., 1:] * net.across_units
+    walls = pooled_m[..., None] * units
+
+    def nearest_sq(robot: torch.Tensor, points: torch.Tensor, hidden: torch.Tensor) -> torch.Tensor:
+        sq = (
+            (robot * robot).sum(-1)[None, :, None]
+            + (points * points).sum(-1)[:, None, :]
+            - 2.0 * torch.einsum("rc,bpc->brp", robot, points)
+        )
+        return (sq + hidden.to(sq.dtype)[:, None, :] * 1e6).amin(dim=-1)
+
+    people_sq, walls_sq = [], []
+    for step in range(1, c.horizon_steps + 1):
+        robot = ((step * c.step_s * net.levels)[None, :, None] * units[:, None, :]).reshape(-1, 2)
+        people_sq.append(nearest_sq(robot, centres + step * c.step_s * velocity, ~is_person))
+        walls_sq.append(nearest_sq(robot, walls, is_person))
+    people_gap = torch.sqrt(torch.clamp(torch.stack(people_sq).amin(0), min=0.0)) - c.contact_m
+    walls_gap = torch.sqrt(torch.clamp(torch.stack(walls_sq).amin(0), min=0.0)) - c.wall_contact_m
+    gap = torch.minimum(people_gap, walls_gap + (c.safety_margin_m - c.wall_margin_m))
+    return torch.clamp(gap.reshape(-1, c.n_beams, c.n_levels), 0.0, c.max_clearance_m)
+
+
+def _random_perception(
+    config: PlusConfig, batch: int, seed: int
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Person probabilities, velocities (some fast) and pooled ranges (some near)."""
+    gen = torch.Generator().manual_seed(seed)
+    nb = config.n_beams
+    prob = torch.rand(batch, nb, generator=gen)
+    velocity = torch.randn(batch, nb, 2, generator=gen) * torch.tensor([0.5, 3.0, 30.0])[seed % 3]
+    pooled = torch.rand(batch, nb, generator=gen) * 29.5 + 0.3
+    pooled[:, ::5] = torch.rand(batch, len(range(0, nb, 5)), generator=gen) * 0.8 + 0.05
+    return prob, velocity, pooled
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {},
+        {"beam_pool": 1, "horizon_steps": 1},
+        {"beam_pool": 8, "horizon_steps": 5, "speed_levels_mps": (0.0, 0.3, 1.1)},
+        {"beam_pool": 60, "speed_levels_mps": (0.0, 1.0)},  # tiny products: another kernel
+    ],
+)
+def test_the_clearance_is_the_plain_computation_bit_for_bit(changes: dict) -> None:
+    """The clearance precomputes the robot's positions and does every step's distances in one
+    product; the result is the plain computation's, exactly, at any batch size."""
+    config = dataclasses.replace(PlusConfig(), **changes)
+    net = PlusNet(config)
+    for seed, batch in enumerate((1, 2, 7, 64)):
+        prob, velocity, pooled = _random_perception(config, batch, seed)
+        for p in (prob, torch.zeros_like(prob), torch.ones_like(prob)):
+            expected = _reference_clearance(net, p, velocity, pooled)
+            assert torch.equal(net.clearance(p, velocity, pooled), expected), (batch, seed)
+
+
+def test_a_row_of_the_clearance_and_the_decision_does_not_depend_on_the_batch() -> None:
+    config = PlusConfig(slow_down=True)
+    net = PlusNet(config)
+    prob, velocity, pooled = _random_perception(config, 64, seed=4)
+    clearance = net.clearance(prob, velocity, pooled)
+    logits = torch.randn(64, 360, generator=torch.Generator().manual_seed(5))
+    speed = torch.linspace(-0.5, 3.0, 64)
+    score, slowed = net.decide(logits, speed, clearance)
+    for row in (0, 17, 63):
+        one = slice(row, row + 1)
+        assert torch.equal(net.clearance(prob[one], velocity[one], pooled[one]), clearance[one])
+        row_score, row_speed = net.decide(logits[one], speed[one], clearance[one])
+        assert torch.equal(row_score, score[one]) and torch.equal(row_speed, slowed[one])
+
+
+def test_the_decision_penalises_every_bin_by_its_pooled_beam() -> None:
+    config = PlusConfig()
+    net = PlusNet(config)
+    prob, velocity, pooled = _random_perception(config, 3, seed=1)
+    clearance = net.clearance(prob, velocity, pooled)
+    logits = torch.randn(3, 360, generator=torch.Generator().manual_seed(2))
+    speed = torch.tensor([0.3, 1.2, 2.2])
+    at_speed = net.clearance_at_speed(clearance, speed)
+    expected = torch.log_softmax(logits, dim=-1) - config.safety_weight * 10.0 * torch.relu(
+        config.safety_margin_m - at_speed[:, torch.arange(360) // config.beam_pool]
+    )
+    assert torch.equal(net.decide(logits, speed, clearance)[0], expected)
+    # the interpolation between speed levels: hat functions, one product
+    v = torch.clamp(speed, 0.0, config.speed_levels_mps[-1])[:, None]
+    rise, fall = net.rising * (v - net.previous), net.falling * (net.following - v)
+    weight = torch.clamp(torch.minimum(rise, fall), 0.0, 1.0)
+    assert torch.equal(at_speed, torch.einsum("bnl,bl->bn", clearance, weight))
+    torch.testing.assert_close(weight.sum(dim=1), torch.ones(3))
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (1, 2), (1, 3), (2, 2), (64, 3)])
+def test_the_velocity_components_are_the_einsum(shape: tuple[int, int]) -> None:
+    """(Small products take another kernel than large ones: the helper has to match both.)"""
+    from deepmotion.models.plus import _components
+
+    net = PlusNet()
+    velocities = torch.randn(*shape, 2, generator=torch.Generator().manual_seed(shape[0]))
+    for units in (net.beam_units, net.across_units):
+        expected = torch.einsum("bkc,nc->bkn", velocities, units)
+        assert torch.equal(_components(velocities, units), expected)
+
+
+def test_the_constant_geometry_is_not_in_the_checkpoint() -> None:
+    net = _net()
+    saved = set(net.state_dict())
+    assert saved == {name for name, _ in net.named_parameters()}
+    PlusNet(net.config).load_state_dict(net.state_dict(), strict=True)
+
+
 def test_min_pool_keeps_the_nearest_return_of_each_group() -> None:
     scans = torch.arange(360, dtype=torch.float32).flip(0)[None, None]
     pooled = min_pool(scans, 4)

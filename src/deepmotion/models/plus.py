@@ -148,22 +148,20 @@ def min_pool(scans_m: torch.Tensor, pool: int) -> torch.Tensor:
     """The nearest return of each group of ``pool`` beams: (..., 360) -> (..., 360 / pool)."""
     if pool == 1:
         return scans_m
-    return scans_m.reshape(*scans_m.shape[:-1], scans_m.shape[-1] // pool, pool).amin(dim=-1)
+    return scans_m.unflatten(-1, (-1, pool)).amin(dim=-1)
 
 
-def _squared_distances(robot: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
-    """(B, R, P) squared distances between robot positions (R, 2) and points (B, P, 2), as
-    ``|r|^2 + |p|^2 - 2 r.p`` (one small matrix product)."""
-    return (
-        (robot * robot).sum(-1)[None, :, None]
-        + (points * points).sum(-1)[:, None, :]
-        - 2.0 * torch.einsum("rc,bpc->brp", robot, points)
-    )
+def _components(vectors: torch.Tensor, units: torch.Tensor) -> torch.Tensor:
+    """Components (B, K, N) of vectors (B, K, 2) along unit vectors (N, 2): the one batched
+    matrix product ``torch.einsum("bkc,nc->bkn", vectors, units)`` computes, without parsing
+    the equation at every call (the same operands, so the same kernel and the same bits)."""
+    products = torch.bmm(vectors.reshape(1, -1, 2), units.t()[None])  # (1, B K, N)
+    return products.view(*vectors.shape[:-1], units.shape[0])
 
 
 def _rotate(vectors: torch.Tensor, angle_deg: torch.Tensor) -> torch.Tensor:
     """Vectors (B, K, 2) rotated counter-clockwise by ``angle_deg`` (B,) degrees."""
-    rad = (angle_deg.to(vectors.dtype) * DEG)[:, None]
+    rad = (angle_deg.to(vectors.dtype) * DEG).unsqueeze(1)
     c, s = torch.cos(rad), torch.sin(rad)
     x, y = vectors[..., 0], vectors[..., 1]
     return torch.stack([c * x - s * y, s * x + c * y], dim=-1)
@@ -232,6 +230,39 @@ class PlusNet(StateNetwork):
         )
         self.register_buffer("rising", torch.tensor([big, *inverse_gaps]), persistent=False)
         self.register_buffer("falling", torch.tensor([*inverse_gaps, big]), persistent=False)
+        self._register_clearance_geometry(config)
+
+    def _register_clearance_geometry(self, config: PlusConfig) -> None:
+        """Constant tensors (not saved) of :meth:`clearance`, computed once with the operations
+        it would otherwise repeat at every call (so its results are the same, bit for bit).
+
+        ``r`` is the robot's position after each step of the horizon walking along each pooled
+        beam at each speed level (column ``beam * n_levels + level``): ``robot_cross_m``
+        (horizon_steps, 2, 2, n_beams * n_levels) holds ``-2 r`` (twice: against the people and
+        against the walls), ``robot_sq_m2`` (horizon_steps, 1, n_beams * n_levels) ``|r|^2``.
+        ``horizon_s`` (horizon_steps, 1, 1, 1) is the time of each step; ``gap_offset_m`` and
+        ``static_bonus_m`` (2, 1, 1), for people and walls, what turns a centre distance into a
+        gap (- contact) and what a gap counts for (+ safety_margin_m - wall_margin_m, walls)."""
+        steps = range(1, config.horizon_steps + 1)
+        robot = torch.stack(
+            [
+                (
+                    (step * config.step_s * self.levels)[None, :, None]
+                    * self.beam_units[:, None, :]
+                ).reshape(-1, 2)
+                for step in steps
+            ]
+        )
+        # -2 r.p is exactly -2 times r.p (a power of two), in the matrix product
+        cross_m = (-2.0 * robot).transpose(1, 2)[:, None].expand(-1, 2, -1, -1)
+        self.register_buffer("robot_cross_m", cross_m, persistent=False)
+        self.register_buffer("robot_sq_m2", (robot * robot).sum(-1)[:, None, :], persistent=False)
+        horizon_s = torch.tensor([step * config.step_s for step in steps])[:, None, None, None]
+        self.register_buffer("horizon_s", horizon_s, persistent=False)
+        offset_m = torch.tensor([config.contact_m, config.wall_contact_m])[:, None, None]
+        self.register_buffer("gap_offset_m", offset_m, persistent=False)
+        bonus_m = torch.tensor([0.0, config.safety_margin_m - config.wall_margin_m])[:, None, None]
+        self.register_buffer("static_bonus_m", bonus_m, persistent=False)
 
     # ------------------------------------------------------------------ goal frame, heads
     def heads(
@@ -247,17 +278,14 @@ class PlusNet(StateNetwork):
         """
         c = self.config
         pooled = min_pool(scans_m, c.beam_pool)
-        h = torch.cat(
-            [
-                1.0 / (1.0 + pooled / c.near_scale_m),
-                torch.clamp(pooled, max=c.linear_range_m) / c.linear_range_m,
-            ],
-            dim=1,
-        )
+        channels = [
+            torch.reciprocal(1.0 + pooled / c.near_scale_m),  # 1 / (1 + d / near_scale_m)
+            torch.clamp(pooled, max=c.linear_range_m) / c.linear_range_m,
+        ]
         if c.history > 1:
-            along = torch.einsum("bkc,nc->bkn", velocities_mps, self.beam_units)
-            across = torch.einsum("bkc,nc->bkn", velocities_mps, self.across_units)
-            h = torch.cat([h, along, across], dim=1)
+            channels.append(_components(velocities_mps, self.beam_units))  # along every beam
+            channels.append(_components(velocities_mps, self.across_units))  # across
+        h = torch.cat(channels, dim=1)
         k = c.kernel_size
         for conv, dilation in zip(self.trunk, c.trunk_dilations, strict=True):
             h = torch.relu(conv(circular_pad(h, dilation * (k // 2))))
@@ -266,7 +294,7 @@ class PlusNet(StateNetwork):
             h = torch.relu(conv(circular_pad(h, k // 2)))
         d = goal_distance_m[:, None]
         goal = torch.cat(
-            [torch.clamp(d, max=20.0) / 20.0, torch.log1p(d) / 3.0, 1.0 / (1.0 + d)], 1
+            [torch.clamp(d, max=20.0) / 20.0, torch.log1p(d) / 3.0, torch.reciprocal(1.0 + d)], 1
         )
         z = self.fc(torch.cat([h.flatten(1), goal], dim=1))
         return (
@@ -290,28 +318,34 @@ class PlusNet(StateNetwork):
         ``pooled_m`` (B, n_beams) the current pooled ranges, goal frame."""
         c = self.config
         units = self.beam_units
+        nb = c.n_beams
         is_person = person_prob > c.person_threshold
         centres = (pooled_m + c.person_radius_m)[..., None] * units  # (B, nb, 2)
         velocity = (
             person_velocity_mps[..., :1] * units + person_velocity_mps[..., 1:] * self.across_units
         )
         walls = pooled_m[..., None] * units  # (B, nb, 2): the returns themselves
+        # The points (steps, 2, B nb, 2) at every step: the people walking on at their
+        # velocity, then the walls where they are.
+        people = centres + self.horizon_s * velocity
+        points = torch.stack([people, walls.expand_as(people)], dim=1).flatten(2, 3)
+        points_sq = (points * points).sum(-1, keepdim=True)
         far = 1e6  # squared metres added to the points of the other kind
-        hide_people = (~is_person).to(pooled_m.dtype) * far
-        hide_walls = is_person.to(pooled_m.dtype) * far
-        people_sq, walls_sq = None, None
-        for step in range(1, c.horizon_steps + 1):
-            robot = ((step * c.step_s * self.levels)[None, :, None] * units[:, None, :]).reshape(
-                -1, 2
-            )  # (nb * L, 2)
-            people = centres + step * c.step_s * velocity  # (B, nb, 2)
-            p_sq = (_squared_distances(robot, people) + hide_people[:, None, :]).amin(dim=-1)
-            w_sq = (_squared_distances(robot, walls) + hide_walls[:, None, :]).amin(dim=-1)
-            people_sq = p_sq if people_sq is None else torch.minimum(people_sq, p_sq)
-            walls_sq = w_sq if walls_sq is None else torch.minimum(walls_sq, w_sq)
-        people_gap = torch.sqrt(torch.clamp(people_sq, min=0.0)) - c.contact_m
-        walls_gap = torch.sqrt(torch.clamp(walls_sq, min=0.0)) - c.wall_contact_m
-        gap = torch.minimum(people_gap, walls_gap + (c.safety_margin_m - c.wall_margin_m))
+        # (2, B nb, 1): among the people, the beams that are not; among the walls, the people
+        hide = (torch.stack([~is_person, is_person]).to(pooled_m.dtype) * far).reshape(2, -1, 1)
+        nearest_sq = None  # (2, B, nb * L): squared distances to the nearest person and wall
+        for step_points, step_points_sq, robot_sq, robot_cross in zip(
+            points.unbind(0), points_sq.unbind(0), self.robot_sq_m2, self.robot_cross_m, strict=True
+        ):
+            # |p|^2 + |r|^2 - 2 p.r (2, B nb, nb * L) in place, the one large tensor (robot
+            # positions innermost: the minimum over the points is one over rows)
+            sq = step_points_sq + robot_sq
+            sq.baddbmm_(step_points, robot_cross)
+            sq.add_(hide)
+            step_sq = sq.unflatten(1, (-1, nb)).amin(dim=2)
+            nearest_sq = step_sq if nearest_sq is None else torch.minimum(nearest_sq, step_sq)
+        gap = torch.sqrt(torch.clamp(nearest_sq, min=0.0)) - self.gap_offset_m
+        gap = (gap + self.static_bonus_m).amin(dim=0)  # the nearer of the person and the wall
         return torch.clamp(gap.reshape(-1, c.n_beams, c.n_levels), 0.0, c.max_clearance_m)
 
     def clearance_at_speed(
@@ -323,7 +357,7 @@ class PlusNet(StateNetwork):
         rise = self.rising * (v - self.previous)
         fall = self.falling * (self.following - v)
         weight = torch.clamp(torch.minimum(rise, fall), 0.0, 1.0)  # (B, levels)
-        return torch.einsum("bnl,bl->bn", clearance_m, weight)
+        return torch.matmul(clearance_m, weight.unsqueeze(2))[..., 0]
 
     def decide(
         self, logits: torch.Tensor, speed_mps: torch.Tensor, clearance_m: torch.Tensor
@@ -331,18 +365,20 @@ class PlusNet(StateNetwork):
         """Decision scores (B, 360) relative to the goal bearing and the speed (B,) m/s."""
         c = self.config
         speed = torch.clamp(speed_mps, min=0.0, max=c.max_speed_mps)
-        at_speed = self.clearance_at_speed(clearance_m, speed)[:, self.pooled_of]  # (B, 360)
+        at_speed = self.clearance_at_speed(clearance_m, speed)  # (B, n_beams)
         score = torch.log_softmax(logits, dim=-1)
         if c.safety_weight == 0:
             return score, speed
-        score = score - c.safety_weight * SCORE_PER_M * torch.relu(c.safety_margin_m - at_speed)
+        penalty = c.safety_weight * SCORE_PER_M * torch.relu(c.safety_margin_m - at_speed)
+        # every heading bin takes the penalty of its pooled beam (bin r: beam r // beam_pool)
+        score = (score.unflatten(1, (c.n_beams, c.beam_pool)) - penalty[..., None]).flatten(1)
         if not c.slow_down:
             return score, speed
-        best = torch.argmax(score, dim=-1)
+        best_beam = self.pooled_of[torch.argmax(score, dim=-1)]
         per_level = torch.gather(
-            clearance_m, 1, self.pooled_of[best][:, None, None].expand(-1, 1, c.n_levels)
+            clearance_m, 1, best_beam[:, None, None].expand(-1, 1, c.n_levels)
         )[:, 0]
-        short = torch.gather(at_speed, 1, best[:, None])[:, 0] < c.safety_margin_m
+        short = torch.gather(at_speed, 1, best_beam[:, None])[:, 0] < c.safety_margin_m
         levels = self.levels[None, :]
         usable = (levels < speed[:, None]) & (per_level >= c.safety_margin_m)
         fastest = torch.where(usable, levels, torch.full_like(per_level, -1.0)).max(dim=1).values
@@ -370,20 +406,19 @@ class PlusNet(StateNetwork):
         current = state[:, 1, SCAN_COLUMNS]
         if hidden is None:
             hidden = self.initial_hidden(n)
+        kept = hidden[:, : self.config.history - 1]  # the slots in use, newest first
+        filled = kept[..., N_BINS : N_BINS + 1] > 0.5  # (B, history - 1, 1)
         scans = [current]
-        velocities = []
-        previous = current
-        for k in range(self.config.history - 1):
-            filled = hidden[:, k, N_BINS : N_BINS + 1] > 0.5
-            previous = torch.where(filled, hidden[:, k, :N_BINS], previous)
-            scans.append(previous)
-            velocities.append(torch.where(filled, hidden[:, k, N_BINS + 1 :], 0.0))
+        slots = zip(filled.unbind(1), kept[..., :N_BINS].unbind(1), strict=True)
+        for slot_filled, slot_scan in slots:
+            scans.append(torch.where(slot_filled, slot_scan, scans[-1]))
         world = torch.stack(scans, dim=1)  # (B, history, 360), newest first
         goal_bin = torch.argmax(state[:, 1, TARGET_COLUMNS], dim=-1)
-        index = torch.remainder(self.beams[None, :] + goal_bin[:, None], N_BINS)
-        rel = torch.gather(world, 2, index[:, None, :].expand(-1, world.shape[1], -1))
-        if velocities:
-            rel_velocities = _rotate(torch.stack(velocities, dim=1), -goal_bin)
+        index = torch.remainder(goal_bin.unsqueeze(1) + self.beams, N_BINS)  # (B, 360)
+        rel = torch.gather(world, 2, index.unsqueeze(1).expand(-1, self.config.history, -1))
+        if self.config.history > 1:
+            velocities = torch.where(filled, kept[..., N_BINS + 1 :], 0.0)  # (B, history - 1, 2)
+            rel_velocities = _rotate(velocities, -goal_bin)
         else:
             rel_velocities = current.new_zeros((n, 0, 2))
         return rel, rel_velocities, state[:, 1, DISTANCE_COLUMN], goal_bin
@@ -436,7 +471,7 @@ class PlusNet(StateNetwork):
         rel, velocities, distance, goal_bin = self.goal_frame_inputs(state, hidden)
         score, speed = self.step_goal_frame(rel, velocities, distance)
         # world bin w holds the score of relative bin w - g; the heading is its centre
-        index = torch.remainder(self.beams[None, :] - goal_bin[:, None], N_BINS)
+        index = torch.remainder(self.beams - goal_bin.unsqueeze(1), N_BINS)
         world = torch.gather(score, 1, index)
         heading_deg = torch.argmax(world, dim=-1).to(world.dtype) + 0.5
         return world, speed, self.next_hidden(state, hidden, heading_deg, speed)
