@@ -22,7 +22,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from deepmotion.errors import DeepMotionError
-from deepmotion.io import write_atomic, write_json
+from deepmotion.io import json_safe, write_atomic, write_json
 
 # The key of a second table, the reactive crowd's, next to the replay one (reproduce).
 REACTIVE = "reactive"
@@ -100,17 +100,6 @@ def _validate_methods(methods: dict, source: str) -> None:
                 )
 
 
-def _clean(value: object) -> object:
-    """JSON-safe values: NaN and inf become null."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    return value
-
-
 def build_results(
     methods: Mapping[str, dict],
     config: dict,
@@ -124,7 +113,7 @@ def build_results(
     obj: dict = {"methods": _ordered(methods), "config": config, "split": split}
     if reactive is not None:
         obj[REACTIVE] = {"methods": _ordered(reactive), "sim": reactive_sim or {}}
-    return validate_results(_clean(obj), source="results")
+    return validate_results(json_safe(obj), source="results")
 
 
 def _ordered(methods: Mapping[str, dict]) -> dict:
