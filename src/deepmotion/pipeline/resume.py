@@ -17,6 +17,7 @@ from typing import Any
 
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import PROBE_PREFIX
+from deepmotion.training.plus_state import changed_settings
 from deepmotion.training.run_folder import is_run_file
 
 PLUS = "deepmotion_plus"  # trains in rounds: finished when every round is in metrics.json
@@ -42,7 +43,7 @@ def plus_finished(run_dir: Path, expected_config: dict[str, Any]) -> bool:
     if metrics is None or not (run_dir / "best.pt").is_file():
         return False
     saved = metrics.get("config") or {}
-    changed = sorted(k for k, v in expected_config.items() if _plain(saved.get(k)) != _plain(v))
+    changed = changed_settings(saved, expected_config)
     if changed:
         raise DeepMotionError(
             f"cannot resume: this {PLUS} run was trained with other settings "
@@ -51,10 +52,6 @@ def plus_finished(run_dir: Path, expected_config: dict[str, Any]) -> bool:
         )
     rounds = metrics.get("rounds") or []
     return len(rounds) == len(expected_config["round_epochs"])
-
-
-def _plain(value: Any) -> Any:
-    return list(value) if isinstance(value, tuple) else value
 
 
 def resume_mode(method: str, run_dir: Path, plus_config: dict[str, Any] | None = None) -> str:

@@ -34,6 +34,20 @@ PLUS_STATE_VERSION = 1
 LAST_FILE = "last.pt"
 
 
+def changed_settings(
+    saved: dict[str, Any], expected: dict[str, Any], ignore: tuple[str, ...] = ()
+) -> list[str]:
+    """The settings of ``expected`` (``PlusTrainConfig.to_json()``) that ``saved`` (a run's
+    recorded settings) holds otherwise, sorted; tuples and lists compare equal."""
+
+    def plain(value: Any) -> Any:
+        return list(value) if isinstance(value, tuple) else value
+
+    return sorted(
+        k for k, v in expected.items() if k not in ignore and plain(saved.get(k)) != plain(v)
+    )
+
+
 def rollout_file(out_dir: Path, round_index: int) -> Path:
     """Where the states rollout round ``round_index`` (1, 2, ...) added are kept."""
     return out_dir / f"rollouts_{round_index}.npz"

@@ -64,6 +64,7 @@ from deepmotion.training.plus_data import (
 from deepmotion.training.plus_state import (
     LAST_FILE,
     PlusTrainState,
+    changed_settings,
     load_plus_state,
     load_rollouts,
     rollout_file,
@@ -369,10 +370,7 @@ def _resumed_run(
     """The saved state, model settings, split and model weights of the run in ``out_dir``,
     checked against ``config`` and ``split``."""
     state, saved_config, model = load_plus_state(last, len(config.round_epochs))
-    ours = config.to_json()
-    changed = sorted(
-        k for k in ours if k != "threads" and _plain(saved_config.get(k)) != _plain(ours[k])
-    )
+    changed = changed_settings(saved_config, config.to_json(), ignore=("threads",))
     if changed:
         raise DeepMotionError(
             f"cannot resume with other settings ({', '.join(changed)}); use the original "
@@ -389,10 +387,6 @@ def _resumed_run(
     if split is not None and split != saved_split:
         raise DeepMotionError("the given split differs from the run's split.json", file=split_path)
     return state, meta.model_config, saved_split, net.state_dict()
-
-
-def _plain(value: Any) -> Any:
-    return list(value) if isinstance(value, tuple) else value
 
 
 def _run(
