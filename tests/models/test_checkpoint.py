@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -86,3 +87,19 @@ def test_incompatible_checkpoint(tmp_path: Path) -> None:
     torch.save({"weights": torch.zeros(2)}, tmp_path / "other.pt")
     with pytest.raises(DeepMotionError, match="not a deepmotion checkpoint"):
         load_checkpoint(tmp_path / "other.pt")
+
+
+def test_a_plus_checkpoint_from_before_the_view_range_keeps_its_full_view(tmp_path: Path) -> None:
+    """``deepmotion_plus`` checkpoints written before ``view_range_m`` existed saw the whole
+    scan: loaded, they still do, whatever today's default is."""
+    config = dataclasses.replace(TINY["deepmotion_plus"], view_range_m=6.0)
+    path = save_checkpoint(tmp_path / "m.pt", _trained_like("deepmotion_plus"), config)
+    payload = torch.load(path, weights_only=True)
+    assert payload["model_config"]["view_range_m"] == 6.0
+    del payload["model_config"]["view_range_m"]
+    torch.save(payload, tmp_path / "old.pt")
+    _, meta = load_checkpoint(tmp_path / "old.pt")
+    assert meta.model_config.view_range_m is None
+    assert meta.model_config == dataclasses.replace(config, view_range_m=None)
+    _, meta = load_checkpoint(path)
+    assert meta.model_config.view_range_m == 6.0

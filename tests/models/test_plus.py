@@ -308,3 +308,37 @@ def test_bad_config_is_a_clear_error() -> None:
         PlusConfig(speed_levels_mps=(0.5, 1.0))
     with pytest.raises(DeepMotionError, match="wall_margin"):
         PlusConfig(wall_margin_m=0.5, safety_margin_m=0.3)
+
+
+def test_returns_beyond_the_view_range_do_not_change_a_step() -> None:
+    """With ``view_range_m`` what lies farther away (the far walls that tell one scene from
+    another) changes nothing: the same decision and speed for a scan whose far returns are
+    replaced by others, still beyond the view; without it they do change the step."""
+    rng = np.random.default_rng(3)
+    near = _state(rng, goal_bin=40, batch=3)
+    far = near.clone()
+    beyond = far[:, :, :360] > 6.0
+    far[:, :, :360] = torch.where(beyond, torch.full_like(far[:, :, :360], 29.0), far[:, :, :360])
+    assert beyond.any()
+    for view, same in ((6.0, True), (None, False)):
+        net = _net(view_range_m=view)
+        with torch.no_grad():
+            a, b = net(near), net(far)
+        assert torch.equal(a[0], b[0]) == same and torch.equal(a[1], b[1]) == same
+
+
+def test_a_view_range_beyond_the_lidar_changes_nothing() -> None:
+    """Scans never exceed the LiDAR's range, so a view as long as it is the network without one."""
+    rng = np.random.default_rng(4)
+    state = _state(rng, goal_bin=200, batch=2)
+    with torch.no_grad():
+        a = _net(view_range_m=None)(state)
+        b = _net(view_range_m=12.0)(state)  # _state's ranges are below 12 m
+    for x, y in zip(a, b, strict=True):
+        assert torch.equal(x, y)
+
+
+def test_a_bad_view_range_is_a_clear_error() -> None:
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(DeepMotionError, match="view_range_m"):
+            PlusConfig(view_range_m=bad)

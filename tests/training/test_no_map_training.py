@@ -78,4 +78,13 @@ def test_deepmotion_plus_trains_and_runs_without_a_map(
     )
     results = load_results(out / "results.json")
     assert results["methods"]["deepmotion_plus"]["wall_collisions"] == 0.0
+    assert results["config"]["straight_line_speed_of"] == f"the {len(split.train)} training people"
+    # On a scene holding none of its training people (the other scene of the split) the
+    # straight-line floor walks at the mean speed of the people evaluated, and says so.
+    other = tmp_path / "eval_other"
+    argv = ["evaluate", "--checkpoint", str(best), "--data", str(synthetic_scene.folder)]
+    assert main([*argv, "--out", str(other), "--split", "all", "--max-steps", "10"]) == 0
+    config = load_results(other / "results.json")["config"]
+    assert "training people are in none of them" in config["straight_line_speed_of"]
+    assert config["straight_line_speed_mps"] == pytest.approx(synthetic_scene.mean_speed_mps())
     capsys.readouterr()

@@ -160,3 +160,25 @@ def test_a_run_folder_is_never_overwritten(synthetic_scene: Scene, tmp_path: Pat
     with pytest.raises(DeepMotionError, match="already"):
         _tiny_plus_run(synthetic_scene, tmp_path / "a")
     assert (tmp_path / "a" / "best.pt").read_bytes() == b"the user's own file"
+
+
+def test_a_person_beyond_the_view_range_is_not_labelled_a_person(tmp_path: Path) -> None:
+    """The network cannot see past its view range, so no beam there is labelled a person
+    (person 2 stands 3 m away: a person with a 5 m view, not with a 2 m one)."""
+    scene = _two_people(tmp_path)
+    xy, frames, owner = np.array([[5.0, 5.0]]), np.array([0]), np.array([1])
+    scan = simulate_scan(scene, 0, xy[0], exclude=1).astype(np.float32)[None]
+    goal_bin = np.array([0])
+    seen = {}
+    for view in (None, 5.0, 2.0):
+        config = LabelConfig(view_range_m=view)
+        seen[view], velocity = perception_labels(scene, xy, frames, owner, scan, goal_bin, config)
+        assert np.all(velocity[0, ~seen[view][0]] == 0.0)
+    assert seen[None][0, 0] and np.array_equal(seen[None], seen[5.0])
+    assert not seen[2.0].any()
+
+
+def test_the_trainer_labels_with_the_network_view_range() -> None:
+    labels = PlusTrainConfig().label_config(PlusConfig(view_range_m=4.0))
+    assert labels.view_range_m == 4.0 and labels.seen_range_m == 4.0
+    assert PlusTrainConfig().label_config(PlusConfig(view_range_m=None)).seen_range_m == 30.0

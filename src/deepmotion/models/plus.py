@@ -76,6 +76,9 @@ class PlusConfig:
     head_channels: tuple[int, ...] = (32, 32, 32)  # direction branch: stride-2 conv layers
     kernel_size: int = 5
     hidden_size: int = 128
+    # the ranges the network reads are clipped here (None: the LiDAR's own range): what lies
+    # farther tells which scene the robot is in, not how to walk past the people near it
+    view_range_m: float | None = None
     near_scale_m: float = 1.0  # range encoding 1 / (1 + d / near_scale_m)
     linear_range_m: float = 10.0  # range encoding min(d, linear_range_m) / linear_range_m
     speed_levels_mps: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0)
@@ -108,6 +111,8 @@ class PlusConfig:
             problems.append("positive head_channels")
         if self.kernel_size < 1 or self.kernel_size % 2 == 0:
             problems.append("an odd kernel_size")
+        if self.view_range_m is not None and not self.view_range_m > 0:
+            problems.append("view_range_m > 0 (or None)")
         if self.hidden_size < 1 or self.near_scale_m <= 0 or self.linear_range_m <= 0:
             problems.append("hidden_size >= 1, near_scale_m > 0 and linear_range_m > 0")
         if len(levels) < 2 or list(levels) != sorted(set(levels)) or levels[0] != 0.0:
@@ -135,6 +140,14 @@ class PlusConfig:
     def beam_centres_deg(self) -> torch.Tensor:
         """Directions (degrees, goal frame) of the pooled beams: the centre of each group."""
         return torch.arange(self.n_beams) * self.beam_pool + (self.beam_pool - 1) / 2
+
+
+def within_view(scans_m: torch.Tensor, view_range_m: float | None) -> torch.Tensor:
+    """Ranges clipped to ``view_range_m`` (unchanged when it is None): a return farther away
+    reads as "nothing within view"."""
+    if view_range_m is None:
+        return scans_m
+    return torch.clamp(scans_m, max=view_range_m)
 
 
 def circular_pad(x: torch.Tensor, pad: int) -> torch.Tensor:
@@ -277,7 +290,7 @@ class PlusNet(StateNetwork):
         (along and across each pooled beam).
         """
         c = self.config
-        pooled = min_pool(scans_m, c.beam_pool)
+        pooled = min_pool(within_view(scans_m, c.view_range_m), c.beam_pool)
         channels = [
             torch.reciprocal(1.0 + pooled / c.near_scale_m),  # 1 / (1 + d / near_scale_m)
             torch.clamp(pooled, max=c.linear_range_m) / c.linear_range_m,
@@ -446,7 +459,7 @@ class PlusNet(StateNetwork):
         """Decision scores (B, 360) relative to the goal bearing and the speed, from goal-frame
         inputs (the part of a step that does not depend on the world frame)."""
         logits, speed, person_logit, person_velocity = self.heads(rel, velocities, distance)
-        pooled = min_pool(rel[:, 0], self.config.beam_pool)
+        pooled = min_pool(within_view(rel[:, 0], self.config.view_range_m), self.config.beam_pool)
         clearance = self.clearance(torch.sigmoid(person_logit), person_velocity, pooled)
         return self.decide(logits, speed, clearance)
 

@@ -26,6 +26,10 @@ _CONFIG_TYPES: dict[str, type] = {
     "deepmotion_plus": PlusConfig,
 }
 
+# Fields added to a config after checkpoints had been written without them: what their absence
+# meant (so an older checkpoint keeps behaving as it did when it was trained).
+_ADDED_LATER: dict[type, dict[str, Any]] = {PlusConfig: {"view_range_m": None}}
+
 
 def _check_method(method: str) -> None:
     if method not in METHODS:
@@ -55,7 +59,7 @@ def config_from_dict(method: str, values: dict[str, Any]) -> ModelConfig:
     unknown = sorted(set(values) - names)
     if unknown:
         raise DeepMotionError(f"{cls.__name__} has no field(s) {', '.join(unknown)}")
-    return dataclasses.replace(default_config(method), **values)
+    return dataclasses.replace(default_config(method), **{**_ADDED_LATER.get(cls, {}), **values})
 
 
 def config_to_dict(config: ModelConfig) -> dict[str, Any]:

@@ -99,15 +99,23 @@ def _what_to_run(
         policy = OnnxPolicy(request.onnx)
         return policy.name, ClosedLoop(policy), seeded
     key = str(request.method)
-    speed = straight_line_speed_mps(scenes, seeded)
+    speed, _ = straight_line_speed_mps(scenes, seeded)
     return key, baseline_method(key, train_speed_mps=speed), seeded
 
 
-def straight_line_speed_mps(scenes: list[Scene], split: Split | None) -> float:
-    """The ``straight_line`` speed: the mean speed of the split's training people (of every
-    usable person without a split)."""
-    train = list(split.train) if split else [(s.name, p) for s in scenes for p in s.usable_people]
-    return pooled_mean_speed_mps(scenes, train)
+def straight_line_speed_mps(scenes: list[Scene], split: Split | None) -> tuple[float, str]:
+    """The ``straight_line`` speed (m/s) and whose mean speed it is: the split's training
+    people found in ``scenes``; every usable person of ``scenes`` when there is no split, or
+    when none of its training people is in them (a checkpoint evaluated on other scenes)."""
+    names = {s.name for s in scenes}
+    train = [(name, p) for name, p in (split.train if split else ()) if name in names]
+    if train:
+        return pooled_mean_speed_mps(scenes, train), f"the {len(train)} training people"
+    everyone = [(s.name, p) for s in scenes for p in s.usable_people]
+    what = "every usable person of the scenes evaluated"
+    if split is not None:
+        what += " (the checkpoint's training people are in none of them)"
+    return pooled_mean_speed_mps(scenes, everyone), what
 
 
 def crowd_record(*sims: SimConfig) -> dict:
@@ -140,7 +148,7 @@ def run_evaluate(
     with torch_threads(1):
         ev = evaluate(method, scenes, people, request.sim, key=key, seed=request.seed)
     # The straight-line floor on the same people, for the paired differences.
-    speed = straight_line_speed_mps(scenes, split)
+    speed, speed_of = straight_line_speed_mps(scenes, split)
     reference = None
     if key != REFERENCE:
         floor = baseline_method(REFERENCE, train_speed_mps=speed)
@@ -161,6 +169,7 @@ def run_evaluate(
             "sim": dataclasses.asdict(request.sim),
             **crowd_record(request.sim),
             "straight_line_speed_mps": speed,
+            "straight_line_speed_of": speed_of,
             "data": [str(f) for f in data_folders or []],
         },
         split=split_json,

@@ -45,6 +45,7 @@ class LabelConfig:
     lookahead_steps: int = 3  # recovery labels aim this many steps ahead on the path
     beam_pool: int = 4  # perception labels per group of this many beams
     hit_tolerance_m: float = 0.05  # a return this close to a person's disc is on the person
+    view_range_m: float | None = None  # the network's view (PlusConfig.view_range_m)
     # clearance_labels (checks only): heading bins, speed levels, horizon, clip
     collision_bins: int = 90
     speed_levels_mps: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0)
@@ -54,6 +55,13 @@ class LabelConfig:
     @property
     def contact_m(self) -> float:
         return self.robot_radius_m + self.person_radius_m
+
+    @property
+    def seen_range_m(self) -> float:
+        """Returns nearer than this are what the network sees: only they can be people."""
+        if self.view_range_m is None:
+            return self.lidar_range_m
+        return min(self.lidar_range_m, self.view_range_m)
 
     @property
     def lidar(self) -> LidarConfig:
@@ -215,7 +223,7 @@ def perception_labels(
     who = np.argmin(dist, axis=2)
     closest = np.take_along_axis(dist, who[..., None], axis=2)[..., 0]
     person = (closest <= config.person_radius_m + config.hit_tolerance_m) & (
-        range_m < config.lidar_range_m
+        range_m < config.seen_range_m
     )
     v = np.nan_to_num(people_velocities[pos][np.arange(len(xy))[:, None], who])  # (S, nb, 2)
     along, across = _pooled_beam_units(goal_bin, pool)

@@ -138,6 +138,7 @@ class PlusTrainConfig:
             speed_levels_mps=model.speed_levels_mps,
             horizon_steps=model.horizon_steps,
             max_clearance_m=model.max_clearance_m,
+            view_range_m=model.view_range_m,
         )
 
 
