@@ -12,7 +12,10 @@ Per step:
    input is world beam ``b + g`` (``g`` the target's direction bin). For whole-degree rotations
    this is exact, so a rotated scene gives the same input and a rotated action: the network
    never has to learn the 360 orientations of one situation.
-2. **Encoder.** The ``history`` scans are min-pooled by ``beam_pool`` (the nearest return of
+2. **Encoder.** The ranges are clipped to ``view_range_m`` (6 m: beyond it a return reads as
+   nothing in view; the far walls tell which scene the robot is in, which the network learned
+   by heart and misread elsewhere, not how to walk past the people near it). The ``history``
+   scans are min-pooled by ``beam_pool`` (the nearest return of
    each group of beams; a pooled beam points at the group's centre) and encoded twice, as
    ``1 / (1 + d / near_scale_m)`` (what is near is large; a 6 m LiDAR's empty beams differ
    little from a 30 m LiDAR's) and as ``min(d, linear_range_m) / linear_range_m`` (fine
@@ -78,7 +81,7 @@ class PlusConfig:
     hidden_size: int = 128
     # the ranges the network reads are clipped here (None: the LiDAR's own range): what lies
     # farther tells which scene the robot is in, not how to walk past the people near it
-    view_range_m: float | None = None
+    view_range_m: float | None = 6.0
     near_scale_m: float = 1.0  # range encoding 1 / (1 + d / near_scale_m)
     linear_range_m: float = 10.0  # range encoding min(d, linear_range_m) / linear_range_m
     speed_levels_mps: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0)
