@@ -342,3 +342,32 @@ def test_a_bad_view_range_is_a_clear_error() -> None:
     for bad in (0.0, -1.0, float("nan")):
         with pytest.raises(DeepMotionError, match="view_range_m"):
             PlusConfig(view_range_m=bad)
+
+
+def test_with_a_6m_view_a_30m_and_a_6m_lidar_drive_the_same_paths(synthetic_scene) -> None:
+    """The default view (6 m) reads a 30 m LiDAR's scan as a 6 m LiDAR's: in closed loop the
+    same robot walks the same paths with either (so ``reproduce``'s ``deepmotion_plus@6m``
+    row is its ``deepmotion_plus`` row), although the two LiDARs' scans differ."""
+    from deepmotion.evaluation.runner import ClosedLoop, run_method
+    from deepmotion.models.policy import NetworkPolicy
+    from deepmotion.simulator.config import SimConfig
+    from deepmotion.simulator.lidar import simulate_scan
+
+    assert PlusConfig().view_range_m == 6.0
+    ids = synthetic_scene.usable_people[:8]
+    starts = [synthetic_scene.track(p) for p in ids]
+    far = [
+        simulate_scan(synthetic_scene, t.frames[0], t.xy_m[0], exclude=t.person_id) for t in starts
+    ]
+    assert sum(int((scan > 6.0).sum()) for scan in far) > 100  # the 30 m LiDAR sees farther
+    paths = []
+    for lidar_m in (30.0, 6.0):
+        policy = NetworkPolicy(_net(seed=1, view_range_m=6.0), "deepmotion_plus")
+        sim = SimConfig(lidar_range_m=lidar_m, max_steps=30)
+        records = run_method(
+            ClosedLoop(policy), [synthetic_scene], {synthetic_scene.name: ids}, sim
+        )
+        paths.append([r.path_xy_m for r in records])
+    assert len(paths[0]) == 8 and max(len(p) for p in paths[0]) > 5
+    for a, b in zip(*paths, strict=True):
+        assert np.array_equal(a, b)
