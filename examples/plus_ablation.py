@@ -1,18 +1,23 @@
 """The ablation of ``deepmotion_plus``: what each part of its design adds, in closed loop.
 
     python examples/plus_ablation.py --data $DEEPMOTION_DATA/seq_eth $DEEPMOTION_DATA/seq_hotel \\
-        --out runs/ablation [--reuse runs/reproduce/runs/deepmotion_plus/best.pt]
+        --out runs/ablation [--reuse runs/reproduce/runs/deepmotion_plus/best.pt] \\
+        [--reuse-full-view OLD_RUN/runs/deepmotion_plus/best.pt]
 
 Trains the variants below on the seeded split that ``reproduce`` makes (seed 0), evaluates
 each on the split's test people in the replay simulator (30 m LiDAR), and writes
 ``ablation.json`` and ``ablation.md`` (DTW, SPD, contacts, goal reached, and the paired DTW
 difference to ``straight_line`` with its 95 % interval). Variants, each adding one thing:
 
-1. ``goal frame``: the network trained on the recorded states only, its heading taken as is;
+1. ``goal frame``: the network (reading its scans up to 6 m, as every row but the last
+   trained one) trained on the recorded states only, its heading taken as is;
 2. ``+ perturbed states``: with two displaced copies of every recorded state;
 3. ``+ rollout rounds``: and two rounds of its own closed-loop states (DAgger);
 4. ``+ clearance decision`` (= ``deepmotion_plus``): the perception head's clearance in the
    decision, during the rollouts and at test time;
+5. ``- 6 m view``: ``deepmotion_plus`` trained and tested reading its whole 30 m scans
+   (``view_range_m=None``, what it was before the view; ``--reuse-full-view`` takes such a
+   checkpoint, e.g. one written before ``view_range_m`` existed);
 
 plus two rows of the full planner's checkpoint: ``- clearance at test`` (its decision
 switched off at test time only) and ``@blind`` (people erased from its scans). ``--reuse``
@@ -47,8 +52,10 @@ VARIANTS = {
     "+ perturbed states": ({"round_epochs": (6,)}, NO_SAFETY),
     "+ rollout rounds": ({}, NO_SAFETY),
     "+ clearance decision (deepmotion_plus)": ({}, {}),
+    "- 6 m view (reads 30 m)": ({}, {"view_range_m": None}),
 }
 FULL = "+ clearance decision (deepmotion_plus)"
+FULL_VIEW = "- 6 m view (reads 30 m)"
 
 
 def main() -> None:
@@ -57,6 +64,7 @@ def main() -> None:
     parser.add_argument("--out", required=True, help="output folder (new)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--reuse", help="the full planner's best.pt (e.g. from reproduce)")
+    parser.add_argument("--reuse-full-view", help="a best.pt of the planner reading 30 m")
     parser.add_argument(
         "--only", nargs="*", default=None, help="train and evaluate only these variants"
     )
@@ -73,8 +81,10 @@ def main() -> None:
     for name, (train_changes, model_changes) in VARIANTS.items():
         if args.only is not None and name not in args.only:
             continue
-        if name == FULL and args.reuse:
-            checkpoints[name] = Path(args.reuse)
+        reuse = {FULL: args.reuse, FULL_VIEW: args.reuse_full_view}.get(name)
+        if reuse:
+            checkpoints[name] = Path(reuse)
+            _check_view(checkpoints[name], PlusConfig(**model_changes).view_range_m)
         else:
             config = PlusTrainConfig(seed=args.seed, **train_changes)
             folder = out / "runs" / name.strip("+ ").split(" (")[0].replace(" ", "_")
@@ -91,6 +101,13 @@ def main() -> None:
     write_json(out / "ablation.json", rows)
     write_atomic(out / "ablation.md", _table(rows))
     print(_table(rows))
+
+
+def _check_view(checkpoint: Path, view_range_m: float | None) -> None:
+    """A reused checkpoint must be the variant it stands for (its view range)."""
+    got = load_checkpoint(checkpoint)[1].model_config.view_range_m
+    if got != view_range_m:
+        raise SystemExit(f"{checkpoint}: reads up to {got} m, this row needs {view_range_m}")
 
 
 def _evaluate(checkpoint, scenes, split, sim, line, decision_changes):

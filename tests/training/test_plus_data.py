@@ -3,6 +3,7 @@ and its trainer: deterministic, writes its files, selects a round."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import warnings
 from pathlib import Path
@@ -13,14 +14,17 @@ import torch
 
 from deepmotion import DeepMotionWarning, load_scene, simulate_scan
 from deepmotion.data.scene import Scene
+from deepmotion.errors import DeepMotionError
 from deepmotion.models.checkpoint import load_checkpoint
 from deepmotion.models.plus import PlusConfig, PlusNet, min_pool
 from deepmotion.training.plus_data import (
     KIND_PERTURBED,
     KIND_RECORDED,
     LabelConfig,
+    PlusSamples,
     clearance_labels,
     goal_frame,
+    mirrored,
     perceived,
     perception_labels,
     perturbed_samples,
@@ -182,3 +186,102 @@ def test_the_trainer_labels_with_the_network_view_range() -> None:
     labels = PlusTrainConfig().label_config(PlusConfig(view_range_m=4.0))
     assert labels.view_range_m == 4.0 and labels.seen_range_m == 4.0
     assert PlusTrainConfig().label_config(PlusConfig(view_range_m=None)).seen_range_m == 30.0
+
+
+def _mirror_scene(tmp_path: Path, name: str, angles_deg: list[float], turn: float) -> Scene:
+    """No walls; the robot's person (1) stands at (10, 10); each other person starts 3 m
+    away at one of ``angles_deg`` and walks 0.4 m per frame at ``angle + turn`` degrees."""
+    rows = [(10 * k, 1, 10.0, 10.0 + 0.001 * k) for k in range(4)]
+    for pid, angle in enumerate(angles_deg, start=2):
+        a, h = np.radians(angle), np.radians(angle + turn)
+        for k in range(4):
+            x = 10.0 + 3.0 * np.cos(a) + 0.4 * k * np.cos(h)
+            y = 10.0 + 3.0 * np.sin(a) + 0.4 * k * np.sin(h)
+            rows.append((10 * k, pid, float(x), float(y)))
+    occ = np.zeros((400, 400), bool)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeepMotionWarning)
+        return load_scene(
+            write_scene(tmp_path / name, occ, metric_homography(0.05, 400), sorted(rows))
+        )
+
+
+def _state_of(scene: Scene, direction_bin: int, robot_velocity: list[float]) -> PlusSamples:
+    """The robot's state at frame 0 in ``scene`` (goal bin 0: goal frame = world frame)."""
+    config = LabelConfig()
+    xy, frames, owner, goal_bin = (
+        np.array([[10.0, 10.0]]),
+        np.array([0]),
+        np.array([1]),
+        np.array([0]),
+    )
+    scan = simulate_scan(scene, 0, xy[0], exclude=1).astype(np.float32)[None]
+    person, velocity = perception_labels(scene, xy, frames, owner, scan, goal_bin, config)
+    one = np.ones(1, np.float32)
+    return PlusSamples(
+        scans_m=np.repeat(scan[:, None], 2, axis=1),
+        velocities_mps=np.array([[robot_velocity]], np.float32),
+        goal_distance_m=7.0 * one,
+        direction_bin=np.array([direction_bin]),
+        speed_mps=one,
+        person=person,
+        person_velocity_mps=velocity,
+        nearest_gap_m=one,
+        kind=np.zeros(1, np.int8),
+        xy_m=xy,
+        goal_bin=goal_bin,
+        frame=frames,
+        person_id=owner,
+        scene=np.array([scene.name]),
+    )
+
+
+def test_a_mirrored_state_is_the_state_of_the_mirrored_scene(tmp_path: Path) -> None:
+    """Reflecting the people across the centre of pooled beam 0 (1.5 degrees) and ray-casting
+    gives the mirrored scans, person labels and velocities; heading bins and the robot's
+    velocity reflect across the same line; mirroring twice changes nothing."""
+    angles, turn = [20.0, 75.0, 200.0], 150.0
+    a = _mirror_scene(tmp_path, "a", angles, turn)
+    b = _mirror_scene(tmp_path, "b", [3.0 - x for x in angles], -turn)
+    state = _state_of(a, direction_bin=10, robot_velocity=[1.0, 0.5])
+    seen, expected = mirrored(state, 4), _state_of(b, direction_bin=0, robot_velocity=[0.0, 0.0])
+    assert state.person.sum() >= 3 and (state.scans_m < 30).sum() > 10
+    np.testing.assert_allclose(seen.scans_m, expected.scans_m, atol=1e-3)
+    assert np.array_equal(seen.person, expected.person)
+    np.testing.assert_allclose(seen.person_velocity_mps, expected.person_velocity_mps, atol=1e-3)
+    # heading bin 10 covers [10, 11) degrees; reflected across 1.5: (-9, -8], bin 352
+    assert int(seen.direction_bin[0]) == 352
+    r = np.radians(3.0)
+    reflected = [np.cos(r) * 1.0 + np.sin(r) * 0.5, np.sin(r) * 1.0 - np.cos(r) * 0.5]
+    np.testing.assert_allclose(seen.velocities_mps[0, 0], reflected, atol=1e-6)
+    twice = mirrored(seen, 4)
+    for field in ("scans_m", "direction_bin", "person", "person_velocity_mps"):
+        assert np.array_equal(getattr(twice, field), getattr(state, field))
+    np.testing.assert_allclose(twice.velocities_mps, state.velocities_mps, atol=1e-6)
+
+
+def test_mirrored_batches_are_seeded_and_off_by_default(synthetic_scene: Scene) -> None:
+    """``mirror_fraction`` mirrors that share of each batch (a pick from the epoch's
+    generator); at 0 (the default) nothing is drawn, so runs keep their random stream."""
+    from deepmotion.training.plus_train import _batch
+
+    samples = recorded_samples(synthetic_scene, synthetic_scene.usable_people[:6], LabelConfig())
+    rows = np.arange(min(64, len(samples)))
+    off = PlusTrainConfig()
+    assert off.mirror_fraction == 0.0
+    rng = np.random.default_rng(5)
+    before = rng.bit_generator.state
+    plain = _batch(samples, rows, off, 4, rng)
+    assert rng.bit_generator.state == before
+    assert np.array_equal(plain.scans_m, samples.scans_m[rows])
+    half = dataclasses.replace(off, mirror_fraction=0.5)
+    a = _batch(samples, rows, half, 4, np.random.default_rng(5))
+    b = _batch(samples, rows, half, 4, np.random.default_rng(5))
+    assert np.array_equal(a.scans_m, b.scans_m) and np.array_equal(a.direction_bin, b.direction_bin)
+    flipped = np.random.default_rng(5).random(len(rows)) < 0.5
+    assert 0 < flipped.sum() < len(rows)
+    seen = mirrored(samples.take(rows[flipped]), 4)
+    assert np.array_equal(a.scans_m[flipped], seen.scans_m)
+    assert np.array_equal(a.scans_m[~flipped], samples.scans_m[rows[~flipped]])
+    with pytest.raises(DeepMotionError, match="mirror_fraction"):
+        PlusTrainConfig(mirror_fraction=1.5)

@@ -21,6 +21,7 @@ is for checks and diagnostics, not trained on.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -100,6 +101,34 @@ def concatenate(parts: list[PlusSamples]) -> PlusSamples:
     parts = [p for p in parts if len(p)]
     fields = PlusSamples.__dataclass_fields__
     return PlusSamples(*(np.concatenate([getattr(p, f) for p in parts]) for f in fields))
+
+
+def mirrored(samples: PlusSamples, beam_pool: int) -> PlusSamples:
+    """The states seen in a mirror: each goal-frame scene reflected across the centre of
+    pooled beam 0, ``(beam_pool - 1) / 2`` degrees from the goal bearing, so that every
+    pooled beam lands on a pooled beam (beam ``b`` -> ``beam_pool - 1 - b``, pooled beam
+    ``k`` -> ``-k``, heading bin ``r`` -> ``beam_pool - 2 - r``, the robot's velocities
+    reflected, the people's across-beam velocities negated). A mirrored crowd is one people
+    could walk in; the goal moves ``beam_pool - 2`` degrees (2 at the default pool) within
+    the direction it is in. The world-frame fields (``xy_m``, ``goal_bin``, ...) are left as
+    they are: training reads only the goal-frame ones."""
+    beams = np.mod(beam_pool - 1 - np.arange(N_BINS), N_BINS)
+    n_pooled = N_BINS // beam_pool
+    pooled = np.mod(-np.arange(n_pooled), n_pooled)
+    # a reflection across the direction a is diag(1, -1), then a rotation by 2 a
+    twice_axis = np.radians(float(beam_pool - 1))
+    c, s = np.cos(twice_axis), np.sin(twice_axis)
+    vx, vy = samples.velocities_mps[..., 0], -samples.velocities_mps[..., 1]
+    velocities = np.stack([c * vx - s * vy, s * vx + c * vy], axis=-1).astype(np.float32)
+    person_velocity = samples.person_velocity_mps[:, pooled] * np.array([1.0, -1.0], np.float32)
+    return dataclasses.replace(
+        samples,
+        scans_m=samples.scans_m[..., beams],
+        velocities_mps=velocities,
+        direction_bin=np.mod(beam_pool - 2 - samples.direction_bin, N_BINS),
+        person=samples.person[:, pooled],
+        person_velocity_mps=person_velocity,
+    )
 
 
 def goal_frame(scans_world: np.ndarray, goal_bin: np.ndarray) -> np.ndarray:

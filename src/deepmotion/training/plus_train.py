@@ -57,6 +57,7 @@ from deepmotion.training.plus_data import (
     RolloutRecorder,
     concatenate,
     perceived,
+    mirrored,
     perturbed_samples,
     recorded_samples,
     rollout_samples,
@@ -97,6 +98,7 @@ class PlusTrainConfig:
     near_gap_m: float = 0.5
     turn_weight: float = 1.0
     turn_deg: float = 15.0
+    mirror_fraction: float = 0.0  # of each batch, seen in a mirror (plus_data.mirrored)
     rollout_steps_per_episode: int = 40  # states kept per rollout episode (a seeded pick)
     rollout_max_steps: int = 150  # a rollout episode stops here (later states are of no use)
     validation_max_steps: int = 400  # the validation episodes run to the simulator's limit
@@ -118,6 +120,8 @@ class PlusTrainConfig:
             raise DeepMotionError(f"rollout and validation step limits must be >= 1: {self}")
         if self.batch_size < 2 or self.perturbed_copies < 0 or self.threads < 1:
             raise DeepMotionError(f"batch_size >= 2, perturbed_copies >= 0, threads >= 1: {self}")
+        if not 0.0 <= self.mirror_fraction <= 1.0:
+            raise DeepMotionError(f"mirror_fraction must be in [0, 1]: {self}")
         if not 0.0 <= self.validation_fraction < 1.0:
             raise DeepMotionError(f"validation_fraction must be in [0, 1): {self}")
         if self.max_people is not None and self.max_people < 2:
@@ -206,19 +210,38 @@ def _loss(
     return loss, parts
 
 
-def _tensors(
-    samples: PlusSamples, weights: np.ndarray, rows: np.ndarray
-) -> dict[str, torch.Tensor]:
+def _tensors(batch: PlusSamples, weights: np.ndarray) -> dict[str, torch.Tensor]:
     return {
-        "scans": torch.from_numpy(samples.scans_m[rows]),
-        "velocities": torch.from_numpy(samples.velocities_mps[rows]),
-        "distance": torch.from_numpy(samples.goal_distance_m[rows]),
-        "direction": torch.from_numpy(samples.direction_bin[rows]),
-        "speed": torch.from_numpy(samples.speed_mps[rows]),
-        "person": torch.from_numpy(samples.person[rows].astype(np.float32)),
-        "person_velocity": torch.from_numpy(samples.person_velocity_mps[rows]),
-        "weight": torch.from_numpy(weights[rows]),
+        "scans": torch.from_numpy(batch.scans_m),
+        "velocities": torch.from_numpy(batch.velocities_mps),
+        "distance": torch.from_numpy(batch.goal_distance_m),
+        "direction": torch.from_numpy(batch.direction_bin),
+        "speed": torch.from_numpy(batch.speed_mps),
+        "person": torch.from_numpy(batch.person.astype(np.float32)),
+        "person_velocity": torch.from_numpy(batch.person_velocity_mps),
+        "weight": torch.from_numpy(weights),
     }
+
+
+def _batch(
+    samples: PlusSamples,
+    rows: np.ndarray,
+    config: PlusTrainConfig,
+    beam_pool: int,
+    rng: np.random.Generator,
+) -> PlusSamples:
+    """The states of ``rows``, a ``mirror_fraction`` of them (a seeded pick) mirrored."""
+    batch = samples.take(rows)
+    if config.mirror_fraction <= 0:
+        return batch  # no draw: runs without mirrors keep their random stream
+    flip = rng.random(len(rows)) < config.mirror_fraction
+    if not flip.any():
+        return batch
+    seen = mirrored(batch.take(flip), beam_pool)
+    parts = {f: getattr(batch, f).copy() for f in batch.__dataclass_fields__}
+    for f in parts:
+        parts[f][flip] = getattr(seen, f)
+    return PlusSamples(**parts)
 
 
 def train_epoch(
@@ -242,7 +265,8 @@ def train_epoch(
         # flushed to zero there, where their products vanish in sums anyway. Not in the
         # optimiser step: Adam's normalised update of a subnormal weight is not negligible.
         with flush_denormals():
-            loss, parts = _loss(model, _tensors(samples, weights, rows), config)
+            batch = _batch(samples, rows, config, model.config.beam_pool, rng)
+            loss, parts = _loss(model, _tensors(batch, weights[rows]), config)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
         optimizer.step()
