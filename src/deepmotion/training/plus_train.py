@@ -56,8 +56,8 @@ from deepmotion.training.plus_data import (
     PlusSamples,
     RolloutRecorder,
     concatenate,
-    perceived,
     mirrored,
+    perceived,
     perturbed_samples,
     recorded_samples,
     rollout_samples,
@@ -238,10 +238,9 @@ def _batch(
     if not flip.any():
         return batch
     seen = mirrored(batch.take(flip), beam_pool)
-    parts = {f: getattr(batch, f).copy() for f in batch.__dataclass_fields__}
-    for f in parts:
-        parts[f][flip] = getattr(seen, f)
-    return PlusSamples(**parts)
+    for f in batch.__dataclass_fields__:  # take() gave the batch arrays of its own
+        getattr(batch, f)[flip] = getattr(seen, f)
+    return batch
 
 
 def train_epoch(
