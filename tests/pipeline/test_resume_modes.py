@@ -50,5 +50,10 @@ def test_deepmotion_plus_keeps_a_finished_run_and_resumes_an_unfinished_one(
     assert resume_mode("deepmotion_plus", run, PLUS) == "done"
     with pytest.raises(DeepMotionError, match="other settings"):
         resume_mode("deepmotion_plus", run, {**PLUS, "seed": 1})
+    # a run written before mirror_fraction existed trained without mirrors: it is the same
+    # run as one asked for with mirror_fraction 0, and another one than with mirrors
+    assert resume_mode("deepmotion_plus", run, {**PLUS, "mirror_fraction": 0.0}) == "done"
+    with pytest.raises(DeepMotionError, match=r"other settings \(mirror_fraction\)"):
+        resume_mode("deepmotion_plus", run, {**PLUS, "mirror_fraction": 0.5})
     clear_run(run)
     assert [p.name for p in run.iterdir()] == ["notes.txt"]  # only the run's own files go

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from deepmotion.cli.run_options import add_route_option
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import load_scenes
 from deepmotion.errors import DeepMotionError
@@ -79,6 +80,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="a LiDAR that sees the static map only (reproduce's METHOD@blind rows); contacts "
         "and gaps still count the people",
     )
+    add_route_option(p)
     p.add_argument(
         "--seed",
         type=int,
@@ -120,6 +122,7 @@ def run(args: argparse.Namespace) -> int:
             max_steps=args.max_steps,
             crowd=args.crowd,
             lidar_sees_people=not args.people_blind,
+            route=args.route,
         ),
         figures=not args.no_figures,
     )

@@ -7,6 +7,7 @@ import math
 import sys
 from pathlib import Path
 
+from deepmotion.cli.run_options import add_route_option
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import Scene, load_scenes
 from deepmotion.errors import DeepMotionError
@@ -65,6 +66,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="the other people: replay (as recorded, default) or reactive (simulated, making "
         "way; their recorded positions are drawn as rings beside them)",
     )
+    add_route_option(p)
     p.add_argument(
         "--speed-mps",
         type=float,
@@ -129,7 +131,12 @@ def run(args: argparse.Namespace) -> int:
 
     scene = pick_scene(load_scenes(resolve_data(args.data)), args.scene, args.person)
     policy = make_policy(args, scene)
-    config = SimConfig(lidar_range_m=args.lidar_range_m, max_steps=args.max_steps, crowd=args.crowd)
+    config = SimConfig(
+        lidar_range_m=args.lidar_range_m,
+        max_steps=args.max_steps,
+        crowd=args.crowd,
+        route=args.route,
+    )
     if args.fps is not None and not (math.isfinite(args.fps) and args.fps > 0):
         raise DeepMotionError(f"--fps must be a finite number > 0, got {args.fps}")
     if Path(args.out).suffix.lower() != ".gif":

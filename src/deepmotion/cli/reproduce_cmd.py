@@ -11,7 +11,12 @@ import time
 from pathlib import Path
 
 from deepmotion.cli.main import Terminated
-from deepmotion.cli.run_options import add_run_options, executor_of, report_saved
+from deepmotion.cli.run_options import (
+    add_route_option,
+    add_run_options,
+    executor_of,
+    report_saved,
+)
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import load_scenes
 from deepmotion.data.split import cross_scene_split
@@ -109,6 +114,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "results.json keeps the replay table in 'methods' and adds the reactive one under "
         "'reactive' (episodes in episodes_reactive.json)",
     )
+    add_route_option(p)
     p.add_argument(
         "--train-minutes",
         type=float,
@@ -181,6 +187,8 @@ def run(args: argparse.Namespace) -> int:
         config = dataclasses.replace(config, networks=tuple(args.networks))
     if args.crowd is not None:
         config = dataclasses.replace(config, crowds=tuple(args.crowd))
+    if args.route:
+        config = dataclasses.replace(config, route=True)
     if args.train_minutes is not None:
         if args.train_minutes < 0:
             raise DeepMotionError(f"--train-minutes must be >= 0, got {args.train_minutes}")

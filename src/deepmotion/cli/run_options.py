@@ -1,5 +1,6 @@
 """Options shared by the long commands (``reproduce``, ``sweep``): where their tasks run
-(``--jobs``, ``--ray-address``), ``--resume``, and what an interruption tells the user."""
+(``--jobs``, ``--ray-address``), ``--resume``, and what an interruption tells the user; and
+``--route``, shared with ``evaluate`` and ``render``."""
 
 from __future__ import annotations
 
@@ -33,6 +34,17 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="continue an interrupted run in --out: finished parts are kept, an interrupted "
         "training goes on from its last.pt",
+    )
+
+
+def add_route_option(p: argparse.ArgumentParser) -> None:
+    """``--route``: evaluate with the robot routed on the static map (``SimConfig.route``)."""
+    p.add_argument(
+        "--route",
+        action="store_true",
+        help="the robot knows the static map: wherever a wall lies on the straight line to "
+        "its goal, every method is shown the goal of the map's shortest path instead (scenes "
+        "without a map are unchanged; trainings are never routed)",
     )
 
 

@@ -39,6 +39,7 @@ from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.metrics import METRIC_KEYS, per_episode
 from deepmotion.evaluation.results import build_results, format_table
 from deepmotion.io import write_atomic, write_json
+from deepmotion.pipeline.evaluate import route_note
 from deepmotion.pipeline.executor import Executor
 from deepmotion.pipeline.reproduce import (
     ReproduceConfig,
@@ -90,7 +91,7 @@ def run_cross_scene(
         resume=resume,
         trained=trained,
         title=f"deepmotion reproduce: trained on {_names(train_scenes)}, tested on "
-        f"{_names(test_scenes)}",
+        f"{_names(test_scenes)}{route_note(config.route)}",
         paper=False,
     )
 

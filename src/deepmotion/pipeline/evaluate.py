@@ -126,6 +126,11 @@ def crowd_record(*sims: SimConfig) -> dict:
     return {}
 
 
+def route_note(route: bool) -> str:
+    """What a title adds for runs routed on the static map (``SimConfig.route``)."""
+    return " (routed on the static map)" if route else ""
+
+
 def run_evaluate(
     request: EvaluateRequest,
     scenes: list[Scene],
@@ -174,7 +179,7 @@ def run_evaluate(
         },
         split=split_json,
     )
-    title = f"deepmotion evaluate: {key}"
+    title = f"deepmotion evaluate: {key}{route_note(request.sim.route)}"
     write_results(out, results, title=title)
     episodes_file = write_episodes(out, {key: ev.records}, interaction)
     records = {key: ev.records}

@@ -46,7 +46,7 @@ from deepmotion.evaluation.baselines import BASELINES, baseline_method
 from deepmotion.evaluation.comparison import add_comparisons
 from deepmotion.evaluation.results import build_results, row_rank, write_episodes, write_results
 from deepmotion.evaluation.runner import ClosedLoop, EpisodeSource, Evaluation, evaluate
-from deepmotion.pipeline.evaluate import crowd_record
+from deepmotion.pipeline.evaluate import crowd_record, route_note
 from deepmotion.pipeline.executor import Executor, LocalExecutor, Task, start_order
 from deepmotion.pipeline.policies import network_policy, torch_threads
 from deepmotion.pipeline.resume import clear_run, resume_mode, running_runs
@@ -124,6 +124,9 @@ class ReproduceConfig:
     # The worlds every row is evaluated in: "replay" (the recorded people) and/or "reactive"
     # (a simulated crowd that makes way; results.json's "reactive" table when both).
     crowds: tuple[str, ...] = ("replay",)
+    # True: every row is evaluated with the robot routed on the static map (SimConfig.route);
+    # the trainings are the same either way.
+    route: bool = False
 
     def __post_init__(self) -> None:
         networks = tuple(str(m) for m in self.networks)
@@ -502,7 +505,7 @@ def reproduce_title(config: ReproduceConfig, scenes: Sequence[Scene]) -> str:
     names = ", ".join(sorted(s.name for s in scenes))
     what = "Table I on ETH BIWI" if is_eth(scenes) else f"every method on {names}"
     quick = " (quick: 1-epoch networks, few people)" if config.quick else ""
-    return f"deepmotion reproduce: {what}{quick}"
+    return f"deepmotion reproduce: {what}{quick}{route_note(config.route)}"
 
 
 def write_figures(
@@ -637,7 +640,10 @@ def run_split(
     split.save(out / "split.json")
     test = split.test_subset(config.max_test_people, config.seed)
     sim = SimConfig(
-        lidar_range_m=config.lidar_range_m, max_steps=config.max_steps, crowd=config.crowds[0]
+        lidar_range_m=config.lidar_range_m,
+        max_steps=config.max_steps,
+        crowd=config.crowds[0],
+        route=config.route,
     )
     short_sim = dataclasses.replace(sim, lidar_range_m=config.short_lidar_range_m)
     blind_sim = dataclasses.replace(sim, lidar_sees_people=False)

@@ -37,6 +37,10 @@ class SimConfig:
     # The other people: "replay" (as recorded, ignoring the robot) or "reactive" (simulated
     # from their recorded starts and goals by the social force model: deepmotion.simulator.crowd).
     crowd: str = "replay"
+    # True: the robot knows the static map and steers along its shortest path round the walls
+    # (deepmotion.simulator.route): the goal it is shown is the route goal wherever a wall
+    # lies on the straight line to its goal. False (the paper's task): it is shown its goal.
+    route: bool = False
 
     def __post_init__(self) -> None:
         lengths = (

@@ -45,6 +45,7 @@ from deepmotion.simulator.crowd import (
 from deepmotion.simulator.encoding import build_state, encode_target, heading_to_unit
 from deepmotion.simulator.lidar import people_around, scan_batch, scene_walls
 from deepmotion.simulator.policy import Action, Observation
+from deepmotion.simulator.route import RouteMap
 from deepmotion.simulator.walls import wall_stop
 
 
@@ -101,6 +102,7 @@ class ReplayBatch:
         self.start_frames = np.array([t.frames[0] for t in tracks], dtype=np.int64)
         self.goal_xy_m = np.array([t.goal_xy_m for t in tracks], dtype=np.float64).reshape(-1, 2)
         self._walls = scene_walls(scene)
+        self._route = RouteMap(scene, self.goal_xy_m) if self.config.route else None
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -170,12 +172,13 @@ class ReplayBatch:
             people_v = self.scene.frame_table.velocities(frames)
         else:
             _, people_xy, people_v, present = self._crowd.people()
-        target = encode_target(self.xy_m, self.goal_xy_m)
+        shown = self.shown_goals()
+        target = encode_target(self.xy_m, shown)
         return Observation(
             state=build_state(self._scan_prev, self._scan, target),
             robot_xy_m=self.xy_m.copy(),
             robot_velocity_mps=self.velocity_mps.copy(),
-            goal_xy_m=self.goal_xy_m,
+            goal_xy_m=shown,
             people_xy_m=people_xy,
             people_velocity_mps=people_v,
             people_present=present,
@@ -185,6 +188,16 @@ class ReplayBatch:
             scene=self.scene,
             person_ids=self.person_ids,
         )
+
+    def shown_goals(self) -> np.ndarray:
+        """The goals (N, 2) the robots are shown: their goals, or with ``SimConfig.route``
+        the route goals of the active robots (:mod:`deepmotion.simulator.route`)."""
+        if self._route is None:
+            return self.goal_xy_m
+        shown = self.goal_xy_m.copy()
+        rows = np.nonzero(self.active)[0]
+        shown[rows] = self._route.route_goals(self.xy_m[rows], rows)
+        return shown
 
     # ------------------------------------------------------------------ dynamics
     def step(self, action: Action) -> Observation:
