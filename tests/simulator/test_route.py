@@ -4,6 +4,7 @@ that holds it without; where the goal is in sight (or there is no map) nothing c
 from __future__ import annotations
 
 import itertools
+import json
 from pathlib import Path
 
 import numpy as np
@@ -122,3 +123,30 @@ def test_route_config_refuses_bad_lengths() -> None:
         RouteConfig(cell_m=0.0)
     with pytest.raises(DeepMotionError, match="RouteConfig needs"):
         RouteConfig(clearance_m=float("nan"))
+
+
+def test_evaluate_and_render_take_route_and_record_it(tmp_path: Path, capsys) -> None:
+    from deepmotion.cli.main import main
+    from deepmotion.evaluation.results import load_results
+
+    walled_scene(tmp_path)  # writes tmp_path / "walled"
+    data = str(tmp_path / "walled")
+    ends = {}
+    for route in (False, True):
+        out = tmp_path / f"eval_{route}"
+        args = ["evaluate", "--method", "straight_line", "--split", "all", "--data", data]
+        assert (
+            main([*args, "--out", str(out), "--no-figures", *(["--route"] if route else [])]) == 0
+        )
+        results = load_results(out / "results.json")
+        assert results["config"]["sim"]["route"] is route
+        title = (out / "results.md").read_text().splitlines()[0]
+        assert ("routed on the static map" in title) is route
+        episodes = json.loads((out / "episodes.json").read_text())["straight_line"]
+        ends[route] = {e["person_id"]: e["end"] for e in episodes}
+    assert ends[False][1] == "timeout" and ends[True][1] == "goal"
+    assert ends[False][2] == ends[True][2] == "goal"
+    gif = tmp_path / "routed.gif"
+    args = ["render", "--method", "straight_line", "--data", data, "--person", "1"]
+    assert main([*args, "--route", "--speed-mps", "1.0", "--out", str(gif)]) == 0
+    assert "person 1: goal after" in capsys.readouterr().out  # unrouted it times out
