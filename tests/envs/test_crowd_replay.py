@@ -125,6 +125,8 @@ def test_truncates_at_max_steps(corridor):
 def test_bad_inputs_are_clear_errors(corridor):
     with pytest.raises(DeepMotionError, match="observation"):
         CrowdReplayEnv(corridor, observation="pixels")
+    with pytest.raises(DeepMotionError, match="does not route"):
+        CrowdReplayEnv(corridor, config=SimConfig(route=True))
     env = CrowdReplayEnv(corridor)
     with pytest.raises(DeepMotionError, match="reset"):
         env.step(np.zeros(2, np.float32))

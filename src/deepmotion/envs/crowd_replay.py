@@ -150,6 +150,12 @@ class CrowdReplayEnv(gym.Env):
                     f"crowd must be one of {', '.join(CROWD_MODES)}, got {crowd!r}"
                 )
             self.config = dataclasses.replace(self.config, crowd=crowd)
+        if self.config.route:
+            raise DeepMotionError(
+                "CrowdReplayEnv does not route (SimConfig(route=True)): its observation space "
+                "bounds the distance to the goal by the scene's size, which a route can exceed; "
+                "routing is for evaluate, reproduce and render"
+            )
         if observation not in OBSERVATION_MODES:
             raise DeepMotionError(
                 f"observation must be one of {OBSERVATION_MODES}, got {observation!r}"
