@@ -292,8 +292,17 @@ class PlusNet(StateNetwork):
         (unclipped), person logits (B, n_beams) and person velocities (B, n_beams, 2) in m/s
         (along and across each pooled beam).
         """
+        return self._heads_on_pooled(self.view_pooled(scans_m), velocities_mps, goal_distance_m)
+
+    def view_pooled(self, scans_m: torch.Tensor) -> torch.Tensor:
+        """(..., 360) goal-frame ranges -> (..., n_beams): clipped to the view, min-pooled."""
+        return min_pool(within_view(scans_m, self.config.view_range_m), self.config.beam_pool)
+
+    def _heads_on_pooled(
+        self, pooled: torch.Tensor, velocities_mps: torch.Tensor, goal_distance_m: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """:meth:`heads` on the scans already clipped and pooled (:meth:`view_pooled`)."""
         c = self.config
-        pooled = min_pool(within_view(scans_m, c.view_range_m), c.beam_pool)
         channels = [
             torch.reciprocal(1.0 + pooled / c.near_scale_m),  # 1 / (1 + d / near_scale_m)
             torch.clamp(pooled, max=c.linear_range_m) / c.linear_range_m,
@@ -461,9 +470,11 @@ class PlusNet(StateNetwork):
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Decision scores (B, 360) relative to the goal bearing and the speed, from goal-frame
         inputs (the part of a step that does not depend on the world frame)."""
-        logits, speed, person_logit, person_velocity = self.heads(rel, velocities, distance)
-        pooled = min_pool(within_view(rel[:, 0], self.config.view_range_m), self.config.beam_pool)
-        clearance = self.clearance(torch.sigmoid(person_logit), person_velocity, pooled)
+        pooled = self.view_pooled(rel)  # (B, history, n_beams), once for both uses
+        logits, speed, person_logit, person_velocity = self._heads_on_pooled(
+            pooled, velocities, distance
+        )
+        clearance = self.clearance(torch.sigmoid(person_logit), person_velocity, pooled[:, 0])
         return self.decide(logits, speed, clearance)
 
     def forward(
