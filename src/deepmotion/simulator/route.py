@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
-from scipy.sparse import coo_matrix
+from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from deepmotion.data.obstacles import ObstacleMap
@@ -40,7 +40,7 @@ from deepmotion.data.scene import Scene
 from deepmotion.errors import DeepMotionError
 from deepmotion.simulator.walls import wall_stop
 
-_NEIGHBOURS = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if (dr, dc) != (0, 0)]
+_NEIGHBOURS = [(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1) if (dx, dy) != (0, 0)]
 
 
 @dataclass(frozen=True)
@@ -83,12 +83,13 @@ class RouteMap:
         hi = np.maximum(hi_map, tracks.max(axis=0)) + c.padding_m
         self.origin_m = lo
         self.shape = tuple(int(v) for v in np.ceil((hi - lo) / c.cell_m).astype(int))  # (nx, ny)
-        self.walls = self._wall_cells()
-        grown = self._grow(self.walls)
-        self.free = ~grown
+        self.free = ~self._grow(self._wall_cells())
         goal_cells = self.cell_of(goals)
         # a goal cell is always free (people end next to walls; the route ends at the goal)
         self.free[goal_cells[:, 0], goal_cells[:, 1]] = True
+        self._cells = np.argwhere(self.free)  # (free cells, 2): each free cell's (ix, iy)
+        self._index = np.full(self.shape, -1, dtype=np.int64)  # a cell's row in _cells, or -1
+        self._index[self._cells[:, 0], self._cells[:, 1]] = np.arange(len(self._cells))
         graph = self._graph()
         index = self._index[goal_cells[:, 0], goal_cells[:, 1]]
         lengths, previous = dijkstra(graph, indices=index, return_predecessors=True)
@@ -122,12 +123,10 @@ class RouteMap:
         disc = (r[:, None] ** 2 + r[None, :] ** 2) <= radius**2
         return ndimage.binary_dilation(walls, structure=disc)
 
-    def _graph(self) -> coo_matrix:
+    def _graph(self) -> csr_matrix:
+        """The 8-connected free cells as a sparse graph, edges weighted by their length (m)."""
         nx, ny = self.shape
-        self._index = np.full(self.shape, -1, dtype=np.int64)
-        free_cells = np.argwhere(self.free)
-        self._index[free_cells[:, 0], free_cells[:, 1]] = np.arange(len(free_cells))
-        self._cells = free_cells
+        free_cells = self._cells
         rows, cols, weights = [], [], []
         for dx, dy in _NEIGHBOURS:
             to = free_cells + (dx, dy)
