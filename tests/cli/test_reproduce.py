@@ -19,6 +19,7 @@ ROW_ORDER = [
     "deepmotion_plus",
     "deepmotion_plus@6m",
     "deepmotion_plus@blind",
+    "deepmotion_plus@nodetour",
     "deepmotion_lstm",
     "deepmotion_lstm@6m",
     "deepmotion_lstm@blind",
@@ -95,6 +96,10 @@ def test_reproduce_quick_writes_results_and_figures(quick_run: Path) -> None:
     assert list(results["methods"]) == ROW_ORDER
     assert results["methods"]["deepmotion_lstm@6m"]["lidar_range_m"] == 6.0
     assert results["methods"]["deepmotion_plus@6m"]["lidar_range_m"] == 6.0
+    # deepmotion_plus with and without the detour round walls; its settings are recorded
+    assert results["methods"]["deepmotion_plus@nodetour"]["detour"] is False
+    assert "detour" not in results["methods"]["deepmotion_plus"]
+    assert results["config"]["detour"]["min_wall_m"] > 0
     for key, entry in results["methods"].items():
         assert entry.get("lidar_sees_people", True) is not key.endswith("@blind"), key
         # Every row is paired with straight_line on the same people and has the subset.

@@ -63,6 +63,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     crowd.add_argument("--out", help="write the results to this JSON file")
     crowd.set_defaults(func=run_crowd)
+    detour = bench_sub.add_parser(
+        "detour", help="the detour's time per robot-step (batch 1) on states of recorded people"
+    )
+    detour.add_argument(
+        "--data",
+        nargs="*",
+        help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA)",
+    )
+    detour.add_argument(
+        "--states", type=int, default=2000, help="states timed, one at a time (default 2000)"
+    )
+    detour.add_argument("--seed", type=int, default=0, help="which states (default 0)")
+    detour.add_argument("--out", help="write the results to this JSON file")
+    detour.set_defaults(func=run_detour)
     nets = bench_sub.add_parser(
         "networks", help="policy-step latency (batch 1) and throughput (batch 256) of each network"
     )
@@ -167,6 +181,28 @@ def run_networks(args: argparse.Namespace) -> int:
             }
         )
     )
+    return 0
+
+
+def run_detour(args: argparse.Namespace) -> int:
+    _at_least_one(args, "states")
+    if args.out:
+        _check_out(args.out)
+    from deepmotion.benchmarks.detour import bench_detour
+
+    results = [
+        bench_detour(scene, n_states=args.states, seed=args.seed)
+        for scene in load_scenes(resolve_data(args.data))
+    ]
+    for r in results:
+        blocked = r["blocked_median_s"]
+        print(
+            f"{r['scene']}: {r['states']} states, median {1e3 * r['median_s']:.3f} ms per "
+            f"robot-step; {100 * r['blocked_share']:.1f} % blocked by a wall, those "
+            + (f"{1e3 * blocked:.1f} ms" if blocked is not None else "none")
+        )
+    if args.out:
+        write_json(args.out, {"detour": results})
     return 0
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from deepmotion.cli.run_options import add_route_option
+from deepmotion.cli.run_options import add_detour_option, add_route_option
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import load_scenes
 from deepmotion.errors import DeepMotionError
@@ -81,6 +81,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "and gaps still count the people",
     )
     add_route_option(p)
+    add_detour_option(p)
     p.add_argument(
         "--seed",
         type=int,
@@ -125,6 +126,7 @@ def run(args: argparse.Namespace) -> int:
             route=args.route,
         ),
         figures=not args.no_figures,
+        detour=not args.no_detour,
     )
     folders = resolve_data(args.data)
     scenes = load_scenes(folders)

@@ -7,7 +7,7 @@ import math
 import sys
 from pathlib import Path
 
-from deepmotion.cli.run_options import add_route_option
+from deepmotion.cli.run_options import add_detour_option, add_route_option
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.scene import Scene, load_scenes
 from deepmotion.errors import DeepMotionError
@@ -67,6 +67,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "way; their recorded positions are drawn as rings beside them)",
     )
     add_route_option(p)
+    add_detour_option(p)
     p.add_argument(
         "--speed-mps",
         type=float,
@@ -114,7 +115,7 @@ def make_policy(args: argparse.Namespace, scene: Scene) -> Policy:
     if args.checkpoint:
         from deepmotion.models.checkpoint import load_policy
 
-        return load_policy(args.checkpoint)
+        return load_policy(args.checkpoint, detour=not args.no_detour)
     from deepmotion.evaluation.baselines import make_baseline
 
     if args.method not in BASELINES:

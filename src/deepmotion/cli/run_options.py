@@ -48,6 +48,16 @@ def add_route_option(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_detour_option(p: argparse.ArgumentParser) -> None:
+    """``--no-detour``: drive ``deepmotion_plus``'s network alone (``deepmotion.models.detour``)."""
+    p.add_argument(
+        "--no-detour",
+        action="store_true",
+        help="drive deepmotion_plus's network alone, without the detour that goes round the "
+        "walls its scan shows (the row deepmotion_plus@nodetour); other methods never detour",
+    )
+
+
 def executor_of(args: argparse.Namespace) -> Executor:
     return make_executor(args.jobs, args.ray_address)
 

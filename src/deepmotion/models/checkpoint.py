@@ -23,11 +23,13 @@ from deepmotion.errors import DeepMotionError
 from deepmotion.io import write_with
 from deepmotion.models.base import StateNetwork
 from deepmotion.models.deepmotion_net import DeepMotionConfig
+from deepmotion.models.detour import with_detour
 from deepmotion.models.emp import EMPConfig
 from deepmotion.models.grp import GRPConfig
 from deepmotion.models.plus import PlusConfig
 from deepmotion.models.policy import NetworkPolicy
 from deepmotion.models.registry import ModelConfig, build_model, config_from_dict, config_to_dict
+from deepmotion.simulator.policy import Policy
 
 FORMAT = "deepmotion-checkpoint"
 VERSION = 1
@@ -212,7 +214,13 @@ def load_checkpoint(path: str | Path) -> tuple[StateNetwork, Checkpoint]:
     return model_from_payload(read_payload(path), path)
 
 
-def load_policy(path: str | Path, *, name: str | None = None, device: str = "cpu") -> NetworkPolicy:
-    """A :class:`NetworkPolicy` driving the checkpoint's model; named by its method by default."""
+def load_policy(
+    path: str | Path, *, name: str | None = None, device: str = "cpu", detour: bool = True
+) -> Policy:
+    """A :class:`NetworkPolicy` driving the checkpoint's model, named by its method by default;
+    for ``deepmotion_plus`` (unless ``detour`` is False) inside the detour that goes round the
+    walls its scan shows (:mod:`deepmotion.models.detour`)."""
     model, meta = load_checkpoint(path)
-    return NetworkPolicy(model, name or meta.method, device=device)
+    return with_detour(
+        NetworkPolicy(model, name or meta.method, device=device), meta.method, detour
+    )

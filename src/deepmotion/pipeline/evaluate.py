@@ -28,6 +28,7 @@ from deepmotion.evaluation.runner import (
     evaluate,
     run_method,
 )
+from deepmotion.models.detour import detour_key, detour_record, with_detour
 from deepmotion.pipeline.policies import network_policy, torch_threads
 from deepmotion.report.html import write_report
 from deepmotion.simulator.config import SimConfig
@@ -53,6 +54,8 @@ class EvaluateRequest:
     sim: SimConfig = field(default_factory=SimConfig)
     n_figure_people: int = 6
     figures: bool = True
+    # False: deepmotion_plus's network alone, row deepmotion_plus@nodetour (models.detour)
+    detour: bool = True
 
     def __post_init__(self) -> None:
         given = [x for x in (self.checkpoint, self.onnx, self.method) if x]
@@ -91,13 +94,16 @@ def _what_to_run(
             raise DeepMotionError(
                 "the checkpoint holds no split; pass --split all", file=request.checkpoint
             )
-        policy = network_policy(request.checkpoint, meta.method)
-        return meta.method, ClosedLoop(policy), meta.split
+        key = detour_key(meta.method, request.detour)
+        policy = network_policy(request.checkpoint, key, detour=request.detour)
+        return key, ClosedLoop(policy), meta.split
     if request.onnx:
         from deepmotion.models.onnx_policy import OnnxPolicy
 
-        policy = OnnxPolicy(request.onnx)
-        return policy.name, ClosedLoop(policy), seeded
+        onnx = OnnxPolicy(request.onnx)
+        policy = with_detour(onnx, onnx.method, request.detour)
+        key = onnx.name if request.detour else f"{detour_key(onnx.method, False)}@onnx"
+        return key, ClosedLoop(policy), seeded
     key = str(request.method)
     speed, _ = straight_line_speed_mps(scenes, seeded)
     return key, baseline_method(key, train_speed_mps=speed), seeded
@@ -173,6 +179,7 @@ def run_evaluate(
             "seed": request.seed,
             "sim": dataclasses.asdict(request.sim),
             **crowd_record(request.sim),
+            **detour_record([key]),
             "straight_line_speed_mps": speed,
             "straight_line_speed_of": speed_of,
             "data": [str(f) for f in data_folders or []],

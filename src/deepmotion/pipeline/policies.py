@@ -23,23 +23,30 @@ def torch_threads(n: int) -> Iterator[None]:
 
 
 def network_policy(
-    checkpoint: str | Path, name: str | None = None, notes: dict | None = None
+    checkpoint: str | Path,
+    name: str | None = None,
+    notes: dict | None = None,
+    *,
+    detour: bool = True,
 ) -> Policy:
     """The checkpoint's network as a policy (``load_policy``), named ``name`` (default: its
-    method).
+    method); ``detour`` as for ``load_policy`` (``deepmotion_plus`` goes round walls).
 
     If the fast inference path (folded batch norm) cannot be built for this model, the network
     runs as trained instead (same outputs, slower); ``notes["inference"]`` records which.
     """
     from deepmotion.models.checkpoint import load_checkpoint, load_policy
+    from deepmotion.models.detour import with_detour
     from deepmotion.models.policy import NetworkPolicy
 
     try:
-        policy = load_policy(checkpoint, name=name)
+        policy = load_policy(checkpoint, name=name, detour=detour)
         mode = "fast"
     except (RuntimeError, ValueError) as err:
         model, meta = load_checkpoint(checkpoint)
-        policy = NetworkPolicy(model, name or meta.method, fast=False)
+        policy = with_detour(
+            NetworkPolicy(model, name or meta.method, fast=False), meta.method, detour
+        )
         mode = f"plain (fast inference failed: {err})"
     if notes is not None:
         notes["inference"] = mode

@@ -46,6 +46,7 @@ from deepmotion.evaluation.baselines import BASELINES, baseline_method
 from deepmotion.evaluation.comparison import add_comparisons
 from deepmotion.evaluation.results import build_results, row_rank, write_episodes, write_results
 from deepmotion.evaluation.runner import ClosedLoop, EpisodeSource, Evaluation, evaluate
+from deepmotion.models.detour import DETOUR_METHODS, detour_key, detour_record
 from deepmotion.pipeline.evaluate import crowd_record, route_note
 from deepmotion.pipeline.executor import Executor, LocalExecutor, Task, start_order
 from deepmotion.pipeline.policies import network_policy, torch_threads
@@ -417,11 +418,12 @@ class RowSource:
     checkpoint: Path | None = None
     baseline: str | None = None
     train_speed_mps: float | None = None
+    detour: bool = True  # False: deepmotion_plus's network alone (deepmotion.models.detour)
 
     def build(self) -> EpisodeSource:
         """The row's method (a network loads its checkpoint afresh: a fresh recurrent state)."""
         if self.checkpoint is not None:
-            return ClosedLoop(network_policy(self.checkpoint, self.key))
+            return ClosedLoop(network_policy(self.checkpoint, self.key, detour=self.detour))
         return baseline_method(str(self.baseline), train_speed_mps=self.train_speed_mps)
 
 
@@ -433,8 +435,10 @@ def table_rows(
     blind_sim: SimConfig | None = None,
 ) -> list[tuple[str, RowSource, SimConfig]]:
     """Every row of the table as ``(key, what it runs, simulator settings)``, in table order:
-    each network, then its short-range row (:data:`SHORT_RANGE_METHODS`) and its people-blind
-    row (``blind_sim``; default ``sim`` with ``lidar_sees_people=False``), then the baselines."""
+    each network, then its short-range row (:data:`SHORT_RANGE_METHODS`), its people-blind
+    row (``blind_sim``; default ``sim`` with ``lidar_sees_people=False``) and, for a method
+    that detours (``deepmotion_plus``), its row without the detour (``@nodetour``), then the
+    baselines."""
     blind_sim = blind_sim or dataclasses.replace(sim, lidar_sees_people=False)
     rows: list[tuple[str, RowSource, SimConfig]] = []
     for m, run in trained.items():
@@ -443,6 +447,9 @@ def table_rows(
             variants.append((range_key(m, short_sim.lidar_range_m), short_sim))
         variants.append((blind_key(m), blind_sim))
         rows += [(key, RowSource(key, checkpoint=run.checkpoint), s) for key, s in variants]
+        if m in DETOUR_METHODS:
+            key = detour_key(m, detour=False)
+            rows.append((key, RowSource(key, checkpoint=run.checkpoint, detour=False), sim))
     rows += [(k, RowSource(k, baseline=k, train_speed_mps=train_speed_mps), sim) for k in BASELINES]
     return sorted(rows, key=lambda row: row_rank(row[0]))
 
@@ -704,6 +711,9 @@ def run_split(
             short = range_key(method, short_sim.lidar_range_m)
             if short in methods:
                 methods[short]["lidar_range_m"] = short_sim.lidar_range_m
+            alone = detour_key(method, detour=False)
+            if alone != method and alone in methods:
+                methods[alone]["detour"] = False
         interactions[mode] = add_comparisons(
             methods,
             {k: e.records for k, e in evals.items()},
@@ -731,6 +741,7 @@ def run_split(
             "test_people": test,
             "training": {m: run.notes for m, run in trained.items()},
             **crowd_record(*sims.values()),
+            **detour_record(list(methods)),
         },
         split=split.to_json(),
         reactive=None if second is None else tables[second],

@@ -12,6 +12,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from deepmotion.data.scene import Scene
+from deepmotion.simulator.lidar import LidarConfig
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,8 @@ class Observation:
     dt_s: float
     scene: Scene
     person_ids: np.ndarray  # (N,) the person each robot replaces
+    # The LiDAR's range: a beam of the state this long saw nothing.
+    lidar_range_m: float = LidarConfig.range_m
 
 
 @dataclass(frozen=True)

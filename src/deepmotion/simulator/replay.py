@@ -187,6 +187,7 @@ class ReplayBatch:
             dt_s=self.scene.dt_s,
             scene=self.scene,
             person_ids=self.person_ids,
+            lidar_range_m=self.config.lidar_range_m,
         )
 
     def shown_goals(self) -> np.ndarray:
