@@ -161,3 +161,28 @@ def test_only_deepmotion_plus_detours_and_bad_settings_are_one_clear_error() -> 
         DetourConfig(incidence_deg=float("nan"))
     with pytest.raises(DeepMotionError, match="shape"):
         detour_state(np.zeros((3, 721), np.float32), RANGE_M)
+
+
+def test_evaluate_drives_deepmotion_plus_round_walls_unless_told_not_to(tmp_path: Path) -> None:
+    from deepmotion.cli.main import main
+    from deepmotion.evaluation.results import load_results
+    from deepmotion.models.checkpoint import load_policy, save_checkpoint
+    from tests.export.test_onnx import small_model
+    from tests.models.tiny import TINY
+
+    walled_scene(tmp_path)  # writes tmp_path / "walled"
+    ckpt = save_checkpoint(
+        tmp_path / "plus.pt", small_model("deepmotion_plus"), TINY["deepmotion_plus"]
+    )
+    assert isinstance(load_policy(ckpt), DetourPolicy)
+    assert not isinstance(load_policy(ckpt, detour=False), DetourPolicy)
+    keys = {}
+    for flag in ([], ["--no-detour"]):
+        out = tmp_path / f"eval{len(flag)}"
+        args = ["evaluate", "--checkpoint", str(ckpt), "--split", "all", "--max-steps", "10"]
+        args += ["--data", str(tmp_path / "walled"), "--out", str(out), "--no-figures", *flag]
+        assert main(args) == 0
+        results = load_results(out / "results.json")
+        (keys[len(flag)],) = results["methods"]
+        assert ("detour" in results["config"]) is not bool(flag)
+    assert keys == {0: "deepmotion_plus", 1: "deepmotion_plus@nodetour"}
