@@ -49,6 +49,7 @@ from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.baselines import BASELINES
 from deepmotion.evaluation.metrics import bootstrap_ci, per_episode
 from deepmotion.io import json_safe, write_atomic, write_json
+from deepmotion.models.detour import detour_record
 from deepmotion.pipeline.executor import Executor, LocalExecutor, Task
 from deepmotion.pipeline.reproduce import (
     LEARNED,
@@ -165,6 +166,7 @@ def cell_settings(method: str, seed: int, fold: Fold, config: ReproduceConfig) -
         settings["max_people"] = cfg.max_people
         if method == PLUS:
             settings["plus"] = plus_config(cfg).to_json()
+        settings.update(detour_record([method]))  # deepmotion_plus is evaluated with it
     return json.loads(json.dumps(settings))  # tuples as lists, as they come back from a file
 
 
