@@ -25,14 +25,20 @@ import onnxruntime
 
 import deepmotion.envs  # noqa: F401  (registers deepmotion/CrowdReplay-v0)
 from deepmotion.data.synthetic import write_synthetic_scene
+from deepmotion.models.detour import DETOUR_METHODS, detour_state
 from deepmotion.simulator.config import SimConfig
 
 
 class OnnxController:
-    """An exported deepmotion network: ``act(state) -> (heading_deg, speed_mps)``."""
+    """An exported deepmotion network: ``act(state) -> (heading_deg, speed_mps)``. A
+    ``deepmotion_plus`` file runs behind its detour round walls (``detour_state``: numpy and
+    scipy), as ``deepmotion evaluate`` drives it; ``lidar_range_m`` is the LiDAR's range."""
 
-    def __init__(self, path: str):
+    def __init__(self, path: str, lidar_range_m: float):
         self.session = onnxruntime.InferenceSession(path, providers=["CPUExecutionProvider"])
+        method = self.session.get_modelmeta().custom_metadata_map.get("method", "")
+        self.detour = method in DETOUR_METHODS
+        self.lidar_range_m = lidar_range_m
         inputs = {i.name: i for i in self.session.get_inputs()}
         hidden = inputs.get("hidden")
         self.hidden_shape = None if hidden is None else tuple(hidden.shape[1:])
@@ -45,7 +51,10 @@ class OnnxController:
         )
 
     def act(self, state: np.ndarray) -> tuple[float, float]:
-        feeds = {"state": state[None].astype(np.float32)}
+        batch = state[None].astype(np.float32)
+        if self.detour:
+            batch, _ = detour_state(batch, self.lidar_range_m)
+        feeds = {"state": batch}
         if self.hidden is not None:
             feeds["hidden"] = self.hidden
         outputs = self.session.run(None, feeds)
@@ -67,13 +76,11 @@ def main(argv: list[str] | None = None) -> int:
 
     with tempfile.TemporaryDirectory() as tmp:
         scene = args.scene or write_synthetic_scene(Path(tmp) / "synthetic", seed=args.seed)
+        config = SimConfig(max_steps=args.max_steps)
         env = gymnasium.make(
-            "deepmotion/CrowdReplay-v0",
-            scene=str(scene),
-            observation="state",
-            config=SimConfig(max_steps=args.max_steps),
+            "deepmotion/CrowdReplay-v0", scene=str(scene), observation="state", config=config
         )
-        controller = OnnxController(args.onnx)
+        controller = OnnxController(args.onnx, config.lidar_range_m)
         dt_s = env.unwrapped.scene.dt_s  # 0.4 s: the dataset's 2.5 Hz
         options = None if args.person is None else {"person_id": args.person}
         state, info = env.reset(seed=args.seed, options=options)

@@ -184,6 +184,14 @@ def segment_gap_m(p: np.ndarray, q: np.ndarray, a: np.ndarray, b: np.ndarray) ->
     return np.where(crossing, 0.0, d)
 
 
+def _line_start(goals: np.ndarray, config: DetourConfig) -> np.ndarray:
+    """Where the tested straight line to each goal (N, 2) begins (step 2: the robot's own
+    neighbourhood, where it may touch a wall, is left out)."""
+    distance = np.linalg.norm(goals, axis=1)
+    skip = np.minimum(config.clearance_m + config.cell_m, distance)
+    return goals / np.maximum(distance, 1e-9)[:, None] * skip[:, None]
+
+
 def blocked_by_walls(walls: ScanWalls, goals_m: np.ndarray, config: DetourConfig) -> np.ndarray:
     """(N,) whether each robot's straight line to its goal ``goals_m`` (N, 2, robot-relative)
     comes within ``clearance_m`` of a wall (module docstring, step 2)."""
@@ -194,14 +202,6 @@ def blocked_by_walls(walls: ScanWalls, goals_m: np.ndarray, config: DetourConfig
     b_pts = walls.points_m[:, (np.arange(b) + 1) % b]
     gap = segment_gap_m(start[:, None], goals[:, None], a_pts, b_pts)
     return np.any(walls.segment & (gap < config.clearance_m), axis=1)
-
-
-def _line_start(goals: np.ndarray, config: DetourConfig) -> np.ndarray:
-    """Where the tested straight line to each goal (N, 2) begins (step 2: the robot's own
-    neighbourhood, where it may touch a wall, is left out)."""
-    distance = np.linalg.norm(goals, axis=1)
-    skip = np.minimum(config.clearance_m + config.cell_m, distance)
-    return goals / np.maximum(distance, 1e-9)[:, None] * skip[:, None]
 
 
 def _near_the_line(
