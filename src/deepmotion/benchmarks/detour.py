@@ -18,6 +18,7 @@ from deepmotion.data.scene import Scene
 from deepmotion.models.detour import DetourConfig, detour_state
 from deepmotion.simulator.encoding import build_state, encode_target
 from deepmotion.simulator.lidar import LidarConfig, people_around, scan_batch, scene_walls
+from deepmotion.simulator.policy import Observation, Policy
 
 
 def recorded_states(scene: Scene, n_states: int, *, range_m: float, seed: int) -> np.ndarray:
@@ -35,8 +36,45 @@ def recorded_states(scene: Scene, n_states: int, *, range_m: float, seed: int) -
     return build_state(scans, scans, encode_target(xy, goals))
 
 
+def _one_robot(state: np.ndarray, range_m: float) -> Observation:
+    nan = np.full((1, 1, 2), np.nan)
+    return Observation(
+        state=state[None],
+        robot_xy_m=np.zeros((1, 2)),
+        robot_velocity_mps=np.zeros((1, 2)),
+        goal_xy_m=np.zeros((1, 2)),
+        people_xy_m=nan,
+        people_velocity_mps=nan,
+        people_present=np.zeros((1, 1), bool),
+        active=np.ones(1, bool),
+        step=0,
+        dt_s=0.4,
+        scene=None,  # type: ignore[arg-type]
+        person_ids=np.zeros(1, np.int64),
+        lidar_range_m=range_m,
+    )
+
+
+def policy_step_s(policy: Policy, states: np.ndarray, range_m: float) -> float:
+    """Median seconds of ``policy.act`` at batch 1 over ``states`` (one episode, in order)."""
+    observations = [_one_robot(s, range_m) for s in states]
+    policy.reset(1)
+    policy.act(observations[0])  # warm-up
+    times = []
+    for obs in observations:
+        start = time.perf_counter()
+        policy.act(obs)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
 def bench_detour(
-    scene: Scene, *, n_states: int = 2000, range_m: float = 30.0, seed: int = 0
+    scene: Scene,
+    *,
+    n_states: int = 2000,
+    range_m: float = 30.0,
+    seed: int = 0,
+    checkpoint: str | None = None,
 ) -> dict:
     """Median seconds per robot-step of the detour at batch 1 (module docstring)."""
     states = recorded_states(scene, n_states, range_m=range_m, seed=seed)
@@ -49,6 +87,23 @@ def bench_detour(
         times.append(time.perf_counter() - start)
         blocked.append(bool(used[0]))
     blocked_times = [t for t, b in zip(times, blocked, strict=True) if b]
+    steps = {}
+    if checkpoint is not None:
+        import torch
+
+        from deepmotion.models.checkpoint import load_policy
+
+        previous = torch.get_num_threads()
+        torch.set_num_threads(1)  # as the evaluations run (one thread per process)
+        try:
+            steps = {
+                "policy_step_s": policy_step_s(load_policy(checkpoint), states, range_m),
+                "network_step_s": policy_step_s(
+                    load_policy(checkpoint, detour=False), states, range_m
+                ),
+            }
+        finally:
+            torch.set_num_threads(previous)
     return {
         "benchmark": "detour",
         "scene": scene.name,
@@ -58,4 +113,5 @@ def bench_detour(
         "blocked_share": float(np.mean(blocked)),
         "blocked_median_s": statistics.median(blocked_times) if blocked_times else None,
         "mean_s": float(np.mean(times)),
+        **steps,
     }

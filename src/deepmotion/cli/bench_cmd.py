@@ -75,6 +75,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--states", type=int, default=2000, help="states timed, one at a time (default 2000)"
     )
     detour.add_argument("--seed", type=int, default=0, help="which states (default 0)")
+    detour.add_argument(
+        "--checkpoint",
+        help="a deepmotion_plus best.pt: also time its whole policy step at batch 1 on the same "
+        "states, with the detour and without",
+    )
     detour.add_argument("--out", help="write the results to this JSON file")
     detour.set_defaults(func=run_detour)
     nets = bench_sub.add_parser(
@@ -191,7 +196,7 @@ def run_detour(args: argparse.Namespace) -> int:
     from deepmotion.benchmarks.detour import bench_detour
 
     results = [
-        bench_detour(scene, n_states=args.states, seed=args.seed)
+        bench_detour(scene, n_states=args.states, seed=args.seed, checkpoint=args.checkpoint)
         for scene in load_scenes(resolve_data(args.data))
     ]
     for r in results:
@@ -201,6 +206,11 @@ def run_detour(args: argparse.Namespace) -> int:
             f"robot-step; {100 * r['blocked_share']:.1f} % blocked by a wall, those "
             + (f"{1e3 * blocked:.1f} ms" if blocked is not None else "none")
         )
+        if "policy_step_s" in r:
+            print(
+                f"  {args.checkpoint}: policy step {1e3 * r['policy_step_s']:.3f} ms with the "
+                f"detour, {1e3 * r['network_step_s']:.3f} ms without (medians, batch 1)"
+            )
     if args.out:
         write_json(args.out, {"detour": results})
     return 0

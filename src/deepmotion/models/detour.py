@@ -165,61 +165,43 @@ def scan_walls(ranges_m: np.ndarray, range_m: float, config: DetourConfig) -> Sc
     return ScanWalls(points_m=points, segment=segment)
 
 
-def _point_segment_m(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distances (...,) from points ``p`` to segments ``a -> b`` (all (..., 2))."""
-    ab = b - a
-    t = np.clip(np.sum((p - a) * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-12), 0, 1)
-    return np.linalg.norm(a + t[..., None] * ab - p, axis=-1)
-
-
-def segment_gap_m(p: np.ndarray, q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Smallest distances (...,) between segments ``p -> q`` and ``a -> b`` (all (..., 2))."""
-    d = np.minimum(
-        np.minimum(_point_segment_m(p, a, b), _point_segment_m(q, a, b)),
-        np.minimum(_point_segment_m(a, p, q), _point_segment_m(b, p, q)),
-    )
-    d1, d2 = _cross(q - p, a - p), _cross(q - p, b - p)
-    d3, d4 = _cross(b - a, p - a), _cross(b - a, q - a)
-    crossing = (d1 * d2 < 0) & (d3 * d4 < 0)
-    return np.where(crossing, 0.0, d)
-
-
 def _line_start(goals: np.ndarray, config: DetourConfig) -> np.ndarray:
-    """Where the tested straight line to each goal (N, 2) begins (step 2: the robot's own
-    neighbourhood, where it may touch a wall, is left out)."""
-    distance = np.linalg.norm(goals, axis=1)
-    skip = np.minimum(config.clearance_m + config.cell_m, distance)
-    return goals / np.maximum(distance, 1e-9)[:, None] * skip[:, None]
+    """How far along the straight line to each goal (N, 2) the test of step 2 begins (N,): the
+    robot's own neighbourhood, where it may touch a wall, is left out."""
+    return np.minimum(config.clearance_m + config.cell_m, np.linalg.norm(goals, axis=1))
+
+
+def close_segments(points_m: np.ndarray, goals_m: np.ndarray, config: DetourConfig) -> np.ndarray:
+    """(N, B) whether the segment from return ``b`` to return ``b + 1`` of ``points_m``
+    (N, B, 2, robot-relative) comes within ``clearance_m`` of the straight line to the goal
+    ``goals_m`` (N, 2), from :func:`_line_start` on. Computed in each goal's frame (the line
+    on the x axis from ``s`` to ``d``), in few operations: it runs for every robot and step."""
+    goals = np.asarray(goals_m, dtype=np.float64)
+    d = np.linalg.norm(goals, axis=1)[:, None]
+    s = _line_start(goals, config)[:, None]
+    unit = np.where(d > 1e-9, goals / np.maximum(d, 1e-9), [1.0, 0.0])  # at the goal: any
+    c, n = unit.T[..., None]  # the goal direction's cos and sin
+    x = points_m[..., 0] * c + points_m[..., 1] * n
+    y = points_m[..., 1] * c - points_m[..., 0] * n
+    nxt = (np.arange(x.shape[1]) + 1) % x.shape[1]
+    x2, y2 = x[:, nxt], y[:, nxt]
+    to_line = np.hypot(x - np.clip(x, s, d), y)  # each return to the line
+    gap = np.minimum(to_line, to_line[:, nxt])
+    ex, ey = x2 - x, y2 - y
+    length2 = np.maximum(ex * ex + ey * ey, 1e-12)
+    for end in (s, d):  # each end of the line to each segment
+        t = np.clip(((end - x) * ex - y * ey) / length2, 0.0, 1.0)
+        gap = np.minimum(gap, np.hypot(x + t * ex - end, y + t * ey))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        across = x - ex * y / ey  # where the segment crosses the x axis
+    crossing = (y * y2 < 0) & (across > s) & (across < d)
+    return crossing | (gap < config.clearance_m)
 
 
 def blocked_by_walls(walls: ScanWalls, goals_m: np.ndarray, config: DetourConfig) -> np.ndarray:
     """(N,) whether each robot's straight line to its goal ``goals_m`` (N, 2, robot-relative)
     comes within ``clearance_m`` of a wall (module docstring, step 2)."""
-    goals = np.asarray(goals_m, dtype=np.float64)
-    start = _line_start(goals, config)
-    b = walls.segment.shape[1]
-    a_pts = walls.points_m
-    b_pts = walls.points_m[:, (np.arange(b) + 1) % b]
-    gap = segment_gap_m(start[:, None], goals[:, None], a_pts, b_pts)
-    return np.any(walls.segment & (gap < config.clearance_m), axis=1)
-
-
-def _near_the_line(
-    ranges_m: np.ndarray, range_m: float, goals: np.ndarray, config: DetourConfig
-) -> np.ndarray:
-    """(N,) False where no segment between two consecutive returns can come within
-    ``clearance_m`` of the straight line to the goal, so no wall can block it (a cheap bound:
-    a point of segment ``a -> b`` is within ``|ab| / 2`` of ``a`` or ``b``)."""
-    ranges = np.asarray(ranges_m, dtype=np.float64)
-    b = ranges.shape[1]
-    points = ranges[..., None] * _directions(b)[None]
-    nxt = (np.arange(b) + 1) % b
-    hit = ranges < range_m * (1.0 - 1e-6)
-    start = _line_start(goals, config)
-    d = _point_segment_m(points, start[:, None], goals[:, None])
-    half = 0.5 * np.linalg.norm(points[:, nxt] - points, axis=-1)
-    close = np.minimum(d, d[:, nxt]) - half < config.clearance_m
-    return np.any(hit & hit[:, nxt] & close, axis=1)
+    return np.any(walls.segment & close_segments(walls.points_m, goals_m, config), axis=1)
 
 
 def detour_goal(walls: ScanWalls, row: int, goal_m: np.ndarray, config: DetourConfig) -> np.ndarray:
@@ -301,13 +283,19 @@ def detour_state(
     used = np.zeros(len(state), dtype=bool)
     if len(rows) == 0:
         return state, used
+    # step 2 first, on every segment between two returns (cheap); the walls (step 1) only for
+    # the robots with such a segment near their line
     goals = _goals_from_state(state[rows])
-    near = _near_the_line(state[rows, 1, :N_BINS], range_m, goals, config)
-    rows, goals = rows[near], goals[near]
-    if len(rows) == 0:
+    ranges = state[rows, 1, :N_BINS].astype(np.float64)
+    hit = ranges < range_m * (1.0 - 1e-6)
+    points = ranges[..., None] * _directions(N_BINS)[None]
+    close = close_segments(points, goals, config) & hit & np.roll(hit, -1, axis=1)
+    near = np.nonzero(close.any(axis=1))[0]
+    if len(near) == 0:
         return state, used
-    walls = scan_walls(state[rows, 1, :N_BINS], range_m, config)
-    blocked = np.nonzero(blocked_by_walls(walls, goals, config))[0]
+    rows, goals, close = rows[near], goals[near], close[near]
+    walls = scan_walls(ranges[near], range_m, config)
+    blocked = np.nonzero(np.any(walls.segment & close, axis=1))[0]
     if len(blocked) == 0:
         return state, used
     out = state.copy()
