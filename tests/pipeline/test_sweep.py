@@ -63,6 +63,14 @@ def test_sweep_writes_the_table_and_resumes_only_what_is_missing(
     assert main([*_args(synthetic_dir, out), "--resume"]) == 0
     assert "3 of 4 cells complete and verified, skipped" in capsys.readouterr().out
     assert (out / "sweep.json").read_text() == first
+    # A cell written before a simulator setting existed (its default then implied) is kept.
+    path = out / sweep["cells"]["sfm/seed0/pooled"]
+    cell = json.loads(path.read_text())
+    del cell["settings"]["sim"]["route"]
+    path.write_text(json.dumps(cell))
+    capsys.readouterr()
+    assert main([*_args(synthetic_dir, out), "--resume"]) == 0
+    assert "4 of 4 cells complete and verified, skipped" in capsys.readouterr().out
     # A new sweep never writes into a used folder; a resumed one with other settings refuses.
     assert main(_args(synthetic_dir, out)) == 1
     other = [*_args(synthetic_dir, out), "--resume", "--max-steps", "25"]

@@ -182,6 +182,16 @@ def sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
+def _with_later_defaults(saved: object) -> object:
+    """A saved cell's settings with every simulator setting added since it was written (absent
+    from its ``sim``) at its default, which is what every earlier run used (``route``, for
+    one): an old sweep resumes after an upgrade instead of being refused for settings it had."""
+    if not isinstance(saved, dict) or not isinstance(saved.get("sim"), dict):
+        return saved
+    defaults = json.loads(json.dumps(dataclasses.asdict(SimConfig())))
+    return {**saved, "sim": {**defaults, **saved["sim"]}}
+
+
 def complete_cell(folder: Path, settings: dict[str, Any]) -> dict[str, Any] | None:
     """The cell.json of ``folder`` if the cell is complete and verified: it loads, has the
     format, the same ``settings`` and (a network) the checksum of its best.pt; None if the cell
@@ -195,8 +205,8 @@ def complete_cell(folder: Path, settings: dict[str, Any]) -> dict[str, Any] | No
         return None
     if cell.get("version") != CELL_VERSION or not isinstance(cell.get("episodes"), dict):
         return None
-    if cell.get("settings") != settings:
-        saved = cell.get("settings") or {}
+    if _with_later_defaults(cell.get("settings")) != settings:
+        saved = _with_later_defaults(cell.get("settings")) or {}
         changed = sorted(k for k in settings if saved.get(k) != settings[k])
         raise DeepMotionError(
             f"cannot resume: this cell was run with other settings ({', '.join(changed)}); "
