@@ -17,11 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     bench = sub.add_parser("bench", help="measure simulator and network speed")
     bench_sub = bench.add_subparsers(dest="bench_command", metavar="WHAT", required=True)
     lidar = bench_sub.add_parser("lidar", help="LiDAR scans per second for a batch of robots")
-    lidar.add_argument(
-        "--data",
-        nargs="*",
-        help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA)",
-    )
+    _add_data(lidar)
     lidar.add_argument(
         "--batch", type=int, default=256, help="robots scanned together (default 256)"
     )
@@ -40,11 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "split (or everyone, --split all) in both worlds, alternating them --repeats times, "
         "and prints each one's median episode-steps per second and the ratio.",
     )
-    crowd.add_argument(
-        "--data",
-        nargs="*",
-        help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA)",
-    )
+    _add_data(crowd)
     crowd.add_argument(
         "--method",
         default="sfm",
@@ -66,11 +58,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     detour = bench_sub.add_parser(
         "detour", help="the detour's time per robot-step (batch 1) on states of recorded people"
     )
-    detour.add_argument(
-        "--data",
-        nargs="*",
-        help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA)",
-    )
+    _add_data(detour)
     detour.add_argument(
         "--states", type=int, default=2000, help="states timed, one at a time (default 2000)"
     )
@@ -114,11 +102,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "training",
         help="seconds of one training epoch (train pass, precise batch norm, evaluation)",
     )
-    training.add_argument(
-        "--data",
-        nargs="*",
-        help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA)",
-    )
+    _add_data(training)
     training.add_argument(
         "--methods",
         nargs="+",
@@ -138,6 +122,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     training.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     training.add_argument("--out", help="write the results to this JSON file")
     training.set_defaults(func=run_training)
+
+
+def _add_data(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--data",
+        nargs="*",
+        help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA)",
+    )
 
 
 def _at_least_one(args: argparse.Namespace, *names: str) -> None:
