@@ -121,6 +121,7 @@ def test_scan_encoding_round_trip_and_the_budget() -> None:
 def test_descriptions_cover_the_variants() -> None:
     assert "6 m LiDAR" in describe("deepmotion_lstm@6m")
     assert "static map only" in describe("grp@blind")
+    assert "without its detour" in describe("deepmotion_plus@nodetour")
     assert "straight at the goal" in describe("straight_line")
     assert "ONNX" in describe("deepmotion_lstm@onnx")
 

@@ -53,7 +53,9 @@ NOT_DRIVEN = ("human_replay",)
 DESCRIPTIONS: dict[str, str] = {
     "deepmotion_plus": "Our network: a goal-frame network with a perception head (which pooled "
     "beams are people and how fast they move) and an analytic clearance from a constant-velocity "
-    "prediction, trained in rounds on recorded, perturbed and closed-loop samples.",
+    "prediction, trained in rounds on recorded, perturbed and closed-loop samples; where a wall "
+    "its scan shows blocks the straight line to the goal, it is shown the goal of the shortest "
+    "way round (its detour).",
     "deepmotion_lstm": "DeepMoTIon (Hamandi et al. 2019): 9 convolution layers over the scan "
     "pair and goal, then one LSTM branch for the heading (360 bins) and one for the speed, "
     "trained by imitation of the recorded person.",
@@ -80,6 +82,7 @@ VARIANTS: dict[str, str] = {
     "blind": "The same checkpoint with a LiDAR that sees the static map only (people left out "
     "of the scans, contacts still counted): how much its driving depends on seeing people.",
     "onnx": "The exported ONNX file of the network, run with ONNX Runtime.",
+    "nodetour": "The network alone, without its detour round the walls its scan shows.",
 }
 
 
