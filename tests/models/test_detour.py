@@ -186,3 +186,18 @@ def test_evaluate_drives_deepmotion_plus_round_walls_unless_told_not_to(tmp_path
         (keys[len(flag)],) = results["methods"]
         assert ("detour" in results["config"]) is not bool(flag)
     assert keys == {0: "deepmotion_plus", 1: "deepmotion_plus@nodetour"}
+
+
+def test_beams_at_the_lidar_range_saw_nothing(tmp_path: Path) -> None:
+    # a 6 m LiDAR in the open: every beam reads 6 m. At that range they are no returns; read
+    # as returns they would be a ring of wall round the robot
+    ring = _state(np.full(N_BINS, 6.0), (10.0, 0.0))
+    _, used = detour_state(ring, 6.0)
+    assert not used.any()
+    _, misread = detour_state(ring, 30.0)
+    assert misread.all()
+    # the simulator tells policies its LiDAR's range
+    scene = walled_scene(tmp_path)
+    for range_m in (6.0, 30.0):
+        obs = ReplayBatch(scene, [1], SimConfig(lidar_range_m=range_m)).reset()
+        assert obs.lidar_range_m == range_m
