@@ -114,8 +114,11 @@ def pick_scene(scenes: list[Scene], name: str | None, person: int | None = None)
 def make_policy(args: argparse.Namespace, scene: Scene) -> Policy:
     if args.checkpoint:
         from deepmotion.models.checkpoint import load_policy
+        from deepmotion.models.detour import detour_key
 
-        return load_policy(args.checkpoint, detour=not args.no_detour)
+        policy = load_policy(args.checkpoint, detour=not args.no_detour)
+        policy.name = detour_key(policy.name, not args.no_detour)  # the title says which
+        return policy
     from deepmotion.evaluation.baselines import make_baseline
 
     if args.method not in BASELINES:
