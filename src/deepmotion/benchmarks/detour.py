@@ -14,50 +14,26 @@ import time
 
 import numpy as np
 
+from deepmotion.benchmarks.inputs import recorded_rows, state_observation
 from deepmotion.data.scene import Scene
 from deepmotion.models.detour import DetourConfig, detour_state
 from deepmotion.simulator.encoding import build_state, encode_target
 from deepmotion.simulator.lidar import LidarConfig, people_around, scan_batch, scene_walls
-from deepmotion.simulator.policy import Observation, Policy
+from deepmotion.simulator.policy import Policy
 
 
 def recorded_states(scene: Scene, n_states: int, *, range_m: float, seed: int) -> np.ndarray:
     """``n_states`` states (n, 2, 721) at random annotated rows of ``scene``'s usable people."""
     rng = np.random.default_rng(seed)
-    tracks = [scene.track(p) for p in scene.usable_people]
-    rows = [(t, i) for t in tracks for i in range(len(t.frames))]
-    pick = rng.choice(len(rows), size=n_states, replace=len(rows) < n_states)
-    frames = np.array([rows[k][0].frames[rows[k][1]] for k in pick])
-    xy = np.array([rows[k][0].xy_m[rows[k][1]] for k in pick])
-    owner = np.array([rows[k][0].person_id for k in pick])
-    goals = np.array([rows[k][0].xy_m[-1] for k in pick])
+    frames, xy, owner, goals = recorded_rows(scene, n_states, rng, scene.usable_people)
     people_xy, present = people_around(scene, frames, owner)
     scans = scan_batch(scene_walls(scene), xy, people_xy, present, LidarConfig(range_m=range_m))
     return build_state(scans, scans, encode_target(xy, goals))
 
 
-def _one_robot(state: np.ndarray, range_m: float) -> Observation:
-    nan = np.full((1, 1, 2), np.nan)
-    return Observation(
-        state=state[None],
-        robot_xy_m=np.zeros((1, 2)),
-        robot_velocity_mps=np.zeros((1, 2)),
-        goal_xy_m=np.zeros((1, 2)),
-        people_xy_m=nan,
-        people_velocity_mps=nan,
-        people_present=np.zeros((1, 1), bool),
-        active=np.ones(1, bool),
-        step=0,
-        dt_s=0.4,
-        scene=None,  # type: ignore[arg-type]
-        person_ids=np.zeros(1, np.int64),
-        lidar_range_m=range_m,
-    )
-
-
 def policy_step_s(policy: Policy, states: np.ndarray, range_m: float) -> float:
     """Median seconds of ``policy.act`` at batch 1 over ``states`` (one episode, in order)."""
-    observations = [_one_robot(s, range_m) for s in states]
+    observations = [state_observation(s[None], range_m) for s in states]
     policy.reset(1)
     policy.act(observations[0])  # warm-up
     times = []

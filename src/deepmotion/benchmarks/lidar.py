@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from deepmotion.benchmarks.inputs import recorded_rows
 from deepmotion.benchmarks.timing import median_seconds
 from deepmotion.data.scene import Scene
 from deepmotion.simulator.lidar import LidarConfig, people_around, scan_batch, scene_walls
@@ -13,17 +14,12 @@ def bench_lidar(
     scene: Scene, *, batch: int = 256, range_m: float = 30.0, repeats: int = 7, seed: int = 0
 ) -> dict:
     """Scans/s for ``batch`` robots placed at random annotated (frame, position) rows."""
-    rng = np.random.default_rng(seed)
-    tracks = [scene.track(p) for p in scene.people]
-    frames = np.concatenate([t.frames for t in tracks])
-    xy = np.concatenate([t.xy_m for t in tracks])
-    owner = np.concatenate([np.full(len(t), t.person_id) for t in tracks])
-    rows = rng.choice(len(frames), size=batch, replace=len(frames) < batch)
+    frames, xy, owner, _ = recorded_rows(scene, batch, np.random.default_rng(seed))
     walls = scene_walls(scene)
-    people_xy, present = people_around(scene, frames[rows], owner[rows])
+    people_xy, present = people_around(scene, frames, owner)
     config = LidarConfig(range_m=range_m)
     median, times = median_seconds(
-        lambda: scan_batch(walls, xy[rows], people_xy, present, config), repeats=repeats
+        lambda: scan_batch(walls, xy, people_xy, present, config), repeats=repeats
     )
     return {
         "benchmark": "lidar",

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from deepmotion.benchmarks.inputs import state_observation
 from deepmotion.benchmarks.timing import median_seconds
 from deepmotion.models.base import StateNetwork
 from deepmotion.models.cost import model_cost
@@ -30,21 +31,7 @@ def _observation(n: int, rng: np.random.Generator) -> Observation:
     state = rng.uniform(0.5, 30.0, (n, 2, 721)).astype(np.float32)
     state[:, :, 360:720] = 0.0
     state[np.arange(n), :, 360 + rng.integers(0, 360, n)] = 1.0
-    nan = np.full((n, 1, 2), np.nan)
-    return Observation(
-        state=state,
-        robot_xy_m=np.zeros((n, 2)),
-        robot_velocity_mps=np.zeros((n, 2)),
-        goal_xy_m=np.zeros((n, 2)),
-        people_xy_m=nan,
-        people_velocity_mps=nan,
-        people_present=np.zeros((n, 1), bool),
-        active=np.ones(n, bool),
-        step=0,
-        dt_s=0.4,
-        scene=None,  # type: ignore[arg-type]
-        person_ids=np.arange(n),
-    )
+    return state_observation(state)
 
 
 def _top_ops(
