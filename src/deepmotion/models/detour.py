@@ -201,7 +201,12 @@ def close_segments(points_m: np.ndarray, goals_m: np.ndarray, config: DetourConf
 def blocked_by_walls(walls: ScanWalls, goals_m: np.ndarray, config: DetourConfig) -> np.ndarray:
     """(N,) whether each robot's straight line to its goal ``goals_m`` (N, 2, robot-relative)
     comes within ``clearance_m`` of a wall (module docstring, step 2)."""
-    return np.any(walls.segment & close_segments(walls.points_m, goals_m, config), axis=1)
+    return _blocked(walls, close_segments(walls.points_m, goals_m, config))
+
+
+def _blocked(walls: ScanWalls, close: np.ndarray) -> np.ndarray:
+    """(N,) whether a wall segment of ``walls`` is among the ``close`` (N, B) segments."""
+    return np.any(walls.segment & close, axis=1)
 
 
 def detour_goal(walls: ScanWalls, row: int, goal_m: np.ndarray, config: DetourConfig) -> np.ndarray:
@@ -295,7 +300,7 @@ def detour_state(
         return state, used
     rows, goals, close = rows[near], goals[near], close[near]
     walls = scan_walls(ranges[near], range_m, config)
-    blocked = np.nonzero(np.any(walls.segment & close, axis=1))[0]
+    blocked = np.nonzero(_blocked(walls, close))[0]
     if len(blocked) == 0:
         return state, used
     out = state.copy()
