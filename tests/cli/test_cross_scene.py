@@ -130,7 +130,7 @@ def test_leave_one_scene_out_writes_each_fold_and_the_mean(
         folds["b"]["methods"]
     )
     md = (out / "results.md").read_text()
-    assert "## Mean over folds" in md and "## Per fold: DTW and target" in md
+    assert "## Mean over folds" in md and "## Per fold: DTW, target and pace" in md
     assert "## Fold a: tested on a, trained on b" in md and "## Fold b" in md
 
 

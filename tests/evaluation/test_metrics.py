@@ -9,6 +9,8 @@ from fastdtw import dtw as reference_dtw
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.metrics import (
     bootstrap_ci,
+    pace_ratio,
+    per_episode,
     dtw,
     proximity_m,
     spd,
@@ -96,3 +98,41 @@ def test_proximity_is_zero_after_a_collision_and_inf_without_people_is_left_out(
     assert summary["target"] == pytest.approx(2 / 3)
     assert summary["collisions"] == pytest.approx(2 / 3)
     assert set(summary["ci95"]) >= {"spd", "dtw", "proximity", "collisions", "target"}
+
+
+def _walk(robot_steps: int, person_positions: int, end: str = "goal") -> EpisodeRecord:
+    return EpisodeRecord(
+        scene="s",
+        person_id=1,
+        path_xy_m=line(robot_steps + 1),
+        human_xy_m=line(person_positions),
+        contacts=0,
+        wall_contacts=0,
+        min_gap_m=float("inf"),
+        end=end,
+        steps=robot_steps,
+        close_contacts=0,
+    )
+
+
+def test_pace_is_the_robots_steps_over_the_persons_and_summarised_by_the_median() -> None:
+    # The person took 10 steps (11 positions); robots took 5, 10, 20 and a 400-step timeout.
+    records = [_walk(5, 11), _walk(10, 11), _walk(20, 11), _walk(400, 11, "timeout")]
+    assert [pace_ratio(r) for r in records] == [0.5, 1.0, 2.0, 40.0]
+    summary = summarize(records)
+    # The median, not the mean (11.9, ruled by the timeout).
+    assert summary["pace"] == pytest.approx(1.5)
+    low, high = summary["ci95"]["pace"]
+    assert 0.5 <= low <= 1.5 <= high <= 40.0
+    # The other intervals do not move when the pace is added (its seed comes after theirs).
+    assert summary["ci95"]["dtw"] == list(bootstrap_ci(per_episode(records)["dtw"], seed=1))
+    # A person who never moved (one position) counts as one step, not a division by zero.
+    assert pace_ratio(_walk(3, 1)) == 3.0
+
+
+def test_bootstrap_ci_of_the_median() -> None:
+    values = np.array([0.0] * 8 + [1.0] + [100.0] * 2)
+    assert bootstrap_ci(values, statistic="median") == (0.0, 1.0)
+    assert bootstrap_ci(values)[1] > 40.0  # the mean's interval reaches towards the outliers
+    with pytest.raises(DeepMotionError, match="statistic"):
+        bootstrap_ci(values, statistic="mode")

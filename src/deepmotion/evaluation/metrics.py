@@ -17,6 +17,11 @@ Conventions decided here (the spec is silent):
   episode with any people collision. **Close collisions** (``collisions_close``) are the same
   events at TrajNet++'s threshold: centres within ``SimConfig.close_contact_m`` (0.2 m), counted
   by the simulator's accounting like the others.
+- **Pace.** Per episode, the robot's steps divided by its person's recorded steps (the
+  positions of the recorded track less one, the steps ``human_replay`` takes): 1 is the
+  person's own pace, below 1 hurries, above 1 dawdles (an episode that times out counts its
+  400 steps). Summarised by the median over the episodes (``pace``; a mean would be ruled by
+  the timeouts) with a 95 % bootstrap interval of the median.
 - **Disturbance** (reactive crowd only): per episode, the extra path length (m) and the delay
   (s) of the people who came near the robot, summed over them, and how many they were
   (``EpisodeRecord.disturbance``, :func:`deepmotion.simulator.crowd.disturbance`). In replay the
@@ -103,28 +108,41 @@ def target_reached(record: EpisodeRecord) -> bool:
     return record.end == END_GOAL
 
 
+def pace_ratio(record: EpisodeRecord) -> float:
+    """The robot's steps over its person's recorded steps (1: the person's own pace)."""
+    return float(record.steps) / max(len(record.human_xy_m) - 1, 1)
+
+
 def bootstrap_ci(
-    values: Sequence[float] | np.ndarray, *, seed: int = 0, n_resamples: int = 2000
+    values: Sequence[float] | np.ndarray,
+    *,
+    seed: int = 0,
+    n_resamples: int = 2000,
+    statistic: str = "mean",
 ) -> tuple[float, float]:
-    """Percentile 95 % bootstrap interval of the mean of ``values`` (same units as the values).
+    """Percentile 95 % bootstrap interval of the mean (or ``statistic="median"``) of
+    ``values`` (same units as the values).
 
     Resamples with replacement ``n_resamples`` times using ``numpy.random.default_rng(seed)``.
     One value gives a degenerate interval; no value gives ``(nan, nan)``.
     """
+    if statistic not in ("mean", "median"):
+        raise DeepMotionError(f"bootstrap_ci: statistic must be 'mean' or 'median', not {statistic!r}")
     x = np.asarray(values, dtype=np.float64).reshape(-1)
     if len(x) == 0:
         return (float("nan"), float("nan"))
     if not np.isfinite(x).all():
         raise DeepMotionError("bootstrap_ci: values must be finite (filter inf/nan first)")
     rng = np.random.default_rng(seed)
-    means = x[rng.integers(0, len(x), size=(n_resamples, len(x)))].mean(axis=1)
+    draws = x[rng.integers(0, len(x), size=(n_resamples, len(x)))]
+    means = draws.mean(axis=1) if statistic == "mean" else np.median(draws, axis=1)
     low, high = np.percentile(means, [2.5, 97.5])
     return (float(low), float(high))
 
 
 def per_episode(records: Sequence[EpisodeRecord]) -> dict[str, np.ndarray]:
     """Per-episode metric arrays: spd, dtw, proximity (inf kept), collisions, wall, target,
-    close collisions."""
+    close collisions, pace."""
     return {
         "spd": np.array([spd(r.path_xy_m, r.human_xy_m) for r in records]),
         "dtw": np.array([dtw(r.path_xy_m, r.human_xy_m) for r in records]),
@@ -133,6 +151,7 @@ def per_episode(records: Sequence[EpisodeRecord]) -> dict[str, np.ndarray]:
         "wall_collisions": np.array([wall_collisions(r) for r in records], dtype=np.float64),
         "target": np.array([target_reached(r) for r in records], dtype=np.float64),
         "collisions_close": np.array([close_collisions(r) for r in records], dtype=np.float64),
+        "pace": np.array([pace_ratio(r) for r in records], dtype=np.float64),
     }
 
 
@@ -151,6 +170,8 @@ METRIC_KEYS = (
 
 # The disturbance's figures, bootstrapped with seeds after the metrics' (seed + len(METRIC_KEYS) + i).
 DISTURBANCE_KEYS = ("extra_path_m", "delay_s", "near_people")
+# The pace's median is bootstrapped with the seed after those (the others' intervals unchanged).
+PACE_SEED_OFFSET = len(METRIC_KEYS) + len(DISTURBANCE_KEYS)
 
 
 def disturbance_summary(
@@ -178,8 +199,9 @@ def summarize(records: Sequence[EpisodeRecord], *, seed: int = 0, n_resamples: i
     """Mean of every metric over the episodes, its 95 % bootstrap interval and the counts.
 
     Returns ``{"spd", "dtw", "proximity", "collisions", "wall_collisions", "target",
-    "collisions_close", "n", "proximity_n", "steps", "ci95": {metric: [low, high]},
-    "disturbance"}``; ``target`` is a fraction in [0, 1]; ``disturbance`` is
+    "collisions_close", "pace", "n", "proximity_n", "steps", "ci95": {metric: [low, high]},
+    "disturbance"}``; ``target`` is a fraction in [0, 1]; ``pace`` is the median of
+    :func:`pace_ratio` (its interval that of the median); ``disturbance`` is
     :func:`disturbance_summary` (None in replay).
     Proximity averages only the episodes in which somebody was present (``proximity_n``).
     """
@@ -193,6 +215,15 @@ def summarize(records: Sequence[EpisodeRecord], *, seed: int = 0, n_resamples: i
         v = values[key]
         out[key] = float(v.mean()) if len(v) else float("nan")
         ci[key] = list(bootstrap_ci(v, seed=seed + offset, n_resamples=n_resamples))
+    out["pace"] = float(np.median(values["pace"]))
+    ci["pace"] = list(
+        bootstrap_ci(
+            values["pace"],
+            seed=seed + PACE_SEED_OFFSET,
+            n_resamples=n_resamples,
+            statistic="median",
+        )
+    )
     out["n"] = len(records)
     out["proximity_n"] = int(len(values["proximity"]))
     out["steps"] = float(np.mean([r.steps for r in records]))

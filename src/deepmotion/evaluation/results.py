@@ -165,15 +165,16 @@ def format_table(results: dict) -> str:
     """Markdown table of our figures: mean [95 % CI] per metric, and n."""
     lines = [
         "| method | SPD (m²) | DTW (m) | Proximity (m) | Collisions | Collisions (0.2 m) "
-        "| Wall collisions | Target | n | eval time (s) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| Wall collisions | Target | Pace | n | eval time (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for key, e in results["methods"].items():
         lines.append(
             f"| `{key}` | {_cell(e, 'spd', 1)} | {_cell(e, 'dtw', 1)} | {_cell(e, 'proximity', 2)} "
             f"| {_cell(e, 'collisions', 2)} | {_cell(e, 'collisions_close', 3)} "
             f"| {_cell(e, 'wall_collisions', 2)} "
-            f"| {_cell(e, 'target', 1, percent=True)} | {e['n']} | {_fmt(e.get('seconds'), 1)} |"
+            f"| {_cell(e, 'target', 1, percent=True)} | {_cell(e, 'pace', 2)} | {e['n']} "
+            f"| {_fmt(e.get('seconds'), 1)} |"
         )
     return "\n".join(lines)
 
@@ -314,7 +315,9 @@ def format_markdown(results: dict, *, title: str, paper: bool = False) -> str:
         "costs (m); proximity: closest robot-person gap, 0 after any collision, over the episodes "
         "in which somebody was present; collisions: people contact events per episode (centres "
         "within both radii, 0.4 m); collisions (0.2 m): the same events with centres within "
-        "0.2 m (TrajNet++'s threshold); target: goal reached within the step limit.",
+        "0.2 m (TrajNet++'s threshold); target: goal reached within the step limit; pace: the "
+        "robot's steps over its person's recorded steps, median over the episodes (1: the "
+        "person's own pace, below 1: faster) with the interval of the median.",
         "",
         format_table(results),
         "",
@@ -409,7 +412,7 @@ def write_results(
 def episode_rows(records: list, interaction: set | None = None) -> list[dict]:
     """Per-episode figures of a method (for ``episodes.json``): who, how it ended, the metrics,
     and (given the interaction subset's ``(scene, person)`` pairs) whether it belongs to it."""
-    from deepmotion.evaluation.metrics import dtw, proximity_m, spd
+    from deepmotion.evaluation.metrics import dtw, pace_ratio, proximity_m, spd
 
     rows = []
     for r in records:
@@ -420,6 +423,7 @@ def episode_rows(records: list, interaction: set | None = None) -> list[dict]:
                 "person_id": r.person_id,
                 "end": r.end,
                 "steps": r.steps,
+                "pace": pace_ratio(r),
                 "spd": spd(r.path_xy_m, r.human_xy_m),
                 "dtw": dtw(r.path_xy_m, r.human_xy_m),
                 "proximity": prox if math.isfinite(prox) else None,

@@ -54,7 +54,7 @@ from deepmotion.pipeline.reproduce import (
 
 FOLDS_DIR = "folds"
 # Figures of each fold kept in the mean entry of a row (``folds``: {scene: {...}}).
-FOLD_KEYS = ("spd", "dtw", "proximity", "collisions", "collisions_close", "target", "n")
+FOLD_KEYS = ("spd", "dtw", "proximity", "collisions", "collisions_close", "target", "pace", "n")
 
 
 def _names(scenes: Sequence[Scene]) -> str:
@@ -246,6 +246,8 @@ def mean_over_folds(
                 axis=0,
             )
             entry["ci95"][metric] = [float(b) for b in np.percentile(boot, [2.5, 97.5])]
+        # The pace: the mean of the folds' medians (each fold's own figure is in ``folds``).
+        entry["pace"] = float(np.mean([np.median(v["pace"]) for v in values.values()]))
         entry["n"] = int(sum(len(ev[key].records) for ev in folds.values()))
         entry["n_folds"] = len(folds)
         entry["folds"] = {
@@ -256,20 +258,23 @@ def mean_over_folds(
 
 
 def format_fold_summary(results: dict) -> str:
-    """One line per row: DTW and target of each fold (held-out scene) and their mean."""
+    """One line per row: DTW, target and pace of each fold (held-out scene) and their mean."""
     methods = results["methods"]
     names = list(next(iter(methods.values()))["folds"])
     lines = [
-        "| method | " + " | ".join(f"{n}: DTW (m) / target" for n in names) + " | mean |",
+        "| method | " + " | ".join(f"{n}: DTW (m) / target / pace" for n in names) + " | mean |",
         "|---|" + "---|" * (len(names) + 1),
     ]
     for key, entry in methods.items():
         cells = []
         for name in [*names, None]:
             e = entry if name is None else entry["folds"][name]
-            dtw, target = e.get("dtw"), e.get("target")
+            dtw, target, pace = e.get("dtw"), e.get("target"), e.get("pace")
+            pace_text = "–" if pace is None else f"{pace:.2f}"
             cells.append(
-                "–" if dtw is None or target is None else f"{dtw:.1f} / {100 * target:.0f} %"
+                "–"
+                if dtw is None or target is None
+                else f"{dtw:.1f} / {100 * target:.0f} % / {pace_text}"
             )
         lines.append(f"| `{key}` | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -290,7 +295,7 @@ def format_leave_one_out(results: dict, fold_results: dict[str, dict]) -> str:
         "",
         format_table(results),
         "",
-        "## Per fold: DTW and target",
+        "## Per fold: DTW, target and pace",
         "",
         format_fold_summary(results),
         "",
