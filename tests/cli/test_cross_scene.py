@@ -59,6 +59,7 @@ def test_train_on_one_scene_and_test_on_another(
         "name": "cross_scene",
         "train_scenes": ["a"],
         "test_scenes": ["b"],
+        "roles": {"a": "train", "b": "test"},
     }
     assert config["data"] == {"train_data": [str(a)], "test_data": [str(b)]}
     assert config["reproduce"]["networks"] == ["emp"]
@@ -103,6 +104,7 @@ def test_leave_one_scene_out_writes_each_fold_and_the_mean(
             "name": "cross_scene",
             "train_scenes": [other],
             "test_scenes": [name],
+            "roles": {other: "train", name: "test"},
         }
         assert fold["split"]["train"] == _keys(b if name == "a" else a)
         assert fold["split"]["test"] == _keys(a if name == "a" else b)

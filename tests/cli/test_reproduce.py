@@ -112,6 +112,7 @@ def test_reproduce_quick_writes_results_and_figures(quick_run: Path) -> None:
         "name": "pooled_split",
         "train_scenes": ["synthetic"],
         "test_scenes": ["synthetic"],
+        "roles": {"synthetic": "train+test"},
     }
     assert results["config"]["training"]["deepmotion_plus"]["rounds"] == 2
     assert results["config"]["reproduce"]["plus_round_epochs"] == [1, 1]

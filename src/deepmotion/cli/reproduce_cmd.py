@@ -18,6 +18,7 @@ from deepmotion.cli.run_options import (
     report_saved,
 )
 from deepmotion.data.paths import resolve_data
+from deepmotion.data.roles import DEFAULT_ROLES_FILE, SceneRoles
 from deepmotion.data.scene import load_scenes
 from deepmotion.data.split import cross_scene_split
 from deepmotion.errors import DeepMotionError
@@ -72,6 +73,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="one fold per scene of --data (train on the others, test on it) into "
         "OUT/folds/SCENE; OUT/results.json holds the mean over folds",
+    )
+    p.add_argument(
+        "--scenes",
+        nargs="?",
+        const=str(DEFAULT_ROLES_FILE),
+        metavar="SCENES_TOML",
+        help="scene roles: a TOML file naming the train, validation and test scenes among "
+        "those of --data (default without a file: the package's, for the ETH, UCY, Stanford "
+        "Drone and Edinburgh scenes). Every early stop and best round is chosen on the "
+        "validation scenes. Alone: train on the train scenes, test on the test scenes; with "
+        "--leave-one-out: a fold per test scene, trained on the train scenes and the other "
+        "test scenes",
     )
     p.add_argument("--out", required=True, help="output folder (new or empty)")
     p.add_argument(
@@ -151,8 +164,15 @@ def _protocol_args(args: argparse.Namespace) -> str:
             "--leave-one-out takes its scenes from --data; it does not go "
             "with --train-data and --test-data"
         )
+    if cross and args.scenes:
+        raise DeepMotionError(
+            "--scenes gives the scenes of --data their roles; it does not go with "
+            "--train-data and --test-data"
+        )
     if cross:
         return "cross_scene"
+    if args.scenes and not args.leave_one_out:
+        return "roles"
     return "leave_one_out" if args.leave_one_out else "pooled_split"
 
 
@@ -198,8 +218,26 @@ def run(args: argparse.Namespace) -> int:
         cross_scene_split(train_scenes, test_scenes)  # disjoint, with people: before --out
     else:
         scenes = load_scenes(folders)
-        if protocol == "leave_one_out":
-            check_leave_one_out(scenes)  # before --out is made
+        roles = SceneRoles.load(args.scenes).assign(scenes) if args.scenes else None
+        if protocol == "roles":
+            assert roles is not None
+            cross_scene_split(  # disjoint, with people: before --out
+                roles["train"], roles["test"], validation_scenes=roles["validation"]
+            )
+        elif protocol == "leave_one_out":
+            fold_scenes = scenes if roles is None else roles["test"]
+            fixed = (
+                {}
+                if roles is None
+                else {
+                    "train_scenes": roles["train"],
+                    "validation_scenes": roles["validation"],
+                    "roles_file": str(args.scenes),
+                }
+            )
+            check_leave_one_out(  # before --out is made
+                fold_scenes, fixed.get("train_scenes", ()), fixed.get("validation_scenes", ())
+            )
     if args.resume:
         check_resumable(args.out)
     executor = executor_of(args)
@@ -217,8 +255,22 @@ def run(args: argparse.Namespace) -> int:
                 results = run_cross_scene(
                     train_scenes, test_scenes, out, config, data_folders=data, **runs
                 ).results
+            elif protocol == "roles":
+                assert roles is not None
+                results = run_cross_scene(
+                    roles["train"],
+                    roles["test"],
+                    out,
+                    config,
+                    validation_scenes=roles["validation"],
+                    roles_file=str(args.scenes),
+                    data_folders={"data": [str(f) for f in folders], "scenes": args.scenes},
+                    **runs,
+                ).results
             elif protocol == "leave_one_out":
-                results = run_leave_one_out(scenes, out, config, data_folders=folders, **runs)
+                results = run_leave_one_out(
+                    fold_scenes, out, config, data_folders=folders, **fixed, **runs
+                )
             else:
                 results = run_reproduce(scenes, out, config, data_folders=folders, **runs)
     except (KeyboardInterrupt, Terminated):

@@ -2,11 +2,15 @@
 
 Only the usable people (``Scene.usable_people``: two or more annotated positions) are split;
 the others have no step to learn or episode to run. The split is a JSON object ``{"seed",
-"train_fraction", "train": [[scene, id], ...], "test": [[scene, id], ...]}``.
+"train_fraction", "train": [[scene, id], ...], "test": [[scene, id], ...]}``, with
+``"validation": [[scene, id], ...]`` when the run has validation scenes.
 
 Two kinds: :func:`split_people`, a seeded random share of the people pooled over the scenes
 (the default protocol), and :func:`cross_scene_split`, all the people of some scenes against
-all the people of others (the cross-scene protocols).
+all the people of others (the cross-scene protocols), with the people of validation scenes on
+a side of their own when scene roles give some (:mod:`deepmotion.data.roles`). Without a
+validation side, every trainer validates (early stop, best round) on a seeded slice of the
+training people; with one, on the validation people. Test people are never used for a choice.
 """
 
 from __future__ import annotations
@@ -30,14 +34,20 @@ class Split:
     train_fraction: float
     train: tuple[PersonKey, ...]
     test: tuple[PersonKey, ...]
+    # People of the validation scenes: every setting, early stop and best round is chosen on
+    # them when there are any (else on a seeded slice of the training people).
+    validation: tuple[PersonKey, ...] = ()
 
     def to_json(self) -> dict:
-        return {
+        obj = {
             "seed": self.seed,
             "train_fraction": self.train_fraction,
             "train": [list(k) for k in self.train],
             "test": [list(k) for k in self.test],
         }
+        if self.validation:  # absent otherwise: a split without one reads and writes as before
+            obj["validation"] = [list(k) for k in self.validation]
+        return obj
 
     @classmethod
     def from_json(cls, obj: dict, *, source: str = "split") -> Split:
@@ -47,6 +57,7 @@ class Split:
                 train_fraction=float(obj["train_fraction"]),
                 train=tuple((str(s), int(p)) for s, p in obj["train"]),
                 test=tuple((str(s), int(p)) for s, p in obj["test"]),
+                validation=tuple((str(s), int(p)) for s, p in obj.get("validation", ())),
             )
         except (KeyError, TypeError, ValueError) as err:
             raise DeepMotionError(
@@ -65,8 +76,8 @@ class Split:
         return cls.from_json(obj, source=str(path))
 
     def people(self, side: str, scene: str) -> list[int]:
-        """Person ids of ``scene`` on ``side`` ("train" or "test")."""
-        keys = self.train if side == "train" else self.test
+        """Person ids of ``scene`` on ``side`` ("train", "validation" or "test")."""
+        keys = {"train": self.train, "validation": self.validation, "test": self.test}[side]
         return [p for s, p in keys if s == scene]
 
     def test_subset(self, max_people: int | None, seed: int) -> dict[str, list[int]]:
@@ -96,27 +107,48 @@ def split_people(scenes: list[Scene], *, seed: int = 0, train_fraction: float = 
 
 
 def cross_scene_split(
-    train_scenes: list[Scene], test_scenes: list[Scene], *, seed: int = 0
+    train_scenes: list[Scene],
+    test_scenes: list[Scene],
+    *,
+    seed: int = 0,
+    validation_scenes: list[Scene] = (),  # type: ignore[assignment]
 ) -> Split:
     """Train on every usable person of ``train_scenes``, test on every usable person of
-    ``test_scenes`` (the cross-scene protocols of ``reproduce``). ``seed`` is recorded (the
-    split itself is not random); ``train_fraction`` is the share of people on the train side.
-    A scene on both sides, or a side without people, is an error."""
-    train_names = [s.name for s in train_scenes]
-    test_names = [s.name for s in test_scenes]
-    both = sorted(set(train_names) & set(test_names))
-    if both:
-        raise DeepMotionError(
-            f"scene(s) {', '.join(both)} are both trained and tested on; a cross-scene split "
-            "needs disjoint training and test scenes"
-        )
-    train = sorted((s.name, p) for s in train_scenes for p in s.usable_people)
-    test = sorted((s.name, p) for s in test_scenes for p in s.usable_people)
-    for side, keys, names in (("training", train, train_names), ("test", test, test_names)):
-        if not keys:
+    ``test_scenes`` (the cross-scene protocols of ``reproduce``), and validate on every usable
+    person of ``validation_scenes`` when given. ``seed`` is recorded (the split itself is not
+    random); ``train_fraction`` is the share of people on the train side. A scene on two
+    sides, or a side without people, is an error."""
+    sides = {"training": train_scenes, "validation": validation_scenes, "test": test_scenes}
+    seen: dict[str, str] = {}
+    for side, scenes in sides.items():
+        for scene in scenes:
+            if scene.name in seen and seen[scene.name] != side:
+                what = (
+                    "both trained and tested on"
+                    if {seen[scene.name], side} == {"training", "test"}
+                    else f"both a {seen[scene.name]} and a {side} scene"
+                )
+                raise DeepMotionError(
+                    f"scene {scene.name} is {what}; a cross-scene split needs disjoint "
+                    "training, validation and test scenes"
+                )
+            seen[scene.name] = side
+    keys = {
+        side: sorted((s.name, p) for s in scenes for p in s.usable_people)
+        for side, scenes in sides.items()
+    }
+    for side, scenes in sides.items():
+        if not keys[side] and (scenes or side != "validation"):
+            names = ", ".join(s.name for s in scenes) or "none"
             raise DeepMotionError(
-                f"the {side} scenes ({', '.join(names) or 'none'}) have no person with two or "
-                "more positions"
+                f"the {side} scenes ({names}) have no person with two or more positions"
             )
+    train, test = keys["training"], keys["test"]
     fraction = len(train) / (len(train) + len(test))
-    return Split(seed=seed, train_fraction=fraction, train=tuple(train), test=tuple(test))
+    return Split(
+        seed=seed,
+        train_fraction=fraction,
+        train=tuple(train),
+        test=tuple(test),
+        validation=tuple(keys["validation"]),
+    )

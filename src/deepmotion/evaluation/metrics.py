@@ -127,7 +127,9 @@ def bootstrap_ci(
     One value gives a degenerate interval; no value gives ``(nan, nan)``.
     """
     if statistic not in ("mean", "median"):
-        raise DeepMotionError(f"bootstrap_ci: statistic must be 'mean' or 'median', not {statistic!r}")
+        raise DeepMotionError(
+            f"bootstrap_ci: statistic must be 'mean' or 'median', not {statistic!r}"
+        )
     x = np.asarray(values, dtype=np.float64).reshape(-1)
     if len(x) == 0:
         return (float("nan"), float("nan"))

@@ -67,6 +67,8 @@ def run_cross_scene(
     out_dir: str | Path,
     config: ReproduceConfig | None = None,
     *,
+    validation_scenes: Sequence[Scene] = (),
+    roles_file: str | None = None,
     data_folders: dict[str, Any] | None = None,
     progress: bool = True,
     executor: Executor | None = None,
@@ -74,17 +76,24 @@ def run_cross_scene(
     trained: dict[str, TrainedRun] | None = None,
 ) -> Run:
     """Train on every usable person of ``train_scenes`` (unless ``trained`` gives the networks
-    trained so already), evaluate every row on every usable person of ``test_scenes``; writes
-    into ``out_dir`` (opened with ``open_out_dir``)."""
+    trained so already), choose every early stop and best round on the people of
+    ``validation_scenes`` (when given; else on a seeded slice of the training people),
+    evaluate every row on every usable person of ``test_scenes``; writes into ``out_dir``
+    (opened with ``open_out_dir``). ``roles_file`` is recorded as where the roles came from."""
     config = config or ReproduceConfig()
     train_scenes, test_scenes = list(train_scenes), list(test_scenes)
-    split = cross_scene_split(train_scenes, test_scenes, seed=config.seed)
+    validation_scenes = list(validation_scenes)
+    split = cross_scene_split(
+        train_scenes, test_scenes, seed=config.seed, validation_scenes=validation_scenes
+    )
     return run_split(
-        train_scenes + test_scenes,
+        train_scenes + validation_scenes + test_scenes,
         split,
         out_dir,
         config,
-        protocol=cross_scene_protocol(train_scenes, test_scenes),
+        protocol=cross_scene_protocol(
+            train_scenes, test_scenes, validation_scenes, roles_file=roles_file
+        ),
         data_folders=data_folders or {},
         progress=progress,
         executor=executor,
@@ -96,14 +105,35 @@ def run_cross_scene(
     )
 
 
-def check_leave_one_out(scenes: Sequence[Scene]) -> None:
-    """A one-line error unless every fold can be made: two scenes or more, each with people."""
-    if len(scenes) < 2:
+def check_leave_one_out(
+    scenes: Sequence[Scene],
+    train_scenes: Sequence[Scene] = (),
+    validation_scenes: Sequence[Scene] = (),
+) -> None:
+    """A one-line error unless every fold can be made: two scenes or more (or one with
+    training scenes beside it), each with people, every side disjoint."""
+    if len(scenes) < (1 if train_scenes else 2):
         raise DeepMotionError(
             f"--leave-one-out needs at least two scenes, got {len(scenes)} ({_names(scenes)})"
         )
     for scene in scenes:
-        cross_scene_split([s for s in scenes if s is not scene], [scene])
+        _fold_split(scene, scenes, train_scenes, validation_scenes, seed=0)
+
+
+def _fold_split(
+    scene: Scene,
+    scenes: Sequence[Scene],
+    train_scenes: Sequence[Scene],
+    validation_scenes: Sequence[Scene],
+    *,
+    seed: int,
+):
+    """The split of the fold that tests on ``scene``: trained on the other fold scenes and
+    ``train_scenes``, validated on ``validation_scenes``."""
+    others = [*(s for s in scenes if s is not scene), *train_scenes]
+    return others, cross_scene_split(
+        others, [scene], seed=seed, validation_scenes=list(validation_scenes)
+    )
 
 
 def run_leave_one_out(
@@ -111,16 +141,21 @@ def run_leave_one_out(
     out_dir: str | Path,
     config: ReproduceConfig | None = None,
     *,
+    train_scenes: Sequence[Scene] = (),
+    validation_scenes: Sequence[Scene] = (),
+    roles_file: str | None = None,
     data_folders: Sequence[str | Path] = (),
     progress: bool = True,
     executor: Executor | None = None,
     resume: bool = False,
 ) -> dict:
-    """One fold per scene (train on the others, test on it) into ``out_dir/folds/SCENE``,
-    then the mean over folds into ``out_dir``; returns the top-level results object."""
+    """One fold per scene of ``scenes`` (train on the others and on every ``train_scenes``,
+    choose on ``validation_scenes``, test on it) into ``out_dir/folds/SCENE``, then the mean
+    over folds into ``out_dir``; returns the top-level results object."""
     config = config or ReproduceConfig()
-    scenes = list(scenes)
-    check_leave_one_out(scenes)
+    scenes, train_scenes = list(scenes), list(train_scenes)
+    validation_scenes = list(validation_scenes)
+    check_leave_one_out(scenes, train_scenes, validation_scenes)
     out = Path(out_dir)
     # Every fold's trainings first, all at once (in the order that lets the workers finish
     # together: with several workers the
@@ -129,11 +164,17 @@ def run_leave_one_out(
     for scene in scenes:
         fold_dir = out / FOLDS_DIR / scene.name
         fold_dir.mkdir(parents=True, exist_ok=True)
-        others = [s for s in scenes if s is not scene]
-        split = cross_scene_split(others, [scene], seed=config.seed)
+        others, split = _fold_split(
+            scene, scenes, train_scenes, validation_scenes, seed=config.seed
+        )
         split.save(fold_dir / "split.json")
         jobs += training_jobs(
-            others + [scene], split, fold_dir, config, resume=resume, label_prefix=f"{scene.name}/"
+            [*others, *validation_scenes, scene],
+            split,
+            fold_dir,
+            config,
+            resume=resume,
+            label_prefix=f"{scene.name}/",
         )
     bar = tqdm(total=len(jobs), desc="train the folds", unit="run", disable=not progress)
 
@@ -148,12 +189,14 @@ def run_leave_one_out(
     per_fold = len(config.networks)
     folds: dict[str, Run] = {}
     for k, scene in enumerate(scenes):
-        others = [s for s in scenes if s is not scene]
+        others = [*(s for s in scenes if s is not scene), *train_scenes]
         folds[scene.name] = run_cross_scene(
             others,
             [scene],
             out / FOLDS_DIR / scene.name,
             config,
+            validation_scenes=validation_scenes,
+            roles_file=roles_file,
             data_folders={"data": [str(f) for f in data_folders]},
             progress=progress,
             executor=executor,
@@ -184,18 +227,28 @@ def run_leave_one_out(
                 "name": "leave_one_out",
                 "scenes": [s.name for s in scenes],
                 "folds": fold_records,
+                **(
+                    {
+                        "train_scenes": [s.name for s in train_scenes],
+                        "validation_scenes": [s.name for s in validation_scenes],
+                    }
+                    if train_scenes or validation_scenes
+                    else {}
+                ),
+                **({"roles_file": roles_file} if roles_file else {}),
             },
             "sim": first["sim"],
             "short_range_sim": first["short_range_sim"],
             "blind_sim": first["blind_sim"],
             "data": [str(f) for f in data_folders],
-            "scenes": [s.name for s in scenes],
+            "scenes": [s.name for s in [*scenes, *train_scenes, *validation_scenes]],
         },
         split={
             "folds": {
                 name: {
                     "file": f"{FOLDS_DIR}/{name}/split.json",
                     "train": len(run.results["split"]["train"]),
+                    "validation": len(run.results["split"].get("validation", [])),
                     "test": len(run.results["split"]["test"]),
                 }
                 for name, run in folds.items()

@@ -559,21 +559,50 @@ def write_figures(
     return written
 
 
+# The role of every scene of the default protocol: its people are split (train, test), and the
+# validation people are a seeded slice of the train side.
+POOLED_ROLE = "train+test"
+
+
 def default_protocol(scenes: Sequence[Scene]) -> dict[str, Any]:
     """The record of the default protocol: a seeded share of the people pooled over the
-    scenes, trained and tested on the same scenes."""
+    scenes, trained and tested on the same scenes (different people), every choice made on a
+    seeded slice of the training people."""
     names = [s.name for s in scenes]
-    return {"name": "pooled_split", "train_scenes": names, "test_scenes": names}
-
-
-def cross_scene_protocol(train: Sequence[Scene], test: Sequence[Scene]) -> dict[str, Any]:
-    """The record of a cross-scene run: every person of ``train`` against every person of
-    ``test``."""
     return {
+        "name": "pooled_split",
+        "train_scenes": names,
+        "test_scenes": names,
+        "roles": {name: POOLED_ROLE for name in names},
+    }
+
+
+def cross_scene_protocol(
+    train: Sequence[Scene],
+    test: Sequence[Scene],
+    validation: Sequence[Scene] = (),
+    *,
+    roles_file: str | None = None,
+) -> dict[str, Any]:
+    """The record of a cross-scene run: every person of ``train`` against every person of
+    ``test``, every choice made on the people of ``validation`` (when given; else on a seeded
+    slice of the training people); ``roles`` names each scene's role."""
+    roles = {
+        **{s.name: "train" for s in train},
+        **{s.name: "validation" for s in validation},
+        **{s.name: "test" for s in test},
+    }
+    record: dict[str, Any] = {
         "name": "cross_scene",
         "train_scenes": [s.name for s in train],
         "test_scenes": [s.name for s in test],
     }
+    if validation:
+        record["validation_scenes"] = [s.name for s in validation]
+    record["roles"] = roles
+    if roles_file:
+        record["roles_file"] = roles_file
+    return record
 
 
 @dataclass

@@ -74,14 +74,19 @@ def prepare_samples(
         rng = np.random.default_rng(seeds["max_people"])
         train_keys = _subset(train_keys, max_people, rng)
         test_keys = _subset(test_keys, max(1, max_people // 2), rng)
-    n_val = int(round(validation_fraction * len(train_keys)))
-    if validation_fraction > 0:
-        n_val = min(max(n_val, 1), len(train_keys) - 1)
-    val_rows = np.random.default_rng(seeds["validation"]).permutation(len(train_keys))[:n_val]
-    val_keys = {train_keys[i] for i in val_rows}
-    fit_keys = [k for k in train_keys if k not in val_keys]
+    if split.validation:
+        # Validation scenes: early stopping on their people, every training person trains.
+        val_keys = set(split.validation)
+        fit_keys = train_keys
+    else:
+        n_val = int(round(validation_fraction * len(train_keys)))
+        if validation_fraction > 0:
+            n_val = min(max(n_val, 1), len(train_keys) - 1)
+        val_rows = np.random.default_rng(seeds["validation"]).permutation(len(train_keys))
+        val_keys = {train_keys[i] for i in val_rows[:n_val]}
+        fit_keys = [k for k in train_keys if k not in val_keys]
     by_name = {s.name: s for s in scenes}
-    missing = sorted({name for name, _ in train_keys + test_keys} - set(by_name))
+    missing = sorted({name for name, _ in [*train_keys, *test_keys, *val_keys]} - set(by_name))
     if missing:
         raise DeepMotionError(f"the split names scene(s) {', '.join(missing)} that were not loaded")
     lidar = LidarConfig(range_m=lidar_range_m)

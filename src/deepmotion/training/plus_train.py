@@ -6,7 +6,8 @@ copies of each (:mod:`deepmotion.training.plus_data`). Each later round first dr
 current policy through the replay simulator on the training people, adds the states it reached
 (labelled with a recovery onto the person's path, and their perception labels), then trains on
 everything so far. After every round the policy is run in closed loop on the validation people
-(a seeded slice of the TRAINING people) and the round with the best validation score is kept
+(a seeded slice of the TRAINING people, or the people of the validation scenes when the split
+has them) and the round with the best validation score is kept
 as ``best.pt``: ``10 * (1 - goal rate) + mean distance to the person's path (m) + contacts per
 episode``.
 
@@ -102,7 +103,8 @@ class PlusTrainConfig:
     rollout_steps_per_episode: int = 40  # states kept per rollout episode (a seeded pick)
     rollout_max_steps: int = 150  # a rollout episode stops here (later states are of no use)
     validation_max_steps: int = 400  # the validation episodes run to the simulator's limit
-    validation_fraction: float = 0.2
+    validation_fraction: float = 0.2  # of the training people, without validation scenes
+    validation_people: int = 200  # with validation scenes: a seeded share of their people
     max_people: int | None = None
     lidar_range_m: float = 30.0
     threads: int = 1
@@ -124,6 +126,8 @@ class PlusTrainConfig:
             raise DeepMotionError(f"mirror_fraction must be in [0, 1]: {self}")
         if not 0.0 <= self.validation_fraction < 1.0:
             raise DeepMotionError(f"validation_fraction must be in [0, 1): {self}")
+        if self.validation_people < 1:
+            raise DeepMotionError(f"validation_people must be >= 1: {self}")
         if self.max_people is not None and self.max_people < 2:
             raise DeepMotionError(f"max_people must be >= 2, got {self.max_people}")
 
@@ -150,18 +154,33 @@ class PlusTrainConfig:
 def _people(
     scenes: list[Scene], split: Split, config: PlusTrainConfig
 ) -> tuple[dict[str, list[int]], dict[str, list[int]]]:
-    """Training and validation people per scene: a seeded slice of the split's training side."""
+    """Training and validation people per scene: a seeded slice of the split's training side,
+    or, for a split with validation scenes, all its training people and (a seeded share of
+    ``validation_people`` of) its validation people."""
     seeds = streams(config.seed)
     keys = list(split.train)
     if config.max_people is not None and len(keys) > config.max_people:
         rng = np.random.default_rng(seeds["max_people"])
         keys = [keys[i] for i in sorted(rng.choice(len(keys), config.max_people, replace=False))]
+    train: dict[str, list[int]] = {s.name: [] for s in scenes}
+    val: dict[str, list[int]] = {s.name: [] for s in scenes}
+    if split.validation:
+        val_keys = list(split.validation)
+        if len(val_keys) > config.validation_people:
+            rng = np.random.default_rng(seeds["validation"])
+            pick = sorted(rng.choice(len(val_keys), config.validation_people, replace=False))
+            val_keys = [val_keys[i] for i in pick]
+        for side, side_keys in ((train, keys), (val, val_keys)):
+            for scene, pid in side_keys:
+                if scene in side:
+                    side[scene].append(int(pid))
+        if not any(train.values()):
+            raise DeepMotionError("no training people in the given scenes")
+        return train, val
     n_val = int(round(config.validation_fraction * len(keys)))
     if config.validation_fraction > 0:
         n_val = min(max(n_val, 1), len(keys) - 1)
     val_rows = set(np.random.default_rng(seeds["validation"]).permutation(len(keys))[:n_val])
-    train: dict[str, list[int]] = {s.name: [] for s in scenes}
-    val: dict[str, list[int]] = {s.name: [] for s in scenes}
     for i, (scene, pid) in enumerate(keys):
         if scene in train:
             (val if i in val_rows else train)[scene].append(int(pid))
