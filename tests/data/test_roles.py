@@ -58,14 +58,14 @@ def test_patterns_give_each_scene_the_strongest_role(tmp_path: Path) -> None:
 )
 def test_a_bad_roles_file_is_one_error_naming_it(tmp_path: Path, text: str, words: str) -> None:
     path = _write(tmp_path, text)
-    with pytest.raises(DeepMotionError, match="scenes.toml") as err:
+    with pytest.raises(DeepMotionError, match=r"scenes\.toml") as err:
         SceneRoles.load(path)
     assert words in str(err.value)
 
 
 def test_a_scene_without_a_role_or_a_name_without_a_scene_is_an_error(tmp_path: Path) -> None:
     roles = SceneRoles(train=("*_video*",), test=("seq_eth",), source="r.toml")
-    with pytest.raises(DeepMotionError, match="no role for scene.*zara01"):
+    with pytest.raises(DeepMotionError, match=r"no role for scene.*zara01"):
         roles.assign(SCENES)
     roles = SceneRoles(train=("*",), test=("seq_eth", "seq_hotel"), source="r.toml")
     with pytest.raises(DeepMotionError, match="no scene loaded is called 'seq_hotel'"):

@@ -9,9 +9,9 @@ from fastdtw import dtw as reference_dtw
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.metrics import (
     bootstrap_ci,
+    dtw,
     pace_ratio,
     per_episode,
-    dtw,
     proximity_m,
     spd,
     summarize,
