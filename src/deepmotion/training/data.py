@@ -17,7 +17,8 @@ from deepmotion.errors import DeepMotionError
 from deepmotion.simulator.lidar import LidarConfig
 from deepmotion.simulator.samples import Samples, build_samples, concatenate
 
-STREAMS = ("init", "validation", "epochs", "dropout", "max_people")
+# New streams go at the end: spawned children keep their index, so the others do not change.
+STREAMS = ("init", "validation", "epochs", "dropout", "max_people", "sampling")
 
 
 def streams(seed: int) -> dict[str, np.random.SeedSequence]:

@@ -11,6 +11,10 @@ Three kinds of state, all ray-cast where the robot is (never copied from the rec
   the same recovery label from the nearest point of the person's path (DAgger without an
   expert: the recording is the expert).
 
+With many scenes, :func:`sample_steps` draws a budget of each scene's recorded steps instead of
+taking every one, favouring the hard ones (a person near, a turn away from the goal bearing);
+recorded and perturbed states are then built for the drawn steps only.
+
 Every state also gets perception labels, read from the recording: for each pooled beam of the
 current scan (``beam_pool`` beams, their nearest return), whether that return lies on a person
 and that person's next velocity (the step the replay will take), along and across the beam.
@@ -355,39 +359,103 @@ def _finish(
     )
 
 
-def recorded_samples(scene: Scene, person_ids: list[int], config: LabelConfig) -> PlusSamples:
-    """Every step of every person, on their recorded positions (people with < 2 positions give
-    none). A still step keeps the previous step's direction (the goal's on a first step)."""
+# Which steps of each person to build states of: {person id: sorted step indices}; None: all.
+Steps = dict[int, np.ndarray]
+
+
+def _recorded_moves(track: Track, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """Each step's speed (m/s) and direction bin of the person's next move; a still step
+    keeps the previous step's direction (the goal's on a first step)."""
+    velocity = (
+        np.diff(track.xy_m, axis=0)
+        / (np.diff(track.frames) / scene.frame_step * scene.dt_s)[:, None]
+    )
+    speed = np.linalg.norm(velocity, axis=1)
+    direction = direction_bin(velocity)
+    for t in np.nonzero(speed < STILL_SPEED_MPS)[0]:
+        direction[t] = direction[t - 1] if t > 0 else direction_bin(track.goal_xy_m - track.xy_m[0])
+    return speed, direction
+
+
+def step_difficulty(
+    scene: Scene,
+    person_ids: list[int],
+    config: LabelConfig,
+    *,
+    near_gap_m: float,
+    turn_deg: float,
+) -> dict[int, np.ndarray]:
+    """Per person, each recorded step's difficulty (S,): 1, plus 1 with another person within
+    ``near_gap_m`` (gap), plus 1 when the next move turns ``turn_deg`` or more from the goal
+    bearing (the states the loss weighs more). Cheap: no ray is cast."""
+    out = {}
+    for track in (scene.track(p) for p in person_ids if p in set(scene.usable_people)):
+        n = len(track) - 1
+        _, direction = _recorded_moves(track, scene)
+        goal_bin = direction_bin(track.goal_xy_m - track.xy_m[:n])
+        rel = np.mod(direction - goal_bin, N_BINS)
+        turn = np.minimum(rel, N_BINS - rel) >= turn_deg
+        owner = np.full(n, track.person_id)
+        near = nearest_gaps(scene, track.xy_m[:n], track.frames[:n], owner, config) <= near_gap_m
+        out[track.person_id] = 1.0 + near + turn
+    return out
+
+
+def sample_steps(
+    difficulty: dict[int, np.ndarray], n_steps: int, rng: np.random.Generator
+) -> Steps:
+    """``n_steps`` of the steps (all of them if there are fewer), drawn without replacement
+    with probability proportional to their difficulty (:func:`step_difficulty`)."""
+    people = list(difficulty)
+    weights = np.concatenate([difficulty[p] for p in people]) if people else np.zeros(0)
+    owner = np.concatenate([np.full(len(difficulty[p]), k) for k, p in enumerate(people)] or [[]])
+    index = np.concatenate([np.arange(len(difficulty[p])) for p in people] or [[]])
+    if len(weights) > n_steps:
+        pick = rng.choice(len(weights), n_steps, replace=False, p=weights / weights.sum())
+    else:
+        pick = np.arange(len(weights))
+    return {
+        p: np.sort(index[pick][owner[pick] == k]).astype(np.int64) for k, p in enumerate(people)
+    }
+
+
+def _scans_at(scene: Scene, track: Track, rows: np.ndarray, config: LabelConfig) -> np.ndarray:
+    """The scans (*rows.shape, 360) at the track's positions ``rows``, each cast once."""
+    need, inverse = np.unique(rows, return_inverse=True)
+    owner = np.full(len(need), track.person_id)
+    scans = _scan(scene, track.xy_m[need], track.frames[need], owner, config)
+    return scans[inverse.reshape(rows.shape)]
+
+
+def recorded_samples(
+    scene: Scene, person_ids: list[int], config: LabelConfig, steps: Steps | None = None
+) -> PlusSamples:
+    """Every step (or the ``steps`` drawn, :func:`sample_steps`) of every person, on their
+    recorded positions (people with < 2 positions give none). A still step keeps the previous
+    step's direction (the goal's on a first step)."""
     tracks = [scene.track(p) for p in person_ids if p in set(scene.usable_people)]
     people_velocities = forward_velocities(scene)
     parts = []
     for track in tracks:
         n = len(track) - 1
+        t = np.arange(n) if steps is None else steps.get(track.person_id, np.zeros(0, np.int64))
+        if len(t) == 0:
+            continue
         owner = np.full(len(track), track.person_id)
-        scans = _scan(scene, track.xy_m, track.frames, owner, config)  # (T, 360)
-        rows = _history_rows(n, config.history)
-        velocity = (
-            np.diff(track.xy_m, axis=0)
-            / (np.diff(track.frames) / scene.frame_step * scene.dt_s)[:, None]
-        )
-        speed = np.linalg.norm(velocity, axis=1)
-        direction = direction_bin(velocity)
-        for t in np.nonzero(speed < STILL_SPEED_MPS)[0]:
-            direction[t] = (
-                direction[t - 1] if t > 0 else direction_bin(track.goal_xy_m - track.xy_m[0])
-            )
-        goal = np.repeat(track.goal_xy_m[None], n, axis=0)
+        rows = _history_rows(n, config.history)[t]
+        speed, direction = _recorded_moves(track, scene)
+        goal = np.repeat(track.goal_xy_m[None], len(t), axis=0)
         parts.append(
             _finish(
                 scene,
-                track.xy_m[:n],
-                track.frames[:n],
-                owner[:n],
+                track.xy_m[t],
+                track.frames[t],
+                owner[t],
                 goal,
-                scans[rows],
+                _scans_at(scene, track, rows, config),
                 moves_from(track.xy_m[rows]),
-                direction,
-                speed,
+                direction[t],
+                speed[t],
                 KIND_RECORDED,
                 config,
                 people_velocities,
@@ -397,9 +465,15 @@ def recorded_samples(scene: Scene, person_ids: list[int], config: LabelConfig) -
 
 
 def perturbed_samples(
-    scene: Scene, person_ids: list[int], copies: int, rng: np.random.Generator, config: LabelConfig
+    scene: Scene,
+    person_ids: list[int],
+    copies: int,
+    rng: np.random.Generator,
+    config: LabelConfig,
+    steps: Steps | None = None,
 ) -> PlusSamples:
-    """``copies`` displaced versions of every recorded step (see the module docstring).
+    """``copies`` displaced versions of every recorded step, or of the ``steps`` drawn (see
+    the module docstring).
 
     A displacement that puts the robot on an obstacle pixel or inside a person is drawn again
     (up to 4 times, then the copy is dropped).
@@ -409,7 +483,8 @@ def perturbed_samples(
     parts = []
     for track in tracks:
         n = len(track) - 1
-        t = np.tile(np.arange(n), copies)
+        chosen = np.arange(n) if steps is None else steps.get(track.person_id, np.zeros(0, int))
+        t = np.tile(chosen, copies)
         offset = np.zeros((len(t), 2))
         todo = np.ones(len(t), bool)
         for _ in range(4):

@@ -36,7 +36,12 @@ LAST_FILE = "last.pt"
 
 # Trainer settings added after runs were first written, each with the value every run written
 # before it trained with: a run that does not record the setting counts as having that value.
-SETTINGS_ADDED_LATER: dict[str, Any] = {"mirror_fraction": 0.0, "validation_people": 200}
+SETTINGS_ADDED_LATER: dict[str, Any] = {
+    "mirror_fraction": 0.0,
+    "validation_people": 200,
+    "recorded_per_scene": None,
+    "rollout_people_per_scene": None,
+}
 
 
 def changed_settings(

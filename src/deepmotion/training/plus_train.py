@@ -56,12 +56,15 @@ from deepmotion.training.plus_data import (
     LabelConfig,
     PlusSamples,
     RolloutRecorder,
+    Steps,
     concatenate,
     mirrored,
     perceived,
     perturbed_samples,
     recorded_samples,
     rollout_samples,
+    sample_steps,
+    step_difficulty,
 )
 from deepmotion.training.plus_state import (
     LAST_FILE,
@@ -100,6 +103,12 @@ class PlusTrainConfig:
     turn_weight: float = 1.0
     turn_deg: float = 15.0
     mirror_fraction: float = 0.0  # of each batch, seen in a mirror (plus_data.mirrored)
+    # With many scenes: per scene, a budget of recorded steps drawn by difficulty (a person
+    # near, a turn; plus_data.sample_steps) instead of every step, their perturbed copies made
+    # of the drawn steps only; and per round a seeded draw of each scene's training people
+    # for the rollouts. None: every step, every person (the ETH table's training).
+    recorded_per_scene: int | None = None
+    rollout_people_per_scene: int | None = None
     rollout_steps_per_episode: int = 40  # states kept per rollout episode (a seeded pick)
     rollout_max_steps: int = 150  # a rollout episode stops here (later states are of no use)
     validation_max_steps: int = 400  # the validation episodes run to the simulator's limit
@@ -128,6 +137,10 @@ class PlusTrainConfig:
             raise DeepMotionError(f"validation_fraction must be in [0, 1): {self}")
         if self.validation_people < 1:
             raise DeepMotionError(f"validation_people must be >= 1: {self}")
+        for name in ("recorded_per_scene", "rollout_people_per_scene"):
+            value = getattr(self, name)
+            if value is not None and value < 1:
+                raise DeepMotionError(f"{name} must be >= 1 (or None: all), got {value}")
         if self.max_people is not None and self.max_people < 2:
             raise DeepMotionError(f"max_people must be >= 2, got {self.max_people}")
 
@@ -187,6 +200,43 @@ def _people(
     if not any(train.values()):
         raise DeepMotionError("no training people in the given scenes")
     return train, val
+
+
+def _drawn_steps(
+    scene: Scene,
+    ids: list[int],
+    labels: LabelConfig,
+    config: PlusTrainConfig,
+    sampler: np.random.Generator,
+) -> Steps | None:
+    """The recorded steps of ``ids`` to build states of: a draw of ``recorded_per_scene`` by
+    difficulty, or None (every step)."""
+    if config.recorded_per_scene is None:
+        return None
+    difficulty = step_difficulty(
+        scene, ids, labels, near_gap_m=config.near_gap_m, turn_deg=config.turn_deg
+    )
+    return sample_steps(difficulty, config.recorded_per_scene, sampler)
+
+
+def _rollout_people(
+    train_people: dict[str, list[int]],
+    config: PlusTrainConfig,
+    seed: np.random.SeedSequence,
+    round_index: int,
+) -> dict[str, list[int]]:
+    """The training people a rollout round drives: all, or per scene a draw of
+    ``rollout_people_per_scene`` from a generator of its own per round (the same when resumed)."""
+    cap = config.rollout_people_per_scene
+    if cap is None:
+        return train_people
+    rng = np.random.default_rng(np.random.SeedSequence(seed.entropy, spawn_key=(round_index,)))
+    return {
+        name: ids
+        if len(ids) <= cap
+        else sorted(int(p) for p in rng.choice(ids, cap, replace=False))
+        for name, ids in train_people.items()
+    }
 
 
 # ---------------------------------------------------------------------------- optimisation
@@ -454,12 +504,16 @@ def _run(
     # Data: recorded and perturbed states of the training people (built again, the same, when
     # resumed: they are drawn from the seed).
     parts = []
+    sampler = np.random.default_rng(seeds["sampling"])
     for name, ids in train_people.items():
         if ids:
-            parts.append(recorded_samples(by_name[name], ids, labels))
+            steps = _drawn_steps(by_name[name], ids, labels, config, sampler)
+            parts.append(recorded_samples(by_name[name], ids, labels, steps))
             if config.perturbed_copies:
                 parts.append(
-                    perturbed_samples(by_name[name], ids, config.perturbed_copies, rng, labels)
+                    perturbed_samples(
+                        by_name[name], ids, config.perturbed_copies, rng, labels, steps
+                    )
                 )
     samples = concatenate(parts)
     val_states = [recorded_samples(by_name[n], ids, labels) for n, ids in val_people.items() if ids]
@@ -506,7 +560,8 @@ def _run(
         # Aggregate the policy's own states (every round after the first).
         if rnd > 0 and not state.aggregated:
             added = []
-            for name, ids in train_people.items():
+            drawn = _rollout_people(train_people, config, seeds["sampling"], rnd)
+            for name, ids in drawn.items():
                 if not ids:
                     continue
                 _, recorder = closed_loop(model, by_name[name], ids, rollout_sim, recorder=True)
