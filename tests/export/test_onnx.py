@@ -98,3 +98,25 @@ def test_export_errors(tmp_path, capsys):
     assert main(["export", "--checkpoint", str(ckpt), "--onnx", str(tmp_path / "x.txt")]) == 1
     assert ".onnx" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["g.pt", "junk.pt"]
+
+
+def test_a_plus_network_with_pace_features_exports(tmp_path, capsys):
+    import dataclasses
+
+    config = dataclasses.replace(TINY["deepmotion_plus"], pace_features=True)
+    torch.manual_seed(0)
+    model = build_model("deepmotion_plus", config).eval()
+    ckpt = save_checkpoint(tmp_path / "plus.pt", model, config)
+    out = tmp_path / "plus.onnx"
+    assert main(["export", "--checkpoint", str(ckpt), "--onnx", str(out)]) == 0
+    session = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
+    rng = np.random.default_rng(1)
+    hidden = np.zeros((3, *model.hidden_shape()), np.float32)
+    hidden_torch = model.initial_hidden(3)
+    for _ in range(3):
+        state = random_states(rng, 3)
+        logits, speed, hidden = session.run(None, {"state": state, "hidden": hidden})
+        with torch.no_grad():
+            ref_logits, ref_speed, hidden_torch = model(torch.from_numpy(state), hidden_torch)
+        np.testing.assert_allclose(logits, ref_logits.numpy(), atol=1e-4, rtol=1e-4)
+        np.testing.assert_allclose(speed, ref_speed.numpy(), atol=1e-4, rtol=1e-4)

@@ -371,3 +371,44 @@ def test_with_a_6m_view_a_30m_and_a_6m_lidar_drive_the_same_paths(synthetic_scen
     assert len(paths[0]) == 8 and max(len(p) for p in paths[0]) > 5
     for a, b in zip(*paths, strict=True):
         assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("k", [1, 90, 233])
+def test_with_pace_features_a_rotated_scene_still_gives_the_rotated_action(k: int) -> None:
+    net = _net(pace_features=True)
+    rng = np.random.default_rng(k)
+    hidden, hidden_rot = None, None
+    for _ in range(3):
+        state = _state(rng, goal_bin=int(rng.integers(360)))
+        with torch.no_grad():
+            scores, speed, hidden = net(state, hidden)
+            scores_rot, speed_rot, hidden_rot = net(_rotate_state(state, k), hidden_rot)
+        torch.testing.assert_close(scores_rot, torch.roll(scores, k, dims=-1), atol=1e-4, rtol=0)
+        torch.testing.assert_close(speed_rot, speed, atol=1e-5, rtol=0)
+
+
+def test_the_pace_features_follow_the_people_seen_and_vanish_alone() -> None:
+    from deepmotion.models.plus import crowd_pace
+
+    config = PlusConfig()
+    nb = config.n_beams
+    seen = torch.full((3, 3, nb), 0.0)
+    seen[:, 0] = -20.0  # nobody
+    pooled = torch.full((3, nb), config.view_range_m)
+    # Row 1: two beams on a person walking 0.8 m/s; row 2: the same person at 1.6 m/s.
+    for row, speed in ((1, 0.8), (2, 1.6)):
+        seen[row, 0, 10:12] = 20.0
+        seen[row, 1, 10:12] = speed
+        pooled[row, 10:12] = 3.0
+    features = crowd_pace(seen, pooled, config)
+    torch.testing.assert_close(features[0], torch.zeros(2), atol=1e-6, rtol=0)
+    assert features[1, 0] == pytest.approx(0.4, abs=1e-3)  # 0.8 m/s halved
+    assert features[2, 0] == pytest.approx(0.8, abs=1e-3)
+    assert features[1, 1] == pytest.approx(np.log1p(1.0), abs=1e-3)  # two beams: one person
+    # A person beyond the view is not counted (the beam reads "nothing within view").
+    pooled[1, 10:12] = config.view_range_m
+    assert crowd_pace(seen, pooled, config)[1].abs().max() < 1e-3
+    # Without the features the network is the one it was (old checkpoints load unchanged).
+    assert PlusConfig().pace_features is False
+    with_pace = PlusNet(PlusConfig(pace_features=True))
+    assert with_pace.fc[0].in_features == PlusNet(PlusConfig()).fc[0].in_features + 2

@@ -74,18 +74,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="one fold per scene of --data (train on the others, test on it) into "
         "OUT/folds/SCENE; OUT/results.json holds the mean over folds",
     )
-    p.add_argument(
-        "--scenes",
-        nargs="?",
-        const=str(DEFAULT_ROLES_FILE),
-        metavar="SCENES_TOML",
-        help="scene roles: a TOML file naming the train, validation and test scenes among "
-        "those of --data (default without a file: the package's, for the ETH, UCY, Stanford "
-        "Drone and Edinburgh scenes). Every early stop and best round is chosen on the "
-        "validation scenes. Alone: train on the train scenes, test on the test scenes; with "
-        "--leave-one-out: a fold per test scene, trained on the train scenes and the other "
-        "test scenes",
-    )
+    add_scenes_option(p)
     p.add_argument("--out", required=True, help="output folder (new or empty)")
     p.add_argument(
         "--quick",
@@ -110,6 +99,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="deepmotion_plus: the epochs of round 0, then of each rollout round "
         "(default: its trainer's)",
     )
+    add_plus_options(p)
     p.add_argument(
         "--networks",
         nargs="+",
@@ -146,6 +136,47 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_run_options(p)
     p.set_defaults(func=run)
+
+
+def add_scenes_option(p: argparse.ArgumentParser) -> None:
+    """``--scenes [SCENES_TOML]``: the roles of the scenes of --data (reproduce and sweep)."""
+    p.add_argument(
+        "--scenes",
+        nargs="?",
+        const=str(DEFAULT_ROLES_FILE),
+        metavar="SCENES_TOML",
+        help="scene roles: a TOML file naming the train, validation and test scenes among "
+        "those of --data (without a file: the package's, for the ETH, UCY, Stanford Drone and "
+        "Edinburgh scenes). Every early stop and best round is chosen on the validation "
+        "scenes. Alone: train on the train scenes, test on the test scenes; with "
+        "--leave-one-out: a fold per test scene, trained on the train scenes and the other "
+        "test scenes",
+    )
+
+
+def add_plus_options(p: argparse.ArgumentParser) -> None:
+    """deepmotion_plus's settings for many scenes (reproduce and sweep)."""
+    p.add_argument(
+        "--plus-states-per-scene",
+        type=int,
+        metavar="N",
+        help="deepmotion_plus: train on N recorded steps per scene, drawn by difficulty (a "
+        "person near, a turn), and their perturbed copies, instead of every step (default: "
+        "every step)",
+    )
+    p.add_argument(
+        "--plus-rollout-people",
+        type=int,
+        metavar="N",
+        help="deepmotion_plus: each rollout round drives N training people per scene, a "
+        "seeded draw (default: all)",
+    )
+    p.add_argument(
+        "--plus-pace",
+        action="store_true",
+        help="deepmotion_plus: the crowd's pace (the speed of the people it sees, and how "
+        "many) as an input of its direction and speed layers",
+    )
 
 
 def _protocol_args(args: argparse.Namespace) -> str:
@@ -189,6 +220,16 @@ def training_config(args: argparse.Namespace, *, seed: int) -> ReproduceConfig:
             if value < 1:
                 raise DeepMotionError(f"{flag} must be >= 1, got {value}")
             config = dataclasses.replace(config, **{field: value})
+    for flag, field, value in (
+        ("--plus-states-per-scene", "plus_recorded_per_scene", args.plus_states_per_scene),
+        ("--plus-rollout-people", "plus_rollout_people_per_scene", args.plus_rollout_people),
+    ):
+        if value is not None:
+            if value < 1:
+                raise DeepMotionError(f"{flag} must be >= 1, got {value}")
+            config = dataclasses.replace(config, **{field: value})
+    if args.plus_pace:
+        config = dataclasses.replace(config, plus_model=(("pace_features", True),))
     if args.plus_round_epochs is not None:
         if min(args.plus_round_epochs) < 0 or sum(args.plus_round_epochs) < 1:
             raise DeepMotionError(

@@ -8,9 +8,15 @@ import time
 from pathlib import Path
 
 from deepmotion.cli.main import Terminated
-from deepmotion.cli.reproduce_cmd import _protocol_args, training_config
+from deepmotion.cli.reproduce_cmd import (
+    _protocol_args,
+    add_plus_options,
+    add_scenes_option,
+    training_config,
+)
 from deepmotion.cli.run_options import add_run_options, executor_of, report_saved
 from deepmotion.data.paths import resolve_data
+from deepmotion.data.roles import SceneRoles
 from deepmotion.data.scene import load_scenes
 from deepmotion.errors import DeepMotionError
 from deepmotion.pipeline.outputs import open_out_dir
@@ -87,6 +93,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="E",
         help="deepmotion_plus: the epochs of round 0, then of each rollout round",
     )
+    add_plus_options(p)
+    add_scenes_option(p)
     p.add_argument("--test-people", type=int, help="evaluate a seeded subset of this many")
     p.add_argument("--max-steps", type=int, help="episode step limit")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -114,7 +122,15 @@ def run(args: argparse.Namespace) -> int:
     else:
         folders = resolve_data(args.data)
         scenes = load_scenes(folders)
-        folds = leave_one_out_folds(scenes) if protocol == "leave_one_out" else pooled_fold(scenes)
+        if args.scenes:
+            if protocol != "leave_one_out":
+                raise DeepMotionError("sweep takes --scenes with --leave-one-out")
+            roles = SceneRoles.load(args.scenes).assign(scenes)
+            folds = leave_one_out_folds(roles["test"], roles["train"], roles["validation"])
+        elif protocol == "leave_one_out":
+            folds = leave_one_out_folds(scenes)
+        else:
+            folds = pooled_fold(scenes)
         data = [str(f) for f in folders]
     plan = SweepPlan(tuple(args.methods), tuple(args.seeds), tuple(folds), config)
     out_path = Path(args.out)

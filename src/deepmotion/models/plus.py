@@ -66,6 +66,7 @@ TARGET_COLUMNS = slice(N_BINS, 2 * N_BINS)
 DISTANCE_COLUMN = 2 * N_BINS
 DEG = torch.pi / 180.0  # radians per degree (torch.deg2rad does not export to ONNX)
 SCORE_PER_M = 10.0  # the safety penalty is counted per 0.1 m of missing clearance
+N_PACE_FEATURES = 2  # the crowd's pace (m/s / 2) and how many it is seen in (log1p of people)
 
 
 @dataclass(frozen=True)
@@ -95,6 +96,11 @@ class PlusConfig:
     max_clearance_m: float = 1.5
     safety_margin_m: float = 0.3
     safety_weight: float = 3.0  # score penalty per 0.1 m of clearance below the margin
+    # The crowd's pace as an input of the direction and speed layers: the mean speed of the
+    # people the perception head sees within view (weighted by how sure it is) and how many
+    # they are, so that the speed can follow the people around (and, alone, the pace learned
+    # from people alone). Off in checkpoints written before it existed.
+    pace_features: bool = False
     slow_down: bool = False  # drop to a safer speed level when the best heading is short
     max_speed_mps: float = 2.5
 
@@ -183,6 +189,22 @@ def _rotate(vectors: torch.Tensor, angle_deg: torch.Tensor) -> torch.Tensor:
     return torch.stack([c * x - s * y, s * x + c * y], dim=-1)
 
 
+def crowd_pace(seen: torch.Tensor, pooled_m: torch.Tensor, config: PlusConfig) -> torch.Tensor:
+    """The pace features (B, 2) from the perception outputs ``seen`` (B, 3, n_beams: person
+    logit, velocity along and across each pooled beam) and the current pooled ranges (B,
+    n_beams): the people's mean speed (m/s, halved), each beam weighted by its person
+    probability (beams beyond the view, or without a return, count 0), and log1p of the
+    number of people seen (the weights' sum over the beams a disc spans, about two). Alone,
+    both are about 0. Computed on the perception outputs detached: the speed's loss does not
+    train the perception head."""
+    in_view = pooled_m < (config.view_range_m or float("inf")) - 1e-3
+    weight = torch.sigmoid(seen[:, 0]) * in_view.to(seen.dtype)  # (B, n_beams)
+    speed = torch.sqrt((seen[:, 1:] * seen[:, 1:]).sum(dim=1) + 1e-12)  # (B, n_beams)
+    total = weight.sum(dim=1, keepdim=True)
+    pace = (weight * speed).sum(dim=1, keepdim=True) / (total + 1e-3)
+    return torch.cat([pace / 2.0, torch.log1p(total / 2.0)], dim=1)
+
+
 class PlusNet(StateNetwork):
     """The ``deepmotion_plus`` network; see the module docstring."""
 
@@ -205,7 +227,7 @@ class PlusNet(StateNetwork):
             width = (width + 1) // 2
             in_ch = out_ch
         self.branch = nn.ModuleList(branch)
-        n_goal = 3
+        n_goal = 3 + (N_PACE_FEATURES if config.pace_features else 0)
         self.fc = nn.Sequential(
             nn.Linear(in_ch * width + n_goal, config.hidden_size),
             nn.ReLU(),
@@ -318,10 +340,10 @@ class PlusNet(StateNetwork):
         for conv in self.branch:
             h = torch.relu(conv(circular_pad(h, k // 2)))
         d = goal_distance_m[:, None]
-        goal = torch.cat(
-            [torch.clamp(d, max=20.0) / 20.0, torch.log1p(d) / 3.0, torch.reciprocal(1.0 + d)], 1
-        )
-        z = self.fc(torch.cat([h.flatten(1), goal], dim=1))
+        goal = [torch.clamp(d, max=20.0) / 20.0, torch.log1p(d) / 3.0, torch.reciprocal(1.0 + d)]
+        if c.pace_features:
+            goal.append(crowd_pace(seen.detach(), pooled[:, 0], c))
+        z = self.fc(torch.cat([h.flatten(1), *goal], dim=1))
         return (
             self.direction_head(z),
             self.speed_head(z)[:, 0],

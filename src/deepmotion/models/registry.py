@@ -28,7 +28,9 @@ _CONFIG_TYPES: dict[str, type] = {
 
 # Fields added to a config after checkpoints had been written without them: what their absence
 # meant (so an older checkpoint keeps behaving as it did when it was trained).
-_ADDED_LATER: dict[type, dict[str, Any]] = {PlusConfig: {"view_range_m": None}}
+_ADDED_LATER: dict[type, dict[str, Any]] = {
+    PlusConfig: {"view_range_m": None, "pace_features": False}
+}
 
 
 def _check_method(method: str) -> None:

@@ -55,6 +55,7 @@ from deepmotion.report.html import write_report
 from deepmotion.simulator.config import CROWD_MODES, SimConfig
 
 if TYPE_CHECKING:
+    from deepmotion.models.plus import PlusConfig
     from deepmotion.training.plus_train import PlusTrainConfig
 
 PAPER_LEARNED = ("deepmotion_lstm", "deepmotion_conv", "grp", "emp")
@@ -128,6 +129,12 @@ class ReproduceConfig:
     # True: every row is evaluated with the robot routed on the static map (SimConfig.route);
     # the trainings are the same either way.
     route: bool = False
+    # deepmotion_plus on many scenes (PlusTrainConfig): per scene a budget of recorded steps
+    # drawn by difficulty, and per rollout round a draw of its training people (None: all).
+    plus_recorded_per_scene: int | None = None
+    plus_rollout_people_per_scene: int | None = None
+    # deepmotion_plus's model settings other than PlusConfig's defaults: (name, value) pairs.
+    plus_model: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         networks = tuple(str(m) for m in self.networks)
@@ -153,6 +160,21 @@ class ReproduceConfig:
             object.__setattr__(
                 self, "plus_round_epochs", tuple(int(e) for e in self.plus_round_epochs)
             )
+        model = tuple((str(k), v) for k, v in dict(self.plus_model).items())
+        object.__setattr__(self, "plus_model", model)
+        self.plus_model_config()  # unknown or bad settings: one error now
+
+    def plus_model_config(self) -> PlusConfig | None:
+        """deepmotion_plus's model settings (None: the defaults, PlusConfig())."""
+        if not self.plus_model:
+            return None
+        from deepmotion.models.plus import PlusConfig  # torch: only where it is needed
+
+        names = {f.name for f in dataclasses.fields(PlusConfig)}
+        unknown = sorted(set(dict(self.plus_model)) - names)
+        if unknown:
+            raise DeepMotionError(f"deepmotion_plus has no model setting {', '.join(unknown)}")
+        return PlusConfig(**dict(self.plus_model))
 
     @classmethod
     def quick_config(cls, seed: int = 0) -> ReproduceConfig:
@@ -385,6 +407,10 @@ def plus_config(config: ReproduceConfig) -> PlusTrainConfig:
         fields["round_epochs"] = config.plus_round_epochs
     if config.max_people is not None:
         fields["max_people"] = config.max_people
+    for name in ("recorded_per_scene", "rollout_people_per_scene"):
+        value = getattr(config, f"plus_{name}")
+        if value is not None:
+            fields[name] = value
     return plus_train_config(**fields)
 
 
@@ -403,6 +429,7 @@ def _train_plus(
         list(scenes),
         run_dir,
         split=split,
+        model_config=config.plus_model_config(),
         progress=False,
         on_round_end=budget,
         resume=resume,

@@ -84,14 +84,26 @@ class Fold:
     train: tuple[str, ...]
     test: tuple[str, ...]
     pooled: bool = False
+    validation: tuple[str, ...] = ()  # validation scenes (scene roles): every choice on them
 
     def split(self, scenes: Sequence[Scene], seed: int) -> Split:
         by_name = {s.name: s for s in scenes}
         if self.pooled:
             return split_people([by_name[n] for n in self.train], seed=seed)
         return cross_scene_split(
-            [by_name[n] for n in self.train], [by_name[n] for n in self.test], seed=seed
+            [by_name[n] for n in self.train],
+            [by_name[n] for n in self.test],
+            seed=seed,
+            validation_scenes=[by_name[n] for n in self.validation],
         )
+
+    def record(self) -> dict[str, Any]:
+        """The fold as a cell records it (``validation`` only when it has some, so that the
+        cells written before validation scenes existed resume)."""
+        record = dataclasses.asdict(self)
+        if not self.validation:
+            del record["validation"]
+        return record
 
 
 def pooled_fold(scenes: Sequence[Scene]) -> list[Fold]:
@@ -105,14 +117,23 @@ def cross_scene_fold(train: Sequence[Scene], test: Sequence[Scene]) -> list[Fold
     return [Fold(name, tuple(s.name for s in train), tuple(s.name for s in test))]
 
 
-def leave_one_out_folds(scenes: Sequence[Scene]) -> list[Fold]:
-    if len(scenes) < 2:
+def leave_one_out_folds(
+    scenes: Sequence[Scene],
+    train_scenes: Sequence[Scene] = (),
+    validation_scenes: Sequence[Scene] = (),
+) -> list[Fold]:
+    """A fold per scene of ``scenes``: trained on the others and ``train_scenes``, every
+    choice made on ``validation_scenes`` (when given), tested on it."""
+    if len(scenes) < (1 if train_scenes else 2):
         raise DeepMotionError(f"--leave-one-out needs at least two scenes, got {len(scenes)}")
     folds = []
     for scene in scenes:
-        others = tuple(s.name for s in scenes if s is not scene)
-        cross_scene_split([s for s in scenes if s is not scene], [scene])
-        folds.append(Fold(scene.name, others, (scene.name,)))
+        others = [*(s for s in scenes if s is not scene), *train_scenes]
+        cross_scene_split(others, [scene], validation_scenes=list(validation_scenes))
+        validation = tuple(s.name for s in validation_scenes)
+        folds.append(
+            Fold(scene.name, tuple(s.name for s in others), (scene.name,), False, validation)
+        )
     return folds
 
 
@@ -156,7 +177,7 @@ def cell_settings(method: str, seed: int, fold: Fold, config: ReproduceConfig) -
     settings: dict[str, Any] = {
         "method": method,
         "seed": seed,
-        "fold": dataclasses.asdict(fold),
+        "fold": fold.record(),
         "sim": dataclasses.asdict(_sim(cfg)),
         "max_test_people": cfg.max_test_people,
         "n_resamples": cfg.n_resamples,
@@ -166,6 +187,8 @@ def cell_settings(method: str, seed: int, fold: Fold, config: ReproduceConfig) -
         settings["max_people"] = cfg.max_people
         if method == PLUS:
             settings["plus"] = plus_config(cfg).to_json()
+            if cfg.plus_model:
+                settings["plus_model"] = dict(cfg.plus_model)
         settings.update(detour_record([method]))  # deepmotion_plus is evaluated with it
     return json.loads(json.dumps(settings))  # tuples as lists, as they come back from a file
 
@@ -185,11 +208,18 @@ def sha256(path: Path) -> str:
 def _with_later_defaults(saved: object) -> object:
     """A saved cell's settings with every simulator setting added since it was written (absent
     from its ``sim``) at its default, which is what every earlier run used (``route``, for
-    one): an old sweep resumes after an upgrade instead of being refused for settings it had."""
+    one), and every deepmotion_plus trainer setting added since at the value earlier runs
+    trained with: an old sweep resumes after an upgrade instead of being refused for settings
+    it had."""
     if not isinstance(saved, dict) or not isinstance(saved.get("sim"), dict):
         return saved
     defaults = json.loads(json.dumps(dataclasses.asdict(SimConfig())))
-    return {**saved, "sim": {**defaults, **saved["sim"]}}
+    out = {**saved, "sim": {**defaults, **saved["sim"]}}
+    if isinstance(saved.get("plus"), dict):  # and the plus trainer's settings added later
+        from deepmotion.training.plus_state import SETTINGS_ADDED_LATER
+
+        out["plus"] = {**SETTINGS_ADDED_LATER, **saved["plus"]}
+    return out
 
 
 def complete_cell(folder: Path, settings: dict[str, Any]) -> dict[str, Any] | None:
@@ -234,7 +264,7 @@ def run_cell(
     ``resume``), evaluate it on the fold's test people, write cell.json; the cell object."""
     cfg = dataclasses.replace(config, seed=seed)
     by_name = {s.name: s for s in scenes}
-    fold_scenes = [by_name[n] for n in dict.fromkeys(fold.train + fold.test)]
+    fold_scenes = [by_name[n] for n in dict.fromkeys(fold.train + fold.validation + fold.test)]
     split = fold.split(scenes, seed)
     test = split.test_subset(cfg.max_test_people, seed)
     training: dict[str, Any] | None = None
