@@ -1,11 +1,13 @@
 """Small scene builders for tests (EWAP-layout folders with chosen geometry, four-column
-files) and a comparison helper for results written twice."""
+files), a comparison helper for results written twice and one for numbers against a golden
+file."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
+import pytest
 from PIL import Image
 
 
@@ -67,3 +69,24 @@ def without_timings(obj: object) -> object:
     if isinstance(obj, list):
         return [without_timings(v) for v in obj]
     return obj
+
+
+def assert_same_numbers(
+    actual: object, expected: object, *, rel: float = 1e-12, at: str = ""
+) -> None:
+    """``actual`` equals ``expected`` (nested dicts and lists from JSON): the same keys, ints,
+    strings and None exactly, floats within ``rel`` relative (the last digits of a sum move
+    with the numpy build, e.g. its summation order; 1e-12 is far below any figure we report)."""
+    if isinstance(expected, dict):
+        assert isinstance(actual, dict) and sorted(actual) == sorted(expected), at
+        for key in expected:
+            assert_same_numbers(actual[key], expected[key], rel=rel, at=f"{at}.{key}")
+    elif isinstance(expected, list):
+        assert isinstance(actual, list) and len(actual) == len(expected), at
+        for i, (a, e) in enumerate(zip(actual, expected, strict=True)):
+            assert_same_numbers(a, e, rel=rel, at=f"{at}[{i}]")
+    elif isinstance(expected, float) and not isinstance(actual, bool):
+        assert isinstance(actual, int | float), at
+        assert actual == pytest.approx(expected, rel=rel, abs=1e-300), at
+    else:
+        assert actual == expected and type(actual) is type(expected), at

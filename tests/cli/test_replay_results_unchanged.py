@@ -4,7 +4,9 @@
 the code before the crowd existed (commit 4dadf8e): ``deepmotion evaluate --method M`` on the
 synthetic scene (seed 0, the default split, 150-step episodes), without the wall-clock
 ``seconds``. The same command now, with ``--crowd replay`` and without, must write the same
-entries number for number; the only additions are the ``disturbance`` keys, null in replay.
+entries number for number (floats to 1e-12 relative: the last digits of a sum move with the
+numpy build); the only additions are the ``disturbance`` keys, null in replay,
+and the ``pace`` (median and interval) added later.
 """
 
 from __future__ import annotations
@@ -15,16 +17,24 @@ from pathlib import Path
 import pytest
 
 from deepmotion.cli.main import main
+from tests.helpers import assert_same_numbers
 
 GOLDEN = json.loads((Path(__file__).parent / "data" / "replay_results_golden.json").read_text())
 
 
+# Figures added after the golden file was written (each checked where it is defined).
+ADDED_LATER = ("pace",)
+
+
 def _without_disturbance(entry: dict) -> dict:
-    """``entry`` with every ``disturbance`` key (all null) taken out, at any depth."""
+    """``entry`` with every ``disturbance`` key (all null) and every figure added later taken
+    out, at any depth."""
     out = {}
     for key, value in entry.items():
         if key == "disturbance":
             assert value is None, "replay has no disturbance"
+            continue
+        if key in ADDED_LATER:
             continue
         out[key] = _without_disturbance(value) if isinstance(value, dict) else value
     return out
@@ -43,4 +53,4 @@ def test_replay_results_json_is_the_same_as_before(
     assert results["config"]["sim"]["crowd"] == "replay"
     entry = dict(results["methods"][method])
     entry.pop("seconds")
-    assert _without_disturbance(entry) == GOLDEN["methods"][method]
+    assert_same_numbers(_without_disturbance(entry), GOLDEN["methods"][method])

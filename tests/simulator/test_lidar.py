@@ -165,7 +165,9 @@ def test_cast_rays_matches_beams_on_beam_directions(synthetic_scene) -> None:
     beams = cast_beams(origin, walls.centres_m, walls.radii_m, None, 360, 30.0)
     for b in (0, 45, 90, 137, 270):
         d = np.array([[np.cos(np.radians(b)), np.sin(np.radians(b))]] * 2)
-        np.testing.assert_allclose(cast_rays(origin, d, walls, 30.0), beams[:, b], atol=1e-6)
+        # 0.1 mm: a beam grazing a wall disc moves its hit by tens of micrometres for a last-bit
+        # change of its direction (seen between numpy builds: 61 um at 45 degrees).
+        np.testing.assert_allclose(cast_rays(origin, d, walls, 30.0), beams[:, b], atol=1e-4)
 
 
 @pytest.mark.realdata

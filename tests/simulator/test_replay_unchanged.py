@@ -4,7 +4,9 @@
 ``SimConfig`` without ``crowd``): every baseline's per-episode figures on the synthetic scene
 (everyone, 150-step episodes) and, step by step, sums of the observations (scans, people
 positions and velocities, presence) seen by ``sfm`` and ``straight_line``. The same runs now
-must give exactly the same numbers (JSON round trip, no tolerance).
+must give the same numbers: integers exactly, floats to 1e-12 relative (the last digits of a
+sum move with the numpy build; ``tests.helpers.assert_same_numbers``), the float32 scans' sums
+to 1e-7.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from deepmotion.data.scene import Scene
 from deepmotion.evaluation.baselines import baseline_method, make_baseline
 from deepmotion.evaluation.results import episode_rows
 from deepmotion.simulator import ReplayBatch, SimConfig
+from tests.helpers import assert_same_numbers
 
 GOLDEN = json.loads((Path(__file__).parent / "data" / "replay_golden.json").read_text())
 CONFIG = SimConfig(max_steps=150)
@@ -34,7 +37,9 @@ def test_every_baseline_gives_the_same_episodes_as_before(synthetic_scene: Scene
     )
     rows = json.loads(json.dumps(episode_rows(records)))
     assert all(row.pop("disturbance") is None for row in rows)  # null in replay, not 0
-    assert rows == GOLDEN["rows"][key]
+    for row in rows:  # added after the golden file (tests/evaluation/test_metrics.py)
+        del row["pace"]
+    assert_same_numbers(rows, GOLDEN["rows"][key])
 
 
 @pytest.mark.parametrize("key", sorted(GOLDEN["trace"]))
@@ -54,4 +59,6 @@ def test_the_observations_are_the_same_as_before(synthetic_scene: Scene, key: st
             ]
         )
         obs = batch.step(policy.act(obs))
-    assert trace == GOLDEN["trace"][key]
+    # The scans are float32: a grazing beam's last bit moves its hit by micrometres (7e-9 of
+    # the sum seen between numpy builds).
+    assert_same_numbers(trace, GOLDEN["trace"][key], rel=1e-7)
