@@ -1,8 +1,10 @@
 """Reading the text files of a scene: one strict number syntax, integer ids, bounds, and one
 error line naming the file (and line) for anything else.
 
-Shared by the EWAP layout (:mod:`deepmotion.data.ewap`) and the four-column format
-(:mod:`deepmotion.data.four_column`), so the same mistake gets the same message in both.
+Shared by the EWAP layout (:mod:`deepmotion.data.ewap`), the four-column format
+(:mod:`deepmotion.data.four_column`), the Stanford Drone Dataset (:mod:`deepmotion.data.sdd`)
+and the Edinburgh tracks (:mod:`deepmotion.data.edinburgh`), so the same mistake gets the same
+message in all.
 """
 
 from __future__ import annotations
@@ -43,16 +45,20 @@ def cannot_read(path: Path, err: OSError) -> DeepMotionError:
     )
 
 
-def read_lines(path: Path) -> list[str]:
-    """The lines of a UTF-8 text file (LF, CRLF or CR endings), or a one-line error."""
+def read_text(path: Path) -> str:
+    """The text of a UTF-8 file, or a one-line error."""
     check_is_file(path)
     try:
-        text = path.read_text(encoding="utf-8", errors="strict")
+        return path.read_text(encoding="utf-8", errors="strict")
     except UnicodeDecodeError as err:
         raise DeepMotionError(f"not a text file ({err.reason})", file=path) from None
     except OSError as err:  # permissions, I/O errors, a folder after all
         raise cannot_read(path, err) from None
-    return text.splitlines()  # handles LF, CRLF and CR line endings
+
+
+def read_lines(path: Path) -> list[str]:
+    """The lines of a UTF-8 text file (LF, CRLF or CR endings), or a one-line error."""
+    return read_text(path).splitlines()  # handles LF, CRLF and CR line endings
 
 
 def shown(line: str, limit: int = 80) -> str:
