@@ -67,3 +67,62 @@ def without_timings(obj: object) -> object:
     if isinstance(obj, list):
         return [without_timings(v) for v in obj]
     return obj
+
+
+# One SDD row: track_id, xmin, ymin, xmax, ymax, frame, lost, occluded, generated, label.
+SddRow = tuple[int, int, int, int, int, int, int, int, int, str]
+
+
+def write_sdd_video(
+    root: Path, scene: str, video: str, rows: list[SddRow], scale_m: float | None = 0.05
+) -> Path:
+    """Write ``root/scene/video/annotations.txt`` in the Stanford Drone Dataset's format and
+    add the video's metres per pixel to ``root/estimated_scales.yaml`` (none if
+    ``scale_m`` is None); returns the video folder."""
+    folder = root / scene / video
+    folder.mkdir(parents=True, exist_ok=True)
+    lines = [" ".join(str(v) for v in r[:9]) + f' "{r[9]}"' for r in rows]
+    (folder / "annotations.txt").write_text("".join(line + "\n" for line in lines))
+    yaml = root / "estimated_scales.yaml"
+    text = yaml.read_text() if yaml.exists() else ""
+    if scale_m is not None:
+        text += f"{scene}:\n   {video}:\n      scale: {scale_m!r}\n      certainty: 1.0\n\n"
+    yaml.write_text(text)
+    return folder
+
+
+def sdd_walk(
+    track: int,
+    frames: range,
+    start_px: tuple[float, float],
+    step_px: tuple[float, float],
+    *,
+    label: str = "Pedestrian",
+    lost: set[int] | None = None,
+    half_px: int = 10,
+) -> list[SddRow]:
+    """A box of half-size ``half_px`` whose centre moves ``step_px`` pixels per frame from
+    ``start_px`` at ``frames[0]``; frames in ``lost`` are written as lost (lost=1)."""
+    rows = []
+    for f in frames:
+        cx = start_px[0] + step_px[0] * (f - frames[0])
+        cy = start_px[1] + step_px[1] * (f - frames[0])
+        box = (round(cx - half_px), round(cy - half_px), round(cx + half_px), round(cy + half_px))
+        gone = int(lost is not None and f in lost)
+        rows.append((track, *box, f, gone, 0, int(f % 10 != 0), label))
+    return rows
+
+
+def write_edinburgh(path: Path, tracks: dict[int, list[tuple[float, float, int]]]) -> Path:
+    """Write an Edinburgh Informatics Forum tracks file: the header, then per trajectory its
+    Properties line (points, start and end frame, then made-up size numbers) and its TRACK
+    line of ``[x y t]`` points."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lines = [f"% Total number of trajectories in file are  {len(tracks)} ", ""]
+    for tid, points in tracks.items():
+        props = [len(points), points[0][2], points[-1][2], 400.5, 20.0, 25.0]
+        lines.append(f"Properties.R{tid}=[{' '.join(f'{v:g}' for v in props)} ];")
+        body = ";".join(f"[{x:g} {y:g} {t}]" for x, y, t in points)
+        lines.append(f" TRACK.R{tid}=[{body}];")
+    path.write_text("\n".join(lines) + "\n")
+    return path

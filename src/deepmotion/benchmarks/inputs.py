@@ -13,9 +13,9 @@ from deepmotion.simulator.policy import Observation
 def recorded_rows(
     scene: Scene, n: int, rng: np.random.Generator, people: list[int] | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``n`` random annotated rows of ``people`` (default: everyone in ``scene``), drawn with
-    ``rng``: their frames (n,), positions (n, 2), persons (n,) and those persons' last
-    positions (n, 2)."""
+    """``n`` random annotated rows of ``people`` (default: the pedestrians of ``scene``),
+    drawn with ``rng``: their frames (n,), positions (n, 2), persons (n,) and those persons'
+    last positions (n, 2)."""
     tracks = [scene.track(p) for p in (scene.people if people is None else people)]
     frames = np.concatenate([t.frames for t in tracks])
     xy = np.concatenate([t.xy_m for t in tracks])

@@ -1,16 +1,26 @@
-"""A scene: people's tracks, the static obstacle map (or none), and how they are loaded.
+"""A scene: its agents' tracks, the static obstacle map (or none), and how they are loaded.
 
 A scene is either
 
 * a folder in the EWAP layout (ETH BIWI Walking Pedestrians; :mod:`deepmotion.data.ewap`):
   ``obsmat.txt``, ``H.txt`` and optionally ``map.png``, ``destinations.txt``, ``groups.txt``;
-* or one file in the four-column format (``frame person x y``;
-  :mod:`deepmotion.data.four_column`).
+* one file in the four-column format (``frame person x y``;
+  :mod:`deepmotion.data.four_column`);
+* a Stanford Drone Dataset video folder (``SCENE/videoN/annotations.txt``, pixel boxes at
+  30 fps, labelled pedestrians, bikers, skaters, carts, cars and buses;
+  :mod:`deepmotion.data.sdd`);
+* or an Edinburgh Informatics Forum tracks file (``tracks.DAY.txt``, pixel centres at about
+  9 fps; :mod:`deepmotion.data.edinburgh`).
 
-A scene without ``map.png`` (every four-column file) has no static obstacles: its
+The first two are annotated at 2.5 Hz and read as they are; SDD and Edinburgh are resampled
+onto the 0.4 s step (:mod:`deepmotion.data.resample`). Only pedestrians are replaced by the
+robot and imitated; the other agents are in every scan and contact count
+(:mod:`deepmotion.data.kinds`).
+
+A scene without ``map.png`` (every source but EWAP with a map) has no static obstacles: its
 ``obstacle_map`` is :meth:`ObstacleMap.empty` (``Scene.has_map`` is False), so the LiDAR sees
 people only and nothing stops the robot. Any folder or file in these formats loads; nothing
-here knows the ETH or UCY scenes by name.
+here knows the ETH, UCY, SDD or Edinburgh scenes by name.
 """
 
 from __future__ import annotations
@@ -21,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from deepmotion.data import edinburgh, sdd
 from deepmotion.data.ewap import (
     MAX_MAP_PIXELS,
     OBSMAT_COLUMNS,
@@ -37,17 +48,27 @@ from deepmotion.data.four_column import (
     read_four_column,
     velocities_from_positions,
 )
+from deepmotion.data.kinds import AGENT_KINDS, PEDESTRIAN, check_kind
 from deepmotion.data.obstacles import ObstacleMap
 from deepmotion.data.parsing import MAX_ABS_POSITION_M, MAX_ABS_VELOCITY_MPS, MAX_ID
+from deepmotion.data.resample import (
+    MAX_GAP_S,
+    PIECE_BASE,
+    Resampled,
+    grid_frames_per_step,
+    resample_tracks,
+)
 from deepmotion.errors import DeepMotionError, DeepMotionWarning
 
 __all__ = [
+    "AGENT_KINDS",
     "DEFAULT_DT_S",
     "MAX_ABS_POSITION_M",
     "MAX_ABS_VELOCITY_MPS",
     "MAX_ID",
     "MAX_MAP_PIXELS",
     "OBSMAT_COLUMNS",
+    "PEDESTRIAN",
     "FrameTable",
     "ObstacleMap",
     "Scene",
@@ -67,13 +88,23 @@ FOUR_COLUMN_SUFFIX = ".txt"
 
 @dataclass(frozen=True)
 class Track:
-    """One person's annotated path: ``frames`` (T,) dataset frame numbers, ``xy_m`` (T, 2)
-    positions and ``velocity_mps`` (T, 2) the annotated velocities (obsmat's v_x, v_y)."""
+    """One agent's annotated path: ``frames`` (T,) dataset frame numbers, ``xy_m`` (T, 2)
+    positions and ``velocity_mps`` (T, 2) the annotated velocities (obsmat's v_x, v_y).
+    ``kind`` is one of :data:`~deepmotion.data.kinds.AGENT_KINDS`: ``"pedestrian"`` (every
+    EWAP and four-column track) or another agent (a biker, skater, cart, car or bus)."""
 
     person_id: int
     frames: np.ndarray
     xy_m: np.ndarray
     velocity_mps: np.ndarray
+    kind: str = PEDESTRIAN
+
+    def __post_init__(self) -> None:
+        check_kind(self.kind)
+
+    @property
+    def is_pedestrian(self) -> bool:
+        return self.kind == PEDESTRIAN
 
     def __len__(self) -> int:
         return len(self.frames)
@@ -123,8 +154,10 @@ class FrameTable:
 
 @dataclass(frozen=True, eq=False)
 class Scene:
-    """A loaded scene. ``people`` lists the person ids in ascending order; ``folder`` is the
-    EWAP folder or the four-column file it was loaded from; ``obstacle_map`` is
+    """A loaded scene. ``tracks`` holds every agent (pedestrians and other agents, by id);
+    :attr:`people` lists the pedestrians' ids in ascending order, :attr:`other_agents` the
+    others', :attr:`agents` everyone's. ``folder`` is the EWAP folder, the four-column or
+    Edinburgh file, or the SDD video folder it was loaded from; ``obstacle_map`` is
     :meth:`ObstacleMap.empty` for a scene without a map (see :attr:`has_map`)."""
 
     name: str
@@ -141,8 +174,26 @@ class Scene:
         object.__setattr__(self, "frame_table", _build_frame_table(self.tracks))
 
     @property
-    def people(self) -> list[int]:
+    def agents(self) -> list[int]:
+        """Every agent's id (pedestrians and others), ascending: everyone in
+        :attr:`frame_table`, the scans and the contact counts."""
         return sorted(self.tracks)
+
+    @property
+    def people(self) -> list[int]:
+        """The pedestrians' ids, ascending (every id of an EWAP or four-column scene)."""
+        return sorted(p for p, t in self.tracks.items() if t.is_pedestrian)
+
+    @property
+    def other_agents(self) -> list[int]:
+        """The ids of the agents that are not pedestrians (moving obstacles), ascending."""
+        return sorted(p for p, t in self.tracks.items() if not t.is_pedestrian)
+
+    def agent_counts(self) -> dict[str, int]:
+        """How many agents of each kind the scene holds (kinds with none left out), in the
+        order of :data:`AGENT_KINDS`."""
+        kinds = [t.kind for t in self.tracks.values()]
+        return {k: kinds.count(k) for k in AGENT_KINDS if k in kinds}
 
     @property
     def has_map(self) -> bool:
@@ -175,7 +226,7 @@ class Scene:
         except KeyError:
             raise DeepMotionError(
                 f"scene {self.name!r} has no person {person_id}; its ids run from "
-                f"{self.people[0]} to {self.people[-1]}"
+                f"{self.agents[0]} to {self.agents[-1]}"
             ) from None
 
     def positions_at(self, frame: int) -> tuple[np.ndarray, np.ndarray]:
@@ -191,9 +242,10 @@ class Scene:
 
     @property
     def usable_people(self) -> list[int]:
-        """The people with at least two annotated positions: a step to learn from and an
-        episode to run (a start and a later goal). Everyone else is left out of splits,
-        samples and episodes."""
+        """The pedestrians with at least two annotated positions: a step to learn from and an
+        episode to run (a start and a later goal). Everyone else (a pedestrian seen once, and
+        every other agent: bikers, skaters, carts, cars, buses) is left out of splits, samples
+        and episodes; they stay in the scans and the contact counts."""
         return [p for p in self.people if len(self.tracks[p]) >= 2]
 
     def person_speed_mps(self, person_id: int) -> float:
@@ -359,56 +411,178 @@ def _load_four_column(path: Path, dt_s: float, name: str | None) -> Scene:
     )
 
 
+def _resampled_scene(
+    res: Resampled,
+    scale_m: float,
+    kinds: dict[int, str],
+    *,
+    name: str,
+    folder: Path,
+    dt_s: float,
+    frame_step: int,
+    warn_file: Path,
+) -> Scene:
+    """A scene from tracks resampled onto the grid (pixels times ``scale_m``, image y
+    flipped: world y up); ``kinds`` by source track id; frame = grid step * ``frame_step``."""
+    if len(res.ids) == 0:
+        raise DeepMotionError(
+            "no track holds a position at a time of the 0.4 s grid; expected tracks longer "
+            "than a step",
+            file=warn_file,
+        )
+    xy = np.column_stack([res.xy[:, 0] * scale_m, -res.xy[:, 1] * scale_m])
+    velocity = np.zeros_like(xy)
+    _, starts = np.unique(res.ids, return_index=True)
+    ends = np.append(starts[1:], len(res.ids))
+    for lo, hi in zip(starts, ends, strict=True):
+        velocity[lo:hi] = velocities_from_positions(res.k[lo:hi], xy[lo:hi], float(dt_s))
+    frames = res.k * frame_step
+    tracks = {
+        int(res.ids[lo]): Track(
+            person_id=int(res.ids[lo]),
+            frames=frames[lo:hi].astype(np.int64),
+            xy_m=xy[lo:hi],
+            velocity_mps=velocity[lo:hi],
+            kind=kinds[int(res.ids[lo]) // PIECE_BASE],
+        )
+        for lo, hi in zip(starts, ends, strict=True)
+    }
+    _warn_if_degenerate(tracks, None, warn_file, warn_file)
+    return Scene(
+        name=name,
+        folder=folder,
+        dt_s=float(dt_s),
+        frame_step=frame_step,
+        tracks=tracks,
+        obstacle_map=ObstacleMap.empty(),
+    )
+
+
+def _load_sdd(video: Path, dt_s: float, name: str | None) -> Scene:
+    """An SDD video folder (:mod:`deepmotion.data.sdd`): boxes' centres in metres, resampled."""
+    scale_m, _ = sdd.video_scale(video)
+    annotations = video / sdd.ANNOTATIONS
+    rows = sdd.read_annotations(annotations)
+    per_step = grid_frames_per_step(sdd.FPS, dt_s)
+    res = resample_tracks(
+        rows.ids, rows.frames, rows.centre_px, per_step, MAX_GAP_S * sdd.FPS, annotations
+    )
+    step = per_step.numerator if per_step.denominator == 1 else 1
+    return _resampled_scene(
+        res,
+        scale_m,
+        rows.kinds,
+        name=name or sdd.scene_name(video),
+        folder=video,
+        dt_s=dt_s,
+        frame_step=step,
+        warn_file=annotations,
+    )
+
+
+def _load_edinburgh(path: Path, dt_s: float, name: str | None) -> Scene:
+    """An Edinburgh tracks file (:mod:`deepmotion.data.edinburgh`): one day, one scene."""
+    found = edinburgh.read_tracks(path)
+    res = resample_tracks(
+        found.ids,
+        found.frames,
+        found.xy_px,
+        grid_frames_per_step(edinburgh.FPS, dt_s),
+        MAX_GAP_S * edinburgh.FPS,
+        path,
+        breaks=found.joins,  # a repeated frame: the tracker joined two targets; cut there
+    )
+    return _resampled_scene(
+        res,
+        edinburgh.PIXEL_M,
+        dict.fromkeys((int(i) for i in np.unique(found.ids)), PEDESTRIAN),
+        name=name or edinburgh.scene_name(path),
+        folder=path,
+        dt_s=dt_s,
+        frame_step=1,
+        warn_file=path,
+    )
+
+
 def load_scene(path: str | Path, *, dt_s: float = DEFAULT_DT_S, name: str | None = None) -> Scene:
-    """Load a scene: a folder in the EWAP layout, or a file in the four-column format.
+    """Load a scene: a folder in the EWAP layout, a file in the four-column format, a Stanford
+    Drone Dataset video folder (holding ``annotations.txt``; that file itself also names it) or
+    an Edinburgh tracks file (its first line starts ``% Total number of trajectories``).
 
     ``dt_s`` is the time between consecutive annotated frames (0.4 s, 2.5 Hz, for ETH and
-    UCY); the frame step (dataset frames per annotation) is the most common difference between
-    a person's consecutive frames. ``name`` defaults to the folder's name or the file's stem.
+    UCY; SDD and Edinburgh are resampled onto it); the frame step (dataset frames per
+    annotation) is the most common difference between a person's consecutive frames (SDD: 12
+    video frames; Edinburgh: 1, a grid step). ``name`` defaults to the folder's name or the
+    file's stem (SDD: ``SCENE_videoN``; Edinburgh: ``edinburgh_DAY``).
     Raises :class:`~deepmotion.errors.DeepMotionError` naming the file (and line) on invalid
     input, and warns (:class:`~deepmotion.errors.DeepMotionWarning`) for a map that is all
     obstacle or a scene where no person ever moves.
     """
     path = Path(path)
     if path.is_dir():
+        if sdd.is_sdd_video(path):
+            return _load_sdd(path, dt_s, name)
         return _load_ewap(path, dt_s, name)
     if path.is_file():
+        if path.name == sdd.ANNOTATIONS:
+            return _load_sdd(path.parent, dt_s, name)
+        if edinburgh.looks_like_edinburgh(path):
+            return _load_edinburgh(path, dt_s, name)
         return _load_four_column(path, dt_s, name)
     raise DeepMotionError(
         "scene not found; expected a folder in the EWAP layout (obsmat.txt, H.txt, optionally "
-        "map.png) or a four-column text file (frame person x y)",
+        "map.png), a four-column text file (frame person x y), an SDD video folder "
+        "(annotations.txt) or an Edinburgh tracks file",
         file=path,
     )
 
 
-def scene_paths(folder: Path) -> list[Path]:
-    """The scenes a data folder holds, sorted by name: its subfolders holding an obsmat.txt
-    and its ``.txt`` files in the four-column format (a README or notes file, whose first line
-    is not a row of numbers, is skipped)."""
+def _is_scene_file(path: Path) -> bool:
+    """A ``.txt`` file of a data folder that is a scene: four-column or Edinburgh."""
+    return (
+        path.suffix == FOUR_COLUMN_SUFFIX
+        and path.is_file()
+        and (looks_like_four_column(path) or edinburgh.looks_like_edinburgh(path))
+    )
+
+
+def _list(folder: Path) -> list[Path]:
     try:
-        entries = sorted(folder.iterdir())
+        return sorted(folder.iterdir())
     except OSError as err:
         raise DeepMotionError(
             f"cannot list the folder ({err.strerror or type(err).__name__}); expected a "
             "readable scene folder or a folder of scenes",
             file=folder,
         ) from None
-    return [
-        p
-        for p in entries
-        if (p / "obsmat.txt").is_file()
-        or (p.suffix == FOUR_COLUMN_SUFFIX and p.is_file() and looks_like_four_column(p))
-    ]
+
+
+def scene_paths(folder: Path) -> list[Path]:
+    """The scenes a data folder holds, sorted by name: its subfolders holding an obsmat.txt,
+    its SDD video folders (holding an annotations.txt), its SDD scene folders expanded into
+    their video folders (so an SDD root ``sdd/`` or scene ``sdd/gates/`` stands for its
+    videos), and its ``.txt`` files in the four-column or the Edinburgh format (a README or
+    notes file, whose first line is neither a row of numbers nor the Edinburgh header, is
+    skipped)."""
+    found = []
+    for p in _list(folder):
+        if (p / "obsmat.txt").is_file() or sdd.is_sdd_video(p):
+            found.append(p)
+        elif p.is_dir() and sdd.is_sdd_scene(p):
+            found.extend(c for c in _list(p) if sdd.is_sdd_video(c))
+        elif _is_scene_file(p):
+            found.append(p)
+    return found
 
 
 def load_scenes(paths: list[str | Path], *, dt_s: float = DEFAULT_DT_S) -> list[Scene]:
     """Load several scenes: each path is a scene (:func:`load_scene`) or a data folder holding
-    several (:func:`scene_paths`: EWAP subfolders and four-column ``.txt`` files); scene names
-    must differ."""
+    several (:func:`scene_paths`: EWAP subfolders, SDD videos, four-column and Edinburgh
+    ``.txt`` files); scene names must differ."""
     scenes = []
     for path in paths:
         path = Path(path)
-        if path.is_dir() and not (path / "obsmat.txt").exists():
+        if path.is_dir() and not (path / "obsmat.txt").exists() and not sdd.is_sdd_video(path):
             children = scene_paths(path)
             if children:
                 scenes.extend(load_scene(c, dt_s=dt_s) for c in children)

@@ -125,7 +125,7 @@ _KEY = np.int64(2**31)
 def _people(scene: Scene) -> _People:
     table = _TABLES.get(scene)
     if table is None:
-        ids = np.array(scene.people, dtype=np.int64)
+        ids = np.array(scene.agents, dtype=np.int64)  # bikers, carts... walk in the crowd too
         tracks = [scene.tracks[int(p)] for p in ids]
         ranks = np.concatenate([np.full(len(t), r, np.int64) for r, t in enumerate(tracks)])
         frames = np.concatenate([t.frames for t in tracks]).astype(np.int64)

@@ -54,6 +54,12 @@ def check_episode_people(scene: Scene, person_ids: Sequence[int] | np.ndarray) -
     needs a start and a later goal: ``Scene.usable_people``)."""
     tracks = [scene.track(int(pid)) for pid in np.asarray(person_ids).reshape(-1)]
     usable = set(scene.usable_people)
+    others = [f"{t.person_id} ({t.kind})" for t in tracks if not t.is_pedestrian]
+    if others:
+        raise DeepMotionError(
+            f"scene {scene.name!r}: agents {', '.join(others)} are not pedestrians; only "
+            "pedestrians are replaced by the robot (the others are moving obstacles)"
+        )
     short = [t.person_id for t in tracks if t.person_id not in usable]
     if short:
         raise DeepMotionError(

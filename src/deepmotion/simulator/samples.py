@@ -115,10 +115,11 @@ def concatenate(parts: list[Samples]) -> Samples:
 def build_samples(
     scene: Scene, person_ids: list[int] | np.ndarray, lidar: LidarConfig | None = None
 ) -> Samples:
-    """Every labelled step of each person (people with fewer than 2 positions give none)."""
+    """Every labelled step of each person (people with fewer than 2 positions give none, and
+    so does an agent that is not a pedestrian: only pedestrians are imitated)."""
     lidar = lidar or LidarConfig()
     tracks = [scene.track(p) for p in person_ids]
-    tracks = [t for t in tracks if len(t) >= 2]
+    tracks = [t for t in tracks if len(t) >= 2 and t.is_pedestrian]
     xy = np.concatenate([t.xy_m for t in tracks])
     frames = np.concatenate([t.frames for t in tracks])
     owner = np.concatenate([np.full(len(t), t.person_id) for t in tracks])
