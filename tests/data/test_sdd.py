@@ -262,3 +262,23 @@ def test_every_real_video_loads_quickly_with_the_readmes_pedestrians(sdd_root: P
     # Shared walkways: bikers are there, as moving obstacles, never people.
     assert sum(s.agent_counts().get("biker", 0) for s in scenes) > 300
     assert by_name["gates_video2"].duration_s == pytest.approx(300.0, abs=0.5)
+
+
+def test_data_check_counts_the_other_agents_apart(tmp_path: Path, capsys) -> None:
+    import json
+
+    rows = sdd_walk(0, range(0, 61), (100, 200), (2, 0))  # 3 m/s
+    rows += sdd_walk(1, range(0, 61), (100, 210), (0, 0), label="Biker")  # 0.5 m away
+    rows += sdd_walk(2, range(0, 61), (900, 900), (0, 0))  # alone, standing
+    video = _one_walker(tmp_path, rows)
+    assert main(["data", "check", str(video), "--json"]) == 0
+    (row,) = json.loads(capsys.readouterr().out)
+    assert row["people"] == 2 and row["other_agents"] == 1
+    assert row["agents_by_kind"] == {"pedestrian": 2, "biker": 1}
+    assert row["density_mean"] == 2.0 and row["density_max"] == 2  # pedestrians present
+    assert row["near_fraction"] == 0.5  # pedestrian 0, near the biker
+    assert row["mean_speed_mps"] == pytest.approx(1.5)  # (3 + 0) / 2, the biker left out
+    assert main(["data", "check", str(video)]) == 0
+    header, line = capsys.readouterr().out.splitlines()
+    assert header.split()[:3] == ["scene", "people", "others"]
+    assert line.split()[:3] == ["gates_video2", "2", "1"]

@@ -1,16 +1,18 @@
 """Per-scene statistics, as printed by ``deepmotion data check``.
 
-For each scene: people (every annotated id), annotated frames, duration (s), mean speed (m/s,
-the mean over the usable people of each one's path length over duration), density (people
-present per annotated frame: mean and max), the fraction of people who ever come within
-:data:`NEAR_M` (1 m, centre distance) of somebody else present at the same annotated frame (the
-interaction subset's rule), and the fraction of annotated positions on obstacle pixels, or "no
-map" for a scene without one.
+For each scene: people (the pedestrians, every annotated id of an EWAP or four-column scene),
+other agents (bikers, skaters, carts, cars, buses: moving obstacles; counted by kind in
+``agents_by_kind``), annotated frames, duration (s), mean speed (m/s, the mean over the usable
+people of each one's path length over duration), density (people present per annotated frame:
+mean and max), the fraction of people who ever come within :data:`NEAR_M` (1 m, centre
+distance) of somebody else (any agent) present at the same annotated frame (the interaction
+subset's rule), and the fraction of annotated positions on obstacle pixels, or "no map" for a
+scene without one.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -24,7 +26,7 @@ PAIRS_PER_CHUNK = 4_000_000
 @dataclass(frozen=True)
 class SceneSummary:
     name: str
-    people: int
+    people: int  # pedestrians
     frames: int
     duration_s: float
     mean_speed_mps: float
@@ -33,6 +35,8 @@ class SceneSummary:
     near_fraction: float  # fraction of people ever within NEAR_M of another (centre distance)
     has_map: bool
     on_obstacles: float | None  # fraction of annotated positions on obstacle pixels; None: no map
+    other_agents: int = 0  # agents that are not pedestrians (moving obstacles)
+    agents_by_kind: dict[str, int] = field(default_factory=dict)  # every agent, by kind
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -60,34 +64,46 @@ def people_near_others(scene: Scene, within_m: float = NEAR_M) -> set[int]:
 
 def summarize(scene: Scene) -> SceneSummary:
     """The statistics of one scene (see the module docstring)."""
-    present = (scene.frame_table.ids >= 0).sum(axis=1)
+    ids = scene.frame_table.ids
+    people = scene.people
+    pedestrian = ids >= 0
+    if scene.other_agents:
+        pedestrian &= np.isin(ids, people)
+    present = pedestrian.sum(axis=1)
+    near = people_near_others(scene)
+    if scene.other_agents:
+        near &= set(people)
     return SceneSummary(
         name=scene.name,
-        people=len(scene.people),
+        people=len(people),
         frames=len(scene.frames),
         duration_s=scene.duration_s,
-        mean_speed_mps=scene.mean_speed_mps(),
+        mean_speed_mps=scene.mean_speed_mps() if scene.usable_people else 0.0,
         density_mean=float(present.mean()) if len(present) else 0.0,
         density_max=int(present.max()) if len(present) else 0,
-        near_fraction=len(people_near_others(scene)) / max(len(scene.people), 1),
+        near_fraction=len(near) / max(len(people), 1),
         has_map=scene.has_map,
         on_obstacles=scene.positions_on_obstacles() if scene.has_map else None,
+        other_agents=len(scene.other_agents),
+        agents_by_kind=scene.agent_counts(),
     )
 
 
 def format_table(rows: list[SceneSummary]) -> str:
     """The rows as a plain-text table, one scene per line."""
+    width = max([16, *(len(r.name) for r in rows)])
     header = (
-        f"{'scene':<16} {'people':>6} {'frames':>6} {'duration':>9} {'speed':>10} "
-        f"{'density mean/max':>16} {f'within {NEAR_M:g} m':>10} {'on obstacles':>13}"
+        f"{'scene':<{width}} {'people':>6} {'others':>6} {'frames':>6} {'duration':>9} "
+        f"{'speed':>10} {'density mean/max':>16} {f'within {NEAR_M:g} m':>10} "
+        f"{'on obstacles':>13}"
     )
     lines = [header]
     for r in rows:
         obstacles = "no map" if r.on_obstacles is None else f"{100 * r.on_obstacles:.2f}%"
         density = f"{r.density_mean:.1f} / {r.density_max}"
         lines.append(
-            f"{r.name:<16} {r.people:>6} {r.frames:>6} {r.duration_s:>8.1f}s "
-            f"{r.mean_speed_mps:>6.2f} m/s {density:>16} {100 * r.near_fraction:>9.1f}% "
-            f"{obstacles:>13}"
+            f"{r.name:<{width}} {r.people:>6} {r.other_agents:>6} {r.frames:>6} "
+            f"{r.duration_s:>8.1f}s {r.mean_speed_mps:>6.2f} m/s {density:>16} "
+            f"{100 * r.near_fraction:>9.1f}% {obstacles:>13}"
         )
     return "\n".join(lines)
