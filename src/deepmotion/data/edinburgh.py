@@ -18,7 +18,7 @@ Conventions (chosen after reading both days, 1408 trajectories):
   corner, as for SDD (:mod:`deepmotion.data.sdd`).
 * **Time base.** ``t / 9`` seconds. The file has frame numbers only, no clock times, so the
   nominal rate is the only time base there is; the rate's variation is not recoverable and
-  is left as the noise it is. Within a track the frame number steps by 1 between 98 % of
+  is left as the noise it is. Within a track the frame number steps by 1 between 97-98 % of
   consecutive detections, by 2 to 12 for the rest (missed detections).
 * **Resampling.** Onto the 0.4 s grid (3.6 frames per step) by linear interpolation on the
   uneven frame numbers, never across a gap longer than 0.8 s (more than 7.2 frames: a track
