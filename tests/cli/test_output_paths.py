@@ -227,3 +227,47 @@ def test_a_split_file_that_is_not_text_is_one_error(
     argv = ["train", "--method", "emp", "--data", str(synthetic_dir), "--split", str(split)]
     assert main([*argv, "--out", str(tmp_path / "run")]) == 1
     _one_line_error(capsys, str(split))
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["bench", "lidar", "--repeats", "1"],
+        ["bench", "crowd", "--repeats", "1"],
+        ["bench", "detour", "--states", "1"],
+        ["bench", "training", "--repeats", "1"],
+        ["bench", "networks", "--methods", "emp", "--repeats", "1"],
+        ["crowd", "tune", "--top", "1"],
+    ],
+    ids=lambda a: " ".join(a[:2]),
+)
+def test_bench_and_tune_never_overwrite_a_file_without_overwrite(
+    synthetic_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture, monkeypatch, argv
+) -> None:
+    ran = []
+    monkeypatch.setattr("deepmotion.cli.bench_cmd.bench_lidar", lambda *a, **k: ran.append(1))
+    monkeypatch.setattr("deepmotion.cli.crowd_cmd.tune", lambda *a, **k: ran.append(1) or [])
+    for target in (
+        "deepmotion.benchmarks.crowd.bench_crowd",
+        "deepmotion.benchmarks.detour.bench_detour",
+        "deepmotion.benchmarks.training.bench_training",
+        "deepmotion.benchmarks.networks.bench_networks",
+    ):
+        monkeypatch.setattr(target, lambda *a, **k: ran.append(1))
+    thesis = tmp_path / "thesis.txt"
+    thesis.write_text("precious\n")
+    data = [str(synthetic_dir)] if argv[:2] == ["crowd", "tune"] else ["--data", str(synthetic_dir)]
+    if argv[1] == "networks":
+        data = []
+    assert main([*argv, *data, "--out", str(thesis)]) == 1
+    _one_line_error(capsys, str(thesis), "--overwrite")
+    assert thesis.read_text() == "precious\n"
+    assert not ran  # refused before the work
+
+
+def test_bench_with_overwrite_replaces_the_file(synthetic_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "bench.json"
+    out.write_text("old\n")
+    argv = ["bench", "lidar", "--data", str(synthetic_dir), "--repeats", "1", "--batch", "4"]
+    assert main([*argv, "--out", str(out), "--overwrite"]) == 0
+    assert '"lidar"' in out.read_text()

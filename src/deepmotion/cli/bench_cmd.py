@@ -27,7 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     lidar.add_argument(
         "--repeats", type=int, default=7, help="timed runs; the median is reported (default 7)"
     )
-    lidar.add_argument("--out", help="write the results to this JSON file")
+    _add_out(lidar)
     lidar.set_defaults(func=run_lidar)
     crowd = bench_sub.add_parser(
         "crowd",
@@ -53,7 +53,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     crowd.add_argument(
         "--repeats", type=int, default=3, help="timed runs of each mode, alternated (default 3)"
     )
-    crowd.add_argument("--out", help="write the results to this JSON file")
+    _add_out(crowd)
     crowd.set_defaults(func=run_crowd)
     detour = bench_sub.add_parser(
         "detour", help="the detour's time per robot-step (batch 1) on states of recorded people"
@@ -68,7 +68,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="a deepmotion_plus best.pt: also time its whole policy step at batch 1 on the same "
         "states, with the detour and without",
     )
-    detour.add_argument("--out", help="write the results to this JSON file")
+    _add_out(detour)
     detour.set_defaults(func=run_detour)
     nets = bench_sub.add_parser(
         "networks", help="policy-step latency (batch 1) and throughput (batch 256) of each network"
@@ -96,7 +96,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     nets.add_argument(
         "--steps", type=int, default=200, help="policy steps per timed run at batch 1"
     )
-    nets.add_argument("--out", help="write the results to this JSON file")
+    _add_out(nets)
     nets.set_defaults(func=run_networks)
     training = bench_sub.add_parser(
         "training",
@@ -120,7 +120,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--max-people", type=int, default=None, help="use at most this many training people"
     )
     training.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
-    training.add_argument("--out", help="write the results to this JSON file")
+    _add_out(training)
     training.set_defaults(func=run_training)
 
 
@@ -132,6 +132,11 @@ def _add_data(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_out(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", help="write the results to this JSON file (a new file)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
+
+
 def _at_least_one(args: argparse.Namespace, *names: str) -> None:
     for name in names:
         value = getattr(args, name)
@@ -139,16 +144,17 @@ def _at_least_one(args: argparse.Namespace, *names: str) -> None:
             raise DeepMotionError(f"--{name} must be >= 1, got {value}")
 
 
-def _check_out(path: str) -> None:
-    """The --out JSON file's location, checked before the benchmark (the file is replaced)."""
-    with output_file(path, overwrite=True, what="--out"):
+def _check_out(args: argparse.Namespace) -> None:
+    """The --out JSON file's location, checked before the benchmark: an existing file is
+    refused unless --overwrite."""
+    with output_file(args.out, overwrite=args.overwrite, what="--out"):
         pass
 
 
 def run_networks(args: argparse.Namespace) -> int:
     _at_least_one(args, "repeats", "threads", "steps")
     if args.out:
-        _check_out(args.out)
+        _check_out(args)
     from deepmotion.benchmarks.networks import bench_networks
 
     methods = args.methods if args.methods is not None else [] if args.checkpoint else METHODS
@@ -184,7 +190,7 @@ def run_networks(args: argparse.Namespace) -> int:
 def run_detour(args: argparse.Namespace) -> int:
     _at_least_one(args, "states")
     if args.out:
-        _check_out(args.out)
+        _check_out(args)
     from deepmotion.benchmarks.detour import bench_detour
 
     results = [
@@ -211,7 +217,7 @@ def run_detour(args: argparse.Namespace) -> int:
 def run_crowd(args: argparse.Namespace) -> int:
     _at_least_one(args, "repeats")
     if args.out:
-        _check_out(args.out)
+        _check_out(args)
     from deepmotion.benchmarks.crowd import bench_crowd
     from deepmotion.data.split import split_people
 
@@ -241,7 +247,7 @@ def run_crowd(args: argparse.Namespace) -> int:
 def run_lidar(args: argparse.Namespace) -> int:
     _at_least_one(args, "batch", "repeats")
     if args.out:
-        _check_out(args.out)
+        _check_out(args)
     results = []
     for scene in load_scenes(resolve_data(args.data)):
         r = bench_lidar(scene, batch=args.batch, range_m=args.range_m, repeats=args.repeats)
@@ -261,7 +267,7 @@ def run_training(args: argparse.Namespace) -> int:
     if args.max_people is not None and args.max_people < 2:
         raise DeepMotionError(f"--max-people must be >= 2, got {args.max_people}")
     if args.out:
-        _check_out(args.out)
+        _check_out(args)
     from deepmotion.benchmarks.training import bench_training
 
     scenes = load_scenes(resolve_data(args.data))

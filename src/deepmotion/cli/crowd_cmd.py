@@ -46,7 +46,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     tn.add_argument("folders", nargs="+", help="training scenes (never the test scenes)")
     tn.add_argument("--top", type=int, default=10, help="settings to print (default 10)")
-    tn.add_argument("--out", help="write every trial to this JSON file")
+    tn.add_argument("--out", help="write every trial to this JSON file (a new file)")
+    tn.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     tn.set_defaults(func=run_tune)
 
 
@@ -99,7 +100,7 @@ def run_tune(args: argparse.Namespace) -> int:
     if args.top < 1:
         raise DeepMotionError(f"--top must be >= 1, got {args.top}")
     if args.out:
-        with output_file(args.out, overwrite=True, what="--out"):
+        with output_file(args.out, overwrite=args.overwrite, what="--out"):
             pass
     scenes = load_scenes(resolve_data(args.folders))
     trials = tune(scenes, on_trial=lambda t: print(_trial_line(t), flush=True))
