@@ -216,8 +216,9 @@ def test_a_later_download_removes_the_work_folders_of_killed_ones(serve, tmp_pat
     finally:
         proc.kill()
     assert (killed / "archive.tgz").stat().st_size > 0  # kill -9 ran no clean-up
-    no_lock = dest.parent / f".{dest.name}.download.nolock"
+    no_lock = dest.parent / f".{dest.name}.download.nolock"  # made, then killed before locking
     no_lock.mkdir()
+    (no_lock / download.WORK_MARKER).write_text(download.WORK_MARKER_TEXT)
     live = dest.parent / f".{dest.name}.download.live"
     live.mkdir()
     fd = os.open(live / "download.lock", os.O_RDWR | os.O_CREAT)
@@ -230,6 +231,29 @@ def test_a_later_download_removes_the_work_folders_of_killed_ones(serve, tmp_pat
     finally:
         os.close(fd)
     assert sorted(p.name for p in dest.parent.iterdir()) == [live.name, "ewap"]
+
+
+def test_a_folder_named_like_a_work_folder_but_not_made_by_the_tool_is_never_removed(
+    serve, tmp_path: Path
+) -> None:
+    dest = tmp_path / "x" / "t"
+    dest.parent.mkdir()
+    mine = dest.parent / ".t.download.mine"  # the user's, no lock file, no marker
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep\n")
+    forged = dest.parent / ".t.download.forged"  # a marker of other contents is not ours
+    forged.mkdir()
+    (forged / download.WORK_MARKER).write_text("my own file\n")
+    linked = dest.parent / ".t.download.link"  # a link to a folder is never followed
+    linked.symlink_to(mine)
+    server = serve(_bytes_of(_archive(tmp_path)))
+    download_ewap(dest, url=server.url, sums=SUMS, progress=False)
+    assert (mine / "notes.txt").read_text() == "keep\n"
+    assert (forged / download.WORK_MARKER).read_text() == "my own file\n"
+    assert linked.is_symlink()
+    assert sorted(p.name for p in dest.parent.iterdir()) == sorted(
+        [mine.name, forged.name, linked.name, "t"]
+    )
 
 
 def test_one_download_at_a_time_writes_a_destination(serve, tmp_path: Path) -> None:

@@ -16,10 +16,12 @@ before a byte is written, and copying stops past the cap) and the archive's cont
 (:data:`MAX_ARCHIVE_MEMBERS` members, :data:`MAX_ARCHIVE_BYTES` bytes in all). Each file is
 hashed while it is written.
 
-Interrupted downloads: the work folder ``.DEST.download.*`` holds a lock file locked for the
+Interrupted downloads: the work folder ``.DEST.download.*`` holds a marker file
+(:data:`WORK_MARKER`, written the moment the folder is made) and a lock file locked for the
 whole download (and one download at a time writes a destination, :data:`DEST_LOCK_SUFFIX`); a
-later download removes every work folder whose lock nobody holds, i.e. those of downloads that
-died (kill -9 included). The command line turns SIGTERM into an exception, so a terminated
+later download removes every work folder that holds the marker and whose lock nobody holds,
+i.e. those of downloads that died (kill -9 included). A folder of that name without the marker
+is never touched: a name alone does not make a folder the tool's. The command line turns SIGTERM into an exception, so a terminated
 download removes its own work folder at once.
 """
 
@@ -59,6 +61,10 @@ MAX_ARCHIVE_BYTES = 16 << 30
 # Work folders beside the destination: ".DEST.download.XXXX/", each with a held lock file.
 WORK_INFIX = ".download."
 WORK_LOCK = "download.lock"
+# The marker every work folder gets the moment it is made: only a folder holding this file
+# with exactly this text is ever removed as a dead download's (never a folder by its name).
+WORK_MARKER = "deepmotion-download-work"
+WORK_MARKER_TEXT = "a work folder of deepmotion data download; removed when the download ends\n"
 # The lock file one download of a destination holds beside it: ".DEST.download-lock".
 DEST_LOCK_SUFFIX = ".download-lock"
 
@@ -344,15 +350,33 @@ def _dest_state(dest: Path, sums: Mapping[str, str]) -> bool:
     )
 
 
+def _made_by_a_download(folder: Path) -> bool:
+    """True if ``folder`` (not a link) holds the work-folder marker (a regular file, not a
+    link) with exactly its text: a folder this module made, not one that only has the name."""
+    marker = folder / WORK_MARKER
+    if folder.is_symlink() or not folder.is_dir() or marker.is_symlink() or not marker.is_file():
+        return False
+    try:
+        with open(marker, "rb") as fh:
+            return fh.read(len(WORK_MARKER_TEXT) + 1) == WORK_MARKER_TEXT.encode()
+    except OSError:
+        return False
+
+
 def work_dirs(dest: Path) -> list[Path]:
-    """The work folders of downloads into ``dest`` (live or dead) beside it."""
+    """The work folders of downloads into ``dest`` (live or dead) beside it: folders named
+    ``.DEST.download.*`` that hold the marker :data:`WORK_MARKER`; anything else of that name
+    is the user's and is left alone."""
     prefix = f".{dest.name}{WORK_INFIX}"
-    return sorted(p for p in dest.parent.iterdir() if p.name.startswith(prefix) and p.is_dir())
+    return sorted(
+        p for p in dest.parent.iterdir() if p.name.startswith(prefix) and _made_by_a_download(p)
+    )
 
 
 def remove_stale_work_dirs(dest: Path) -> list[Path]:
-    """Remove the work folders of earlier downloads into ``dest`` that died (their lock file
-    is missing or nobody holds it); keep live ones. The folders removed."""
+    """Remove the work folders of earlier downloads into ``dest`` that died (marked as made
+    by a download, their lock file missing or held by nobody); keep live ones and every folder
+    without the marker. The folders removed."""
     removed = []
     for work in work_dirs(dest):
         if not is_locked(work / WORK_LOCK):
@@ -391,6 +415,7 @@ def _work_dir(dest: Path) -> Iterator[Path]:
     lock_path = work / WORK_LOCK
     fd = None
     try:
+        (work / WORK_MARKER).write_text(WORK_MARKER_TEXT)
         fd = try_lock(lock_path)
         yield work
     finally:
