@@ -12,6 +12,7 @@ all the people of others (the cross-scene protocols).
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,17 +42,42 @@ class Split:
 
     @classmethod
     def from_json(cls, obj: dict, *, source: str = "split") -> Split:
-        try:
-            return cls(
-                seed=int(obj["seed"]),
-                train_fraction=float(obj["train_fraction"]),
-                train=tuple((str(s), int(p)) for s, p in obj["train"]),
-                test=tuple((str(s), int(p)) for s, p in obj["test"]),
-            )
-        except (KeyError, TypeError, ValueError) as err:
+        """The split of a parsed split file, checked: an integer seed, a finite
+        train_fraction in [0, 1], each side a list of ``[scene, person id]`` (a scene name, an
+        integer id in [0, 2**31)), nobody twice on a side and nobody on both sides (a test
+        person trained on would leak into the test figures). Errors name ``source``."""
+        if (
+            not isinstance(obj, dict)
+            or not {"seed", "train_fraction", "train", "test"} <= obj.keys()
+        ):
             raise DeepMotionError(
-                f"expected a split with seed, train_fraction, train and test ({err})", file=source
-            ) from None
+                "expected a split: a JSON object with seed, train_fraction, train and test",
+                file=source,
+            )
+        seed, fraction = obj["seed"], obj["train_fraction"]
+        if not _is_int(seed):
+            raise DeepMotionError(f"expected the seed to be an integer, got {seed!r}", file=source)
+        if not (_is_number(fraction) and math.isfinite(fraction) and 0 <= fraction <= 1):
+            raise DeepMotionError(
+                f"expected train_fraction to be a finite number in [0, 1], got {fraction!r}",
+                file=source,
+            )
+        sides = {side: _side(obj[side], side, source) for side in ("train", "test")}
+        train_at = {key: i for i, key in enumerate(sides["train"])}
+        for i, key in enumerate(sides["test"]):
+            if key in train_at:
+                raise DeepMotionError(
+                    f"person {key[1]} of scene {key[0]!r} is on both sides (train entry "
+                    f"{train_at[key] + 1}, test entry {i + 1}): training on a test person "
+                    "leaks into the test figures; expected disjoint train and test sides",
+                    file=source,
+                )
+        return cls(
+            seed=int(seed),
+            train_fraction=float(fraction),
+            train=sides["train"],
+            test=sides["test"],
+        )
 
     def save(self, path: str | Path) -> Path:
         return write_json(path, self.to_json())
@@ -79,6 +105,54 @@ class Split:
         for scene, pid in keys:
             out.setdefault(scene, []).append(pid)
         return out
+
+
+MAX_PERSON_ID = 2**31  # as in the scene files: person ids are integers in [0, 2**31)
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _side(entries: object, side: str, source: str) -> tuple[PersonKey, ...]:
+    """The ``[scene, person id]`` entries of one side, checked (see :meth:`Split.from_json`)."""
+    if not isinstance(entries, list):
+        raise DeepMotionError(
+            f"expected {side} to be a list of [scene, person id], got {type(entries).__name__}",
+            file=source,
+        )
+    keys: list[PersonKey] = []
+    first: dict[PersonKey, int] = {}
+    for i, entry in enumerate(entries, start=1):
+        where = f"{side} entry {i}"
+        if not (isinstance(entry, list) and len(entry) == 2):
+            raise DeepMotionError(
+                f"{where}: expected [scene, person id], got {json.dumps(entry)[:60]}", file=source
+            )
+        scene, pid = entry
+        if not isinstance(scene, str) or not scene:
+            raise DeepMotionError(
+                f"{where}: expected the scene to be a name (a string), got {scene!r}", file=source
+            )
+        if not (_is_int(pid) and 0 <= pid < MAX_PERSON_ID):
+            raise DeepMotionError(
+                f"{where}: expected the person id to be an integer in [0, 2**31), got {pid!r}",
+                file=source,
+            )
+        key = (scene, int(pid))
+        if key in first:
+            raise DeepMotionError(
+                f"{where}: person {pid} of scene {scene!r} is listed twice on the {side} side "
+                f"(first as {side} entry {first[key]}); expected each person once",
+                file=source,
+            )
+        first[key] = i
+        keys.append(key)
+    return tuple(keys)
 
 
 def split_people(scenes: list[Scene], *, seed: int = 0, train_fraction: float = 2 / 3) -> Split:
