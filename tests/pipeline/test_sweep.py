@@ -17,6 +17,7 @@ from deepmotion.models.checkpoint import read_payload
 from deepmotion.pipeline.executor import LocalExecutor
 from deepmotion.pipeline.reproduce import ReproduceConfig
 from deepmotion.pipeline.sweep import SweepPlan, _holds, interval_over_seeds, pooled_fold, run_sweep
+from tests.helpers import without_timings
 
 
 def test_the_interval_over_seeds_and_what_holds() -> None:
@@ -115,3 +116,64 @@ def test_a_sweep_on_ray_gives_the_numbers_of_the_local_executor(
             ]
             assert weights[0].keys() == weights[1].keys()
             assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0]), name
+
+
+def _tamper_summary(key: str, value: object):
+    def tamper(cell: dict) -> None:
+        cell["summary"][key] = value
+
+    return tamper
+
+
+def _tamper_episode(key: str, value: object):
+    def tamper(cell: dict) -> None:
+        cell["episodes"][key][0] = value
+
+    return tamper
+
+
+def _drop_episode(cell: dict) -> None:
+    cell["episodes"]["dtw"].pop()
+
+
+TAMPERED = {
+    "nan dtw": _tamper_summary("dtw", float("nan")),
+    "-1e308 spd": _tamper_summary("spd", -1e308),
+    "string collisions": _tamper_summary("collisions", "many"),
+    "target above 1": _tamper_summary("target", 1.5),
+    "infinite proximity": _tamper_summary("proximity", float("inf")),
+    "n zero": _tamper_summary("n", 0),
+    "n fractional": _tamper_summary("n", 2.5),
+    "n a bool": _tamper_summary("n", True),
+    "episode a string": _tamper_episode("dtw", "far"),
+    "episode negative": _tamper_episode("collisions", -1),
+    "episode target 2": _tamper_episode("target", 2.0),
+    "episodes short": _drop_episode,
+    "summary not the episodes' mean": _tamper_summary("dtw", 123.0),
+}
+
+
+def test_resume_runs_again_a_cell_whose_values_are_not_valid_figures(
+    synthetic_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    out = tmp_path / "sweep"
+    args = [
+        "sweep", "--methods", "straight_line", "--seeds", "0", "--data", str(synthetic_dir),
+        "--out", str(out), "--test-people", "3", "--max-steps", "10", "--jobs", "1",
+        "--no-progress",
+    ]  # fmt: skip
+    assert main(args) == 0
+    path = out / "cells" / "straight_line" / "seed0" / "pooled" / "cell.json"
+    good, table = path.read_text(), (out / "sweep.md").read_text()
+    for name, tamper in TAMPERED.items():
+        cell = json.loads(good)
+        tamper(cell)
+        path.write_text(json.dumps(cell))  # NaN and Infinity as Python's json writes them
+        capsys.readouterr()
+        assert main([*args, "--resume"]) == 0, name
+        printed = capsys.readouterr().out
+        assert "0 of 1 cells complete and verified" in printed, (name, printed)
+        assert "run again" in printed, (name, printed)
+        again = without_timings(json.loads(path.read_text()))
+        assert again == without_timings(json.loads(good)), name
+        assert (out / "sweep.md").read_text() == table, name

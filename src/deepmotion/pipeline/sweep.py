@@ -192,11 +192,78 @@ def _with_later_defaults(saved: object) -> object:
     return {**saved, "sim": {**defaults, **saved["sim"]}}
 
 
-def complete_cell(folder: Path, settings: dict[str, Any]) -> dict[str, Any] | None:
+# The valid range of each figure a cell holds (its summary's means and every episode's value):
+# SPD, DTW, proximity and collisions are non-negative, the target a share in [0, 1].
+VALUE_RANGES = {
+    "spd": (0.0, math.inf),
+    "dtw": (0.0, math.inf),
+    "proximity": (0.0, math.inf),
+    "collisions": (0.0, math.inf),
+    "target": (0.0, 1.0),
+}
+
+
+def _is_figure(value: object, metric: str) -> bool:
+    """A finite number (not a bool) in the valid range of ``metric``."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    low, high = VALUE_RANGES[metric]
+    return math.isfinite(value) and low <= value <= high
+
+
+def cell_problem(cell: dict[str, Any]) -> str | None:
+    """What is wrong with the figures of a loaded cell.json, or None if they are valid: ``n``
+    a positive integer, one key ``[scene, person id]`` and one value per episode for every
+    difference metric, every value a finite number in its range (:data:`VALUE_RANGES`), the
+    summary's means of the table metrics too (proximity may be null: nobody came near in any
+    episode), and the summary's mean of each difference metric that of its episodes."""
+    summary, episodes = cell.get("summary"), cell.get("episodes")
+    if not isinstance(summary, dict) or not isinstance(episodes, dict):
+        return "no summary or episodes"
+    n = summary.get("n")
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        return f"n is {n!r}, not a positive integer"
+    for metric in TABLE_METRICS:
+        value = summary.get(metric)
+        if not (_is_figure(value, metric) or (metric == "proximity" and value is None)):
+            return f"its {metric} is {value!r}, not a finite number in {VALUE_RANGES[metric]}"
+    keys = episodes.get("keys")
+    if not isinstance(keys, list) or len(keys) != n:
+        return f"{len(keys) if isinstance(keys, list) else 'no'} episode keys for n = {n}"
+    for key in keys:
+        if not (
+            isinstance(key, list)
+            and len(key) == 2
+            and isinstance(key[0], str)
+            and isinstance(key[1], int)
+            and not isinstance(key[1], bool)
+        ):
+            return f"episode key {key!r} is not [scene, person id]"
+    for metric in DIFF_METRICS:
+        values = episodes.get(metric)
+        if not isinstance(values, list) or len(values) != n:
+            return (
+                f"{len(values) if isinstance(values, list) else 'no'} {metric} values for n = {n}"
+            )
+        for v in values:
+            if not _is_figure(v, metric):
+                return (
+                    f"an episode's {metric} is {v!r}, not a finite number in {VALUE_RANGES[metric]}"
+                )
+        mean = float(np.mean(values))
+        if not math.isclose(summary[metric], mean, rel_tol=1e-9, abs_tol=1e-12):
+            return f"its {metric} {summary[metric]!r} is not the mean of its episodes ({mean!r})"
+    return None
+
+
+def complete_cell(
+    folder: Path, settings: dict[str, Any], *, notes: list[str] | None = None
+) -> dict[str, Any] | None:
     """The cell.json of ``folder`` if the cell is complete and verified: it loads, has the
-    format, the same ``settings`` and (a network) the checksum of its best.pt; None if the cell
-    is unfinished or damaged (it is run again). A complete cell of other settings is an error:
-    resuming would mix two configurations."""
+    format, the same ``settings``, valid figures (:func:`cell_problem`) and (a network) the
+    checksum of its best.pt; None if the cell is unfinished or damaged (it is run again; why,
+    for a cell.json that loads but whose figures are not valid, is appended to ``notes``). A
+    complete cell of other settings is an error: resuming would mix two configurations."""
     try:
         cell = json.loads((folder / "cell.json").read_text())
     except (OSError, ValueError):
@@ -213,6 +280,11 @@ def complete_cell(folder: Path, settings: dict[str, Any]) -> dict[str, Any] | No
             "use the original settings or a new --out folder",
             file=folder / "cell.json",
         )
+    problem = cell_problem(cell)
+    if problem is not None:
+        if notes is not None:
+            notes.append(f"{folder / 'cell.json'}: {problem}; the cell is run again")
+        return None
     checkpoint = cell.get("checkpoint_sha256")
     if checkpoint is not None:
         best = folder / "run" / "best.pt"
@@ -292,10 +364,11 @@ def run_sweep(
     scenes = list(scenes)
     cells: dict[tuple[str, int, str], dict[str, Any]] = {}
     todo = []
+    notes: list[str] = []
     for method, seed, fold in plan.cells():
         folder = cell_dir(out, method, seed, fold)
         settings = cell_settings(method, seed, fold, plan.config)
-        done = complete_cell(folder, settings) if resume else None
+        done = complete_cell(folder, settings, notes=notes) if resume else None
         if done is not None:
             cells[(method, seed, fold.name)] = done
         else:
@@ -305,6 +378,8 @@ def run_sweep(
             f"resuming {out}: {len(cells)} of {len(cells) + len(todo)} cells complete and "
             "verified, skipped"
         )
+        for note in notes:
+            say(f"  {note}")
         started = {cell_name(m, s, f): d / "run" for m, s, f, d in todo if (d / "run").is_dir()}
         for line in saved_lines(started):
             say(f"  {line}")
