@@ -28,7 +28,14 @@ from deepmotion.models.emp import EMPConfig
 from deepmotion.models.grp import GRPConfig
 from deepmotion.models.plus import PlusConfig
 from deepmotion.models.policy import NetworkPolicy
-from deepmotion.models.registry import ModelConfig, build_model, config_from_dict, config_to_dict
+from deepmotion.models.registry import (
+    ModelConfig,
+    build_model,
+    check_state_shapes,
+    config_from_dict,
+    config_to_dict,
+    expected_shapes,
+)
 from deepmotion.simulator.policy import Policy
 
 FORMAT = "deepmotion-checkpoint"
@@ -161,7 +168,9 @@ def model_from_payload(
     payload: dict[str, Any], path: str | Path
 ) -> tuple[StateNetwork, Checkpoint]:
     """Rebuild the model (eval mode) and the metadata from a checkpoint dict; weights must be
-    finite."""
+    finite. The config's sizes (``registry.check_config_sizes``, at most
+    ``registry.MAX_PARAMETERS`` parameters) and the stored tensors' names and shapes are
+    checked before the model is built."""
     if not isinstance(payload, dict):
         raise DeepMotionError("not a deepmotion checkpoint (expected a dict)", file=path)
     if payload.get("format") != FORMAT:
@@ -176,8 +185,11 @@ def model_from_payload(
     try:
         method = payload["method"]
         config = config_from_dict(method, dict(payload["model_config"]))
+        # Sizes and stored shapes are checked before the model is built: a small file must
+        # not make us allocate a huge network.
+        state_dict = check_state_shapes(payload["state_dict"], expected_shapes(method, config))
         model = build_model(method, config)
-        model.load_state_dict(payload["state_dict"])
+        model.load_state_dict(state_dict)
         split = (
             None
             if payload.get("split") is None

@@ -218,7 +218,10 @@ class PlusNet(StateNetwork):
         with torch.no_grad():
             self.direction_head.bias.zero_()
             self.direction_head.bias[0] = 2.0
-        self._register_geometry(config)
+        # The constant geometry is small and computed on the CPU (also when the network is
+        # built on the "meta" device to read its shapes; .to() moves it with the rest).
+        with torch.device("cpu"):
+            self._register_geometry(config)
 
     def _register_geometry(self, config: PlusConfig) -> None:
         """Constant tensors (not saved): beam directions, speed levels, interpolation."""
