@@ -65,3 +65,65 @@ def test_start_order_lets_the_workers_finish_together() -> None:
     assert finish(longest_first, 2) == 875.0  # plus+lstm+emp | grp+conv
     assert finish(best, 2) == 806.0  # plus+grp | conv+lstm+emp: the best split there is
     assert start_order(costs * 2, 2) == sorted(range(10), key=lambda i: -(costs * 2)[i])
+
+
+SLOW_TASK = """
+import os, time
+from pathlib import Path
+
+def mark_and_sleep(path):
+    Path(path).write_text(str(os.getpid()))
+    time.sleep(120)
+"""
+
+PARENT = """
+import sys
+from slow_task import mark_and_sleep
+from deepmotion.pipeline.executor import LocalExecutor, Task
+tasks = [Task(f"slow{i}", mark_and_sleep, (f"{sys.argv[1]}/worker{i}",)) for i in range(2)]
+LocalExecutor(2).run(tasks)
+"""
+
+
+def _alive(pid: int) -> bool:
+    """True if ``pid`` runs (a zombie, dead and not yet reaped, is not alive)."""
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            state = next(line for line in fh if line.startswith("State:"))
+    except (FileNotFoundError, ProcessLookupError, StopIteration):
+        return False
+    return "Z" not in state.split()[1]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_workers_die_with_their_parent_when_it_is_killed(tmp_path) -> None:
+    import os
+    import signal
+    import subprocess
+    import time
+    from pathlib import Path
+
+    (tmp_path / "slow_task.py").write_text(SLOW_TASK)
+    root = Path(__file__).resolve().parents[2]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(root / "src"), str(tmp_path)])}
+    parent = subprocess.Popen([sys.executable, "-c", PARENT, str(tmp_path)], env=env)
+    marks = [tmp_path / "worker0", tmp_path / "worker1"]
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 90
+        while not all(m.is_file() and m.read_text() for m in marks):
+            assert parent.poll() is None and time.monotonic() < deadline, "no workers started"
+            time.sleep(0.1)
+        workers = [int(m.read_text()) for m in marks]
+        assert all(_alive(pid) for pid in workers)
+        parent.send_signal(signal.SIGKILL)  # kill -9: the parent runs no clean-up at all
+        parent.wait(timeout=10)
+        deadline = time.monotonic() + 5
+        while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not [pid for pid in workers if _alive(pid)], "workers outlived their parent"
+    finally:
+        parent.kill()
+        for pid in workers:  # the workers this test started, if the assertion failed
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)

@@ -17,7 +17,9 @@ sees.
 
 An interruption (Ctrl-C, SIGTERM) of the calling process stops the workers at once (a task's
 files are written atomically, so at most the work since its last save is lost) and is raised
-again.
+again. A calling process killed outright (``kill -9``) takes its local workers with it: on
+Linux the kernel kills them (a parent-death signal), elsewhere each notices within half a
+second that its parent is gone and exits.
 """
 
 from __future__ import annotations
@@ -27,7 +29,9 @@ import itertools
 import multiprocessing
 import os
 import signal
+import sys
 import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -117,8 +121,41 @@ def default_jobs() -> int:
     return max(1, os.cpu_count() or 1)
 
 
-def _worker_init() -> None:
-    """A worker leaves Ctrl-C to the calling process (which stops it) and uses one thread."""
+# How often a worker checks that the process that started it is still there.
+PARENT_WATCH_S = 0.5
+PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """End this worker as soon as ``parent_pid`` (the process that started it) ends, however
+    it ends (kill -9 included): on Linux the kernel sends SIGKILL when the parent dies
+    (``prctl(PR_SET_PDEATHSIG)``); everywhere a daemon thread checks every
+    :data:`PARENT_WATCH_S` seconds that this process still has that parent and exits at once
+    when it has not. A parent already gone is noticed here, before any work."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):  # pragma: no cover - no libc prctl: the watcher stays
+            pass
+    if os.getppid() != parent_pid:
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_WATCH_S)
+            if os.getppid() != parent_pid:
+                os._exit(1)  # no clean-up: every file is written atomically
+
+    threading.Thread(target=watch, name="deepmotion-parent-watch", daemon=True).start()
+
+
+def _worker_init(parent_pid: int) -> None:
+    """A worker dies with the calling process (:func:`_die_with_parent`), leaves Ctrl-C to it
+    (it stops the workers itself) and uses one thread."""
+    _die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _stop)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -182,6 +219,7 @@ class LocalExecutor:
                 max_workers=self.jobs,
                 mp_context=multiprocessing.get_context("spawn"),
                 initializer=_worker_init,
+                initargs=(os.getpid(),),
             )
         return self._workers
 
