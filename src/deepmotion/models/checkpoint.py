@@ -11,6 +11,8 @@ tensors), so it loads with ``torch.load(..., weights_only=True)``::
 from __future__ import annotations
 
 import dataclasses
+import errno
+import io
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,7 +22,7 @@ import torch
 
 from deepmotion.data.split import Split
 from deepmotion.errors import DeepMotionError
-from deepmotion.io import write_with
+from deepmotion.io import write_atomic
 from deepmotion.models.base import StateNetwork
 from deepmotion.models.deepmotion_net import DeepMotionConfig
 from deepmotion.models.detour import with_detour
@@ -113,7 +115,25 @@ def save_checkpoint(
 ) -> Path:
     """Write a checkpoint atomically (temporary file, then rename)."""
     payload = checkpoint_payload(model, model_config, run_config, split, extra)
-    return write_with(path, lambda fh: torch.save(payload, fh))
+    return save_torch(path, payload)
+
+
+def save_torch(path: str | Path, payload: Any) -> Path:
+    """``torch.save`` ``payload`` to ``path`` atomically (temporary file, then rename): the
+    file is serialised in memory first, so a failed write (a full disk) is the file system's
+    own error, reported as one DeepMotionError naming ``path`` and the cause, and whatever
+    ``path`` held before stays intact."""
+    buffer = io.BytesIO()
+    torch.save(payload, buffer)
+    try:
+        return write_atomic(path, buffer.getvalue())
+    except OSError as err:
+        reason = err.strerror or type(err).__name__
+        hint = "; free some space and resume" if err.errno == errno.ENOSPC else ""
+        raise DeepMotionError(
+            f"cannot be written ({reason}); the earlier file, if any, is unchanged{hint}",
+            file=path,
+        ) from None
 
 
 def read_payload(path: str | Path) -> dict[str, Any]:

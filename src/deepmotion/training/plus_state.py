@@ -22,11 +22,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import write_with
-from deepmotion.models.checkpoint import read_payload
+from deepmotion.models.checkpoint import read_payload, save_torch
 from deepmotion.training.plus_data import PlusSamples
 
 PLUS_STATE_FORMAT = "deepmotion-plus-train-state"
@@ -123,7 +122,7 @@ def save_plus_state(
     """Write ``last.pt`` atomically: ``state``, the run's settings and the model checkpoint."""
     payload = dataclasses.asdict(state)
     payload.update(format=PLUS_STATE_FORMAT, version=PLUS_STATE_VERSION, config=config, model=model)
-    write_with(path, lambda fh: torch.save(payload, fh))
+    save_torch(path, payload)
 
 
 def load_plus_state(path: Path, n_rounds: int) -> tuple[PlusTrainState, dict, dict]:

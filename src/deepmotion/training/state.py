@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from deepmotion.errors import DeepMotionError
-from deepmotion.io import write_with
+from deepmotion.models.checkpoint import save_torch
 
 STATE_FORMAT = "deepmotion-train-state"
 STATE_VERSION = 1
@@ -116,4 +116,4 @@ def save_state(
 ) -> None:
     """Write ``last.pt`` atomically."""
     payload = state.to_payload(config, model)
-    write_with(path, lambda fh: torch.save(payload, fh))
+    save_torch(path, payload)
