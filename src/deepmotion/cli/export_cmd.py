@@ -20,7 +20,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--checkpoint", required=True, help="a deepmotion checkpoint (.pt)")
     p.add_argument("--onnx", required=True, help="the ONNX file to write (.onnx)")
-    p.add_argument("--opset", type=int, default=None, help="ONNX opset (default 17)")
+    p.add_argument(
+        "--opset",
+        type=int,
+        default=None,
+        help="ONNX opset, one the installed exporter writes (7 to 20 with torch 2.13; default 17; deepmotion_plus: 13 or later)",
+    )
     p.add_argument("--overwrite", action="store_true", help="replace an existing --onnx file")
     p.set_defaults(func=run)
 
@@ -32,12 +37,13 @@ def run(args: argparse.Namespace) -> int:
         raise DeepMotionError(
             "exporting needs the onnx package: pip install 'deepmotion[onnx]'"
         ) from None
-    from deepmotion.models.onnx_export import OPSET, export_checkpoint, read_metadata
+    from deepmotion.models.onnx_export import OPSET, check_opset, export_checkpoint, read_metadata
 
+    opset = check_opset(OPSET if args.opset is None else args.opset)
     if Path(args.onnx).suffix.lower() != ".onnx":
         raise DeepMotionError("give an output path ending in .onnx", file=args.onnx)
     with output_file(args.onnx, overwrite=args.overwrite, what="--onnx") as path:
-        out = export_checkpoint(args.checkpoint, path, opset=args.opset or OPSET)
+        out = export_checkpoint(args.checkpoint, path, opset=opset)
     meta = read_metadata(out)
     state = f", recurrent state {meta['hidden_shape']}" if meta["recurrent"] else ""
     print(f"wrote {out} ({meta['method']}{state})")

@@ -34,6 +34,9 @@ if TYPE_CHECKING:  # pragma: no cover
     from deepmotion.models.base import StateNetwork
 
 OPSET = 17
+# The first opset at which a network exports, where it is later than the exporter's first
+# (deepmotion_plus's aten::unflatten is exported from opset 13 on).
+MIN_OPSET_OF = {"deepmotion_plus": 13}
 STATE_INPUT, HIDDEN_INPUT = "state", "hidden"
 LOGITS_OUTPUT, SPEED_OUTPUT, HIDDEN_OUTPUT = "direction_logits", "speed_mps", "hidden_out"
 HEADING_CONVENTION = "heading_deg = argmax(direction_logits) + 0.5; speed_mps clipped at 0"
@@ -62,12 +65,48 @@ def _wrappers():
     return Recurrent, Feedforward
 
 
+def supported_opsets() -> range:
+    """The opsets the installed PyTorch's TorchScript exporter writes (7 to 20 in torch 2.13)."""
+    try:
+        from torch.onnx import _constants
+
+        low = int(_constants.ONNX_MIN_OPSET)
+        high = int(
+            getattr(_constants, "ONNX_TORCHSCRIPT_EXPORTER_MAX_OPSET", _constants.ONNX_MAX_OPSET)
+        )
+    except (ImportError, AttributeError):  # pragma: no cover - a torch that moved them
+        low, high = 7, 20
+    return range(low, high + 1)
+
+
+def check_opset(opset: object, method: str | None = None) -> int:
+    """``opset`` if the installed exporter writes it (and, given ``method``, that network
+    exports at it); else a DeepMotionError saying which opsets can be used."""
+    opsets = supported_opsets()
+    first, last = opsets.start, opsets.stop - 1
+    if isinstance(opset, bool) or not isinstance(opset, int) or opset not in opsets:
+        raise DeepMotionError(
+            f"--opset must be an ONNX opset the installed exporter writes, {first} to {last} "
+            f"(default {OPSET}); got {opset}"
+        )
+    needed = MIN_OPSET_OF.get(method or "", first)
+    if opset < needed:
+        raise DeepMotionError(
+            f"{method} cannot be exported at opset {opset}: its operators need opset {needed} "
+            f"to {last} (default {OPSET})"
+        )
+    return opset
+
+
 def onnx_bytes(model: StateNetwork, *, method: str, opset: int = OPSET) -> bytes:
-    """The serialised ONNX model of ``model`` (in eval mode), with deepmotion's metadata."""
+    """The serialised ONNX model of ``model`` (in eval mode), with deepmotion's metadata.
+    ``opset`` must be one :func:`check_opset` accepts for ``method``."""
     import onnx
     import torch
 
     from deepmotion.simulator.encoding import STATE_WIDTH
+
+    check_opset(opset, method)
 
     recurrent_cls, feedforward_cls = _wrappers()
     model = model.eval()
@@ -87,17 +126,24 @@ def onnx_bytes(model: StateNetwork, *, method: str, opset: int = OPSET) -> bytes
     with warnings.catch_warnings(), torch.no_grad():
         # The TorchScript exporter is deprecated in favour of dynamo (which needs onnxscript).
         warnings.simplefilter("ignore")
-        torch.onnx.export(
-            wrapper,
-            args,
-            buffer,
-            dynamo=False,
-            input_names=inputs,
-            output_names=outputs,
-            dynamic_axes={name: batch for name in inputs + outputs},
-            opset_version=opset,
-            do_constant_folding=True,
-        )
+        try:
+            torch.onnx.export(
+                wrapper,
+                args,
+                buffer,
+                dynamo=False,
+                input_names=inputs,
+                output_names=outputs,
+                dynamic_axes={name: batch for name in inputs + outputs},
+                opset_version=opset,
+                do_constant_folding=True,
+            )
+        except torch.onnx.errors.OnnxExporterError as err:
+            first = (str(err).splitlines() or [type(err).__name__])[0]
+            raise DeepMotionError(
+                f"{method} cannot be exported at opset {opset} ({first}); try a later --opset "
+                f"(default {OPSET})"
+            ) from None
     proto = onnx.load_from_string(buffer.getvalue())
     hidden_shape = model.hidden_shape()
     meta = {
