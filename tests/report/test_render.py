@@ -90,3 +90,37 @@ def test_cli_render_checkpoint(synthetic_dir, synthetic_scene, tmp_path, capsys)
     steps = int(printed.split(" after ")[1].split(" steps")[0])
     assert "deepmotion_lstm" in printed and 1 <= steps <= 5
     assert len(_frames(out)) == steps + 1
+
+
+@pytest.mark.parametrize("fps", ["1e-9", "0.05", "1000", "51", "0", "-2", "nan", "inf"])
+def test_cli_render_fps_outside_its_range_is_one_error_before_the_work(
+    synthetic_dir, synthetic_scene, tmp_path, capsys, monkeypatch, fps
+):
+    ran = []
+    monkeypatch.setattr("deepmotion.report.render.render_episode", lambda *a, **k: ran.append(1))
+    out = tmp_path / "episode.gif"
+    argv = ["render", "--method", "straight_line", "--data", str(synthetic_dir), "--person"]
+    argv += [str(synthetic_scene.people[0]), "--out", str(out), "--fps", fps]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.count("\n") == 1, err
+    assert "--fps" in err and "0.1" in err and "50" in err, err
+    assert not ran and not out.exists()
+
+
+def test_render_episode_refuses_an_fps_outside_its_range(synthetic_scene, tmp_path):
+    with pytest.raises(DeepMotionError, match="fps"):
+        render_episode(
+            _Still(), synthetic_scene, synthetic_scene.people[0], tmp_path / "a.gif", fps=1e-9
+        )
+    assert not (tmp_path / "a.gif").exists()
+
+
+def test_render_at_the_ends_of_the_fps_range(synthetic_dir, synthetic_scene, tmp_path):
+    argv = ["render", "--method", "straight_line", "--data", str(synthetic_dir), "--person"]
+    argv += [str(synthetic_scene.people[0]), "--max-steps", "2"]
+    for fps, ms in (("0.1", 10_000), ("50", 20)):
+        out = tmp_path / f"at{fps}.gif"
+        assert main([*argv, "--out", str(out), "--fps", fps]) == 0
+        with Image.open(out) as gif:
+            assert gif.info["duration"] == ms

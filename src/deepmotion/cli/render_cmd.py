@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
@@ -75,7 +74,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="straight_line's speed in m/s (default: the mean speed of the scene's people)",
     )
     p.add_argument(
-        "--fps", type=float, default=None, help="frames per second (default 2.5, real time)"
+        "--fps",
+        type=float,
+        default=None,
+        help="frames per second, 0.1 to 50 (default 2.5, real time)",
     )
     p.add_argument("--ray-step", type=int, default=2, help="draw every n-th LiDAR beam (default 2)")
     p.set_defaults(func=run)
@@ -131,8 +133,9 @@ def make_policy(args: argparse.Namespace, scene: Scene) -> Policy:
 
 
 def run(args: argparse.Namespace) -> int:
-    from deepmotion.report.render import render_episode
+    from deepmotion.report.render import check_fps, render_episode
 
+    check_fps(args.fps)
     scene = pick_scene(load_scenes(resolve_data(args.data)), args.scene, args.person)
     policy = make_policy(args, scene)
     config = SimConfig(
@@ -141,8 +144,6 @@ def run(args: argparse.Namespace) -> int:
         crowd=args.crowd,
         route=args.route,
     )
-    if args.fps is not None and not (math.isfinite(args.fps) and args.fps > 0):
-        raise DeepMotionError(f"--fps must be a finite number > 0, got {args.fps}")
     if Path(args.out).suffix.lower() != ".gif":
         raise DeepMotionError(
             "the animation is written as a GIF; give a path ending in .gif", file=args.out

@@ -199,10 +199,31 @@ def run_recorded_episode(
     return batch.records()[0], snaps
 
 
+# The frame rates a GIF can show: frames last whole hundredths of a second and browsers show
+# frames shorter than 20 ms at 100 ms, so 50 frames per second at most; 0.1 (10 s a frame) at
+# least.
+MIN_FPS, MAX_FPS = 0.1, 50.0
+
+
+def check_fps(fps: float | None) -> float | None:
+    """``fps`` (None: the default) if it is a number in [:data:`MIN_FPS`, :data:`MAX_FPS`];
+    else a DeepMotionError."""
+    if fps is None:
+        return None
+    if isinstance(fps, bool) or not isinstance(fps, int | float) or not MIN_FPS <= fps <= MAX_FPS:
+        raise DeepMotionError(
+            f"--fps must be a number from {MIN_FPS:g} to {MAX_FPS:g} frames per second (a GIF "
+            f"shows at most {MAX_FPS:g}; default 2.5, real time), got {fps}"
+        )
+    return float(fps)
+
+
 def write_gif(path: str | Path, frames: list[np.ndarray], *, fps: float) -> Path:
-    """Write RGB frames as a looping GIF at ``fps`` frames per second, atomically."""
+    """Write RGB frames as a looping GIF at ``fps`` frames per second (:func:`check_fps`),
+    atomically."""
     from PIL import Image
 
+    check_fps(fps)
     if not frames:
         raise DeepMotionError("no frames to write", file=path)
     images = [Image.fromarray(f).convert("P", palette=Image.Palette.ADAPTIVE) for f in frames]
@@ -236,13 +257,15 @@ def render_episode(
     """Run ``policy`` on one episode and write its animation; returns (record, frame count).
 
     The frame count is ``record.steps + 1``. ``fps`` defaults to the dataset's rate,
-    ``1 / scene.dt_s`` (2.5 frames per second, real time).
+    ``1 / scene.dt_s`` (2.5 frames per second, real time); given, it must be in
+    [:data:`MIN_FPS`, :data:`MAX_FPS`] (checked before the episode runs).
     """
     out_path = Path(out_path)
     if out_path.suffix.lower() != ".gif":
         raise DeepMotionError(
             "the animation is written as a GIF; give a path ending in .gif", file=out_path
         )
+    check_fps(fps)
     config = config or SimConfig()
     record, snaps = run_recorded_episode(policy, scene, person_id, config)
     canvas = EpisodeCanvas(
