@@ -11,6 +11,8 @@ tensors), so it loads with ``torch.load(..., weights_only=True)``::
 from __future__ import annotations
 
 import dataclasses
+import errno
+import io
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,7 +22,7 @@ import torch
 
 from deepmotion.data.split import Split
 from deepmotion.errors import DeepMotionError
-from deepmotion.io import write_with
+from deepmotion.io import write_atomic
 from deepmotion.models.base import StateNetwork
 from deepmotion.models.deepmotion_net import DeepMotionConfig
 from deepmotion.models.detour import with_detour
@@ -28,7 +30,14 @@ from deepmotion.models.emp import EMPConfig
 from deepmotion.models.grp import GRPConfig
 from deepmotion.models.plus import PlusConfig
 from deepmotion.models.policy import NetworkPolicy
-from deepmotion.models.registry import ModelConfig, build_model, config_from_dict, config_to_dict
+from deepmotion.models.registry import (
+    ModelConfig,
+    build_model,
+    check_state_shapes,
+    config_from_dict,
+    config_to_dict,
+    expected_shapes,
+)
 from deepmotion.simulator.policy import Policy
 
 FORMAT = "deepmotion-checkpoint"
@@ -106,7 +115,25 @@ def save_checkpoint(
 ) -> Path:
     """Write a checkpoint atomically (temporary file, then rename)."""
     payload = checkpoint_payload(model, model_config, run_config, split, extra)
-    return write_with(path, lambda fh: torch.save(payload, fh))
+    return save_torch(path, payload)
+
+
+def save_torch(path: str | Path, payload: Any) -> Path:
+    """``torch.save`` ``payload`` to ``path`` atomically (temporary file, then rename): the
+    file is serialised in memory first, so a failed write (a full disk) is the file system's
+    own error, reported as one DeepMotionError naming ``path`` and the cause, and whatever
+    ``path`` held before stays intact."""
+    buffer = io.BytesIO()
+    torch.save(payload, buffer)
+    try:
+        return write_atomic(path, buffer.getvalue())
+    except OSError as err:
+        reason = err.strerror or type(err).__name__
+        hint = "; free some space and resume" if err.errno == errno.ENOSPC else ""
+        raise DeepMotionError(
+            f"cannot be written ({reason}); the earlier file, if any, is unchanged{hint}",
+            file=path,
+        ) from None
 
 
 def read_payload(path: str | Path) -> dict[str, Any]:
@@ -161,7 +188,9 @@ def model_from_payload(
     payload: dict[str, Any], path: str | Path
 ) -> tuple[StateNetwork, Checkpoint]:
     """Rebuild the model (eval mode) and the metadata from a checkpoint dict; weights must be
-    finite."""
+    finite. The config's sizes (``registry.check_config_sizes``, at most
+    ``registry.MAX_PARAMETERS`` parameters) and the stored tensors' names and shapes are
+    checked before the model is built."""
     if not isinstance(payload, dict):
         raise DeepMotionError("not a deepmotion checkpoint (expected a dict)", file=path)
     if payload.get("format") != FORMAT:
@@ -176,8 +205,11 @@ def model_from_payload(
     try:
         method = payload["method"]
         config = config_from_dict(method, dict(payload["model_config"]))
+        # Sizes and stored shapes are checked before the model is built: a small file must
+        # not make us allocate a huge network.
+        state_dict = check_state_shapes(payload["state_dict"], expected_shapes(method, config))
         model = build_model(method, config)
-        model.load_state_dict(payload["state_dict"])
+        model.load_state_dict(state_dict)
         split = (
             None
             if payload.get("split") is None
