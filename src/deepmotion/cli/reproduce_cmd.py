@@ -29,7 +29,7 @@ from deepmotion.pipeline.cross_scene import (
     run_leave_one_out,
 )
 from deepmotion.pipeline.outputs import open_out_dir
-from deepmotion.pipeline.reproduce import LEARNED, ReproduceConfig, run_reproduce
+from deepmotion.pipeline.reproduce import LEARNED, ReproduceConfig, plus_config, run_reproduce
 from deepmotion.pipeline.resume import saved_lines
 from deepmotion.simulator.config import CROWD_MODES
 
@@ -177,6 +177,56 @@ def add_plus_options(p: argparse.ArgumentParser) -> None:
         help="deepmotion_plus: the crowd's pace (the speed of the people it sees, and how "
         "many) as an input of its direction and speed layers",
     )
+    p.add_argument(
+        "--plus-setting",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="deepmotion_plus: any model setting (PlusConfig, e.g. view_range_m=none, "
+        "safety_weight=1) or trainer setting (PlusTrainConfig, e.g. mirror_fraction=0.5); "
+        "repeat for several; values are numbers, true, false or none",
+    )
+
+
+def _setting_value(text: str) -> object:
+    """A ``--plus-setting`` value: none, true, false, an integer, a number, else the text."""
+    lowered = text.strip().lower()
+    if lowered in ("none", "null"):
+        return None
+    if lowered in ("true", "false"):
+        return lowered == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def plus_settings(items: list[str]) -> tuple[dict[str, object], dict[str, object]]:
+    """The model and the trainer settings of ``--plus-setting NAME=VALUE`` items."""
+    from deepmotion.models.plus import PlusConfig
+    from deepmotion.training.plus_train import PlusTrainConfig
+
+    model_names = {f.name for f in dataclasses.fields(PlusConfig)}
+    trainer_names = {f.name for f in dataclasses.fields(PlusTrainConfig)} - {"method", "seed"}
+    model: dict[str, object] = {}
+    trainer: dict[str, object] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise DeepMotionError(f"--plus-setting expects NAME=VALUE, got {item!r}")
+        if name in model_names:
+            model[name] = _setting_value(value)
+        elif name in trainer_names:
+            trainer[name] = _setting_value(value)
+        else:
+            raise DeepMotionError(
+                f"--plus-setting: deepmotion_plus has no setting {name!r} (model: "
+                f"{', '.join(sorted(model_names))}; trainer: {', '.join(sorted(trainer_names))})"
+            )
+    return model, trainer
 
 
 def _protocol_args(args: argparse.Namespace) -> str:
@@ -228,8 +278,14 @@ def training_config(args: argparse.Namespace, *, seed: int) -> ReproduceConfig:
             if value < 1:
                 raise DeepMotionError(f"{flag} must be >= 1, got {value}")
             config = dataclasses.replace(config, **{field: value})
+    model, trainer = plus_settings(args.plus_setting)
     if args.plus_pace:
-        config = dataclasses.replace(config, plus_model=(("pace_features", True),))
+        model["pace_features"] = True
+    config = dataclasses.replace(
+        config, plus_model=tuple(model.items()), plus_train=tuple(trainer.items())
+    )
+    config.plus_model_config()  # a bad value: one error now
+    plus_config(config)
     if args.plus_round_epochs is not None:
         if min(args.plus_round_epochs) < 0 or sum(args.plus_round_epochs) < 1:
             raise DeepMotionError(

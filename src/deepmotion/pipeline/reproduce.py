@@ -135,6 +135,8 @@ class ReproduceConfig:
     plus_rollout_people_per_scene: int | None = None
     # deepmotion_plus's model settings other than PlusConfig's defaults: (name, value) pairs.
     plus_model: tuple[tuple[str, Any], ...] = ()
+    # deepmotion_plus's trainer settings other than PlusTrainConfig's defaults (name, value).
+    plus_train: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         networks = tuple(str(m) for m in self.networks)
@@ -160,8 +162,9 @@ class ReproduceConfig:
             object.__setattr__(
                 self, "plus_round_epochs", tuple(int(e) for e in self.plus_round_epochs)
             )
-        model = tuple((str(k), v) for k, v in dict(self.plus_model).items())
-        object.__setattr__(self, "plus_model", model)
+        for name in ("plus_model", "plus_train"):
+            pairs = tuple((str(k), v) for k, v in dict(getattr(self, name)).items())
+            object.__setattr__(self, name, pairs)
         self.plus_model_config()  # unknown or bad settings: one error now
 
     def plus_model_config(self) -> PlusConfig | None:
@@ -411,7 +414,7 @@ def plus_config(config: ReproduceConfig) -> PlusTrainConfig:
         value = getattr(config, f"plus_{name}")
         if value is not None:
             fields[name] = value
-    return plus_train_config(**fields)
+    return plus_train_config(**{**fields, **dict(config.plus_train)})
 
 
 def _train_plus(
