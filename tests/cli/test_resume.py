@@ -44,7 +44,8 @@ def test_an_interrupted_reproduce_resumes_to_the_uninterrupted_results(
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 300
-    while not list(out.glob("runs/*/last.pt")) and proc.poll() is None:
+    # metrics.json: written after last.pt, so the epoch it counts is saved (the message reads it)
+    while not list(out.glob("runs/*/metrics.json")) and proc.poll() is None:
         assert time.monotonic() < deadline, "no epoch saved in 5 minutes"
         time.sleep(0.1)
     proc.send_signal(signal.SIGINT)

@@ -37,7 +37,7 @@ def test_deepmotion_plus_keeps_a_finished_run_and_resumes_an_unfinished_one(
     assert "no epoch saved yet" in saved_lines({"deepmotion_plus": run})[0]
     (run / "last.pt").write_bytes(b"")  # epochs of round 0 saved
     assert resume_mode("deepmotion_plus", run, PLUS) == "resume"
-    assert "round 1 saved in" in saved_lines({"deepmotion_plus": run})[0]
+    assert "a training state saved in" in saved_lines({"deepmotion_plus": run})[0]
     (run / "best.pt").write_bytes(b"")
     (run / "rollouts_1.npz").write_bytes(b"")
     (run / ".rollouts_1.npz.abc123.tmp").write_bytes(b"")

@@ -119,8 +119,9 @@ def saved_lines(runs: dict[str, Path]) -> list[str]:
         last = run_dir / "last.pt"
         progress = run_progress(run_dir)
         if progress is None:
-            if last.is_file():  # deepmotion_plus during its first round
-                lines.append(f"{name}: epochs of round 1 saved in {last} (resumes there)")
+            if last.is_file():  # deepmotion_plus in its first round, or a network between
+                # its last.pt and its metrics.json
+                lines.append(f"{name}: a training state saved in {last} (resumes there)")
             elif run_dir.is_dir():
                 lines.append(f"{name}: no epoch saved yet (starts again)")
             continue
