@@ -83,14 +83,14 @@ def velocities_from_positions(
 
 def looks_like_four_column(path: Path) -> bool:
     """Whether ``path`` (a ``.txt`` file found in a data folder) is a scene: its first
-    non-blank line is a row of numbers. A README or notes file is not; a file whose first row
+    non-blank line is a row of numbers (after a UTF-8 byte-order mark, if any). A README or notes file is not; a file whose first row
     is numbers but not four of them is, so that loading it reports what is wrong."""
     try:
         with path.open("rb") as stream:
             head = stream.read(SNIFF_BYTES)
     except OSError:
         return True  # let the loader name the file and the reason
-    text = head.decode("utf-8", errors="replace")
+    text = head.decode("utf-8-sig", errors="replace")  # a leading byte-order mark is dropped
     for line in text.splitlines():
         tokens = line.replace(",", " ").split()
         if tokens:

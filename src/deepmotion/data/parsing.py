@@ -44,10 +44,11 @@ def cannot_read(path: Path, err: OSError) -> DeepMotionError:
 
 
 def read_lines(path: Path) -> list[str]:
-    """The lines of a UTF-8 text file (LF, CRLF or CR endings), or a one-line error."""
+    """The lines of a UTF-8 text file (LF, CRLF or CR endings; a leading byte-order mark is
+    dropped), or a one-line error."""
     check_is_file(path)
     try:
-        text = path.read_text(encoding="utf-8", errors="strict")
+        text = path.read_text(encoding="utf-8-sig", errors="strict")
     except UnicodeDecodeError as err:
         raise DeepMotionError(f"not a text file ({err.reason})", file=path) from None
     except OSError as err:  # permissions, I/O errors, a folder after all
