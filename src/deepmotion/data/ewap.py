@@ -109,6 +109,13 @@ def read_map(path: Path) -> np.ndarray:
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)
             image = Image.open(path)
         with image:
+            if image.format != "PNG":  # a JPEG's compression noise would become obstacles
+                raise DeepMotionError(
+                    f"expected a PNG image of the obstacle map, got a {image.format or 'unknown'} "
+                    "file named .png (a lossy format turns its compression noise into "
+                    "obstacles); save the map as a PNG",
+                    file=path,
+                )
             width, height = image.size
             if width * height > MAX_MAP_PIXELS:
                 raise DeepMotionError(

@@ -17,13 +17,13 @@ import numpy as np
 
 from deepmotion.data.parsing import (
     MAX_ABS_POSITION_M,
+    MAX_ABS_VELOCITY_MPS,
     check_bound,
     check_new_row,
     frame_and_person,
     is_number,
     parse_numbers,
     read_lines,
-    sort_by_person,
 )
 from deepmotion.errors import DeepMotionError
 
@@ -37,7 +37,13 @@ NOT_FINITE = ("nan", "inf", "infinity")
 def read_four_column(path: Path) -> np.ndarray:
     """Parse a four-column file, checking every row: a table (N, 4) of ``frame, person id,
     x, y`` (metres) sorted by person, then frame."""
+    return read_four_column_lines(path)[0]
+
+
+def read_four_column_lines(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`read_four_column`'s table and the line (1-based) of each of its rows (N,)."""
     rows: list[tuple[int, int, float, float]] = []
+    line_numbers: list[int] = []
     seen: dict[tuple[int, int], int] = {}
     expected = f"4 numbers ({FOUR_COLUMNS})"
     for lineno, line in enumerate(read_lines(path), start=1):
@@ -54,9 +60,39 @@ def read_four_column(path: Path) -> np.ndarray:
         check_bound(values[3], MAX_ABS_POSITION_M, "y", "m", path, lineno)
         check_new_row(key, seen, path, lineno)
         rows.append((key[0], key[1], values[2], values[3]))
+        line_numbers.append(lineno)
     if not rows:
         raise DeepMotionError(f"the file is empty; expected rows of '{FOUR_COLUMNS}'", file=path)
-    return sort_by_person(np.array(rows, dtype=np.float64))
+    table = np.array(rows, dtype=np.float64)
+    order = np.lexsort((table[:, 0], table[:, 1]))
+    return table[order], np.asarray(line_numbers, dtype=np.int64)[order]
+
+
+def check_velocities(
+    path: Path, table: np.ndarray, velocity_mps: np.ndarray, lines: np.ndarray
+) -> None:
+    """The rule of every scene's velocities (obsmat's, :data:`MAX_ABS_VELOCITY_MPS` on each
+    component) for the velocities (N, 2) taken from the positions of ``table`` (rows sorted
+    by person, then frame, read from ``lines``): an error naming the first line (in the file)
+    whose velocity breaks it, and the two lines it was taken from."""
+    bad = np.abs(velocity_mps) > MAX_ABS_VELOCITY_MPS
+    rows = np.nonzero(bad.any(axis=1))[0]
+    if len(rows) == 0:
+        return
+    i = int(rows[np.argmin(lines[rows])])
+    axis = 0 if bad[i, 0] else 1
+    what = ("v_x", "v_y")[axis]
+    person = table[i, 1]
+    before = i - 1 if i > 0 and table[i - 1, 1] == person else i
+    after = i + 1 if i + 1 < len(table) and table[i + 1, 1] == person else i
+    raise DeepMotionError(
+        f"{what} {velocity_mps[i, axis]:g} m/s of person {int(person)} at frame {int(table[i, 0])}, "
+        f"taken from its positions at lines {lines[before]} and {lines[after]}, is out of range; "
+        f"expected |{what}| <= {MAX_ABS_VELOCITY_MPS:g} m/s (the bound on obsmat velocities): "
+        "is a position or a frame number mistyped?",
+        file=path,
+        line=int(lines[i]),
+    )
 
 
 def velocities_from_positions(

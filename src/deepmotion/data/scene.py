@@ -33,8 +33,9 @@ from deepmotion.data.ewap import (
     read_obsmat,
 )
 from deepmotion.data.four_column import (
+    check_velocities,
     looks_like_four_column,
-    read_four_column,
+    read_four_column_lines,
     velocities_from_positions,
 )
 from deepmotion.data.obstacles import ObstacleMap
@@ -338,7 +339,7 @@ def _load_ewap(folder: Path, dt_s: float, name: str | None) -> Scene:
 
 def _load_four_column(path: Path, dt_s: float, name: str | None) -> Scene:
     """A four-column file (``frame person x y``): no map, velocities from the positions."""
-    table = read_four_column(path)
+    table, lines = read_four_column_lines(path)
     frame_step = _infer_frame_step(table, path)
     velocity = np.zeros((len(table), 2))
     _, starts = np.unique(table[:, 1].astype(np.int64), return_index=True)
@@ -347,6 +348,7 @@ def _load_four_column(path: Path, dt_s: float, name: str | None) -> Scene:
         velocity[lo:hi] = velocities_from_positions(
             table[lo:hi, 0], table[lo:hi, 2:4], float(dt_s) / frame_step
         )
+    check_velocities(path, table, velocity, lines)
     tracks = _tracks(np.column_stack([table, velocity]))
     _warn_if_degenerate(tracks, None, path, path)
     return Scene(
