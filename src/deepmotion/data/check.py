@@ -17,8 +17,6 @@ import numpy as np
 from deepmotion.data.scene import Scene
 
 NEAR_M = 1.0
-# Frames per chunk of the pairwise distances are chosen to keep a chunk below this many pairs.
-PAIRS_PER_CHUNK = 4_000_000
 
 
 @dataclass(frozen=True)
@@ -40,22 +38,36 @@ class SceneSummary:
 
 def people_near_others(scene: Scene, within_m: float = NEAR_M) -> set[int]:
     """The ids of the people who, at some annotated frame, stand within ``within_m`` (centre
-    distance, metres) of somebody else present at that frame."""
+    distance, metres) of somebody else present at that frame.
+
+    One k-d tree over every annotated position, lifted to 3-D by its frame (``z`` = the
+    frame's row times a gap wider than ``within_m``, so people of different frames are never
+    within it and those of one frame are exactly as far apart as in the plane): each
+    position's nearest other position, in time about ``N log N`` for ``N`` positions, not the
+    square of the people per frame.
+    """
+    from scipy.spatial import cKDTree
+
+    per_query = 1_000_000  # positions per query of the tree (bounds the memory of its answers)
     table = scene.frame_table
     n_frames, width = table.ids.shape
-    found: set[int] = set()
     if n_frames == 0 or width < 2:
-        return found
-    step = max(1, PAIRS_PER_CHUNK // (width * width))
-    for lo in range(0, n_frames, step):
-        ids = table.ids[lo : lo + step]
-        xy = table.xy_m[lo : lo + step]
-        gap = np.linalg.norm(xy[:, :, None, :] - xy[:, None, :, :], axis=-1)  # (F, P, P)
-        present = ids >= 0
-        pair = present[:, :, None] & present[:, None, :] & ~np.eye(width, dtype=bool)
-        near = (np.where(pair, gap, np.inf) <= within_m).any(axis=2)
-        found.update(int(p) for p in ids[near])
-    return found
+        return set()
+    present = table.ids >= 0
+    row = np.nonzero(present)[0]
+    ids = table.ids[present]
+    gap = 2.0 * within_m + 1.0
+    points = np.column_stack([table.xy_m[present], row * gap])
+    tree = cKDTree(points)
+    near = np.zeros(len(points), dtype=bool)
+    for lo in range(0, len(points), per_query):
+        # the two nearest positions: the position itself and the nearest other one (either
+        # may come first when two people share a position; then both are at distance 0)
+        distance, _ = tree.query(
+            points[lo : lo + per_query], k=2, distance_upper_bound=2.0 * within_m + 1e-9
+        )
+        near[lo : lo + per_query] = distance[:, 1] <= within_m
+    return {int(p) for p in np.unique(ids[near])}
 
 
 def summarize(scene: Scene) -> SceneSummary:

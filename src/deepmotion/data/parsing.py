@@ -46,14 +46,18 @@ def cannot_read(path: Path, err: OSError) -> DeepMotionError:
 def read_lines(path: Path) -> list[str]:
     """The lines of a UTF-8 text file (LF, CRLF or CR endings; a leading byte-order mark is
     dropped), or a one-line error."""
+    return read_text(path).splitlines()  # handles LF, CRLF and CR line endings
+
+
+def read_text(path: Path) -> str:
+    """The text of a UTF-8 text file (a leading byte-order mark dropped), or a one-line error."""
     check_is_file(path)
     try:
-        text = path.read_text(encoding="utf-8-sig", errors="strict")
+        return path.read_text(encoding="utf-8-sig", errors="strict")
     except UnicodeDecodeError as err:
         raise DeepMotionError(f"not a text file ({err.reason})", file=path) from None
     except OSError as err:  # permissions, I/O errors, a folder after all
         raise cannot_read(path, err) from None
-    return text.splitlines()  # handles LF, CRLF and CR line endings
 
 
 def shown(line: str, limit: int = 80) -> str:

@@ -62,6 +62,9 @@ __all__ = [
 DEFAULT_DT_S = 0.4
 # A person whose positions all lie within this distance (metres) of each other never moves.
 STILL_M = 1e-3
+# The most cells (annotated frames x most people present in one frame) of a scene's frame
+# table, 40 bytes each (id, position, velocity); the ETH and UCY scenes have 17,000 to 39,000.
+MAX_FRAME_TABLE_CELLS = 20_000_000
 # The suffix of a four-column scene file looked for in a data folder.
 FOUR_COLUMN_SUFFIX = ".txt"
 
@@ -139,7 +142,7 @@ class Scene:
     frame_table: FrameTable = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "frame_table", _build_frame_table(self.tracks))
+        object.__setattr__(self, "frame_table", _build_frame_table(self.tracks, self.folder))
 
     @property
     def people(self) -> list[int]:
@@ -225,25 +228,50 @@ def pooled_mean_speed_mps(scenes: list[Scene], people: list[tuple[str, int]]) ->
     return float(np.mean(speeds))
 
 
-def _build_frame_table(tracks: dict[int, Track]) -> FrameTable:
+def _build_frame_table(tracks: dict[int, Track], source: Path | None = None) -> FrameTable:
+    """The :class:`FrameTable` of ``tracks``; refused up front (naming ``source``, the scene's
+    folder or file) when it would exceed :data:`MAX_FRAME_TABLE_CELLS`."""
     if not tracks:
         empty = np.zeros((0, 0, 2))
         return FrameTable(np.zeros(0, np.int64), np.zeros((0, 0), np.int64), empty, empty)
     frames = np.concatenate([t.frames for t in tracks.values()])
-    ids = np.concatenate([np.full(len(t), pid) for pid, t in tracks.items()])
-    xy = np.concatenate([t.xy_m for t in tracks.values()])
-    vel = np.concatenate([t.velocity_mps for t in tracks.values()])
     unique, inverse = np.unique(frames, return_inverse=True)
-    order = np.argsort(inverse, kind="stable")
+    del frames
     counts = np.bincount(inverse, minlength=len(unique))
-    slot = np.arange(len(frames)) - np.repeat(np.cumsum(counts) - counts, counts)
-    table_ids = np.full((len(unique), counts.max()), -1, dtype=np.int64)
-    table_xy = np.full((len(unique), counts.max(), 2), np.nan)
-    table_ids[inverse[order], slot] = ids[order]
-    table_xy[inverse[order], slot] = xy[order]
+    _check_frame_table_size(len(unique), int(counts.max()), source)
+    # each annotation's slot in its frame's row: its rank there, in the order of the tracks
+    order = np.argsort(inverse, kind="stable")
+    slot = np.empty(len(inverse), dtype=np.int64)
+    slot[order] = np.arange(len(inverse)) - np.repeat(np.cumsum(counts) - counts, counts)
+    del order
+    width = int(counts.max())
+    table_ids = np.full((len(unique), width), -1, dtype=np.int64)
+    lengths = [len(t) for t in tracks.values()]
+    table_ids[inverse, slot] = np.repeat(np.fromiter(tracks, np.int64, len(tracks)), lengths)
+    # one column at a time, to keep the memory of a big scene's copies low
+    table_xy = np.full((len(unique), width, 2), np.nan)
+    table_xy[inverse, slot] = np.concatenate([t.xy_m for t in tracks.values()])
     table_vel = np.full_like(table_xy, np.nan)
-    table_vel[inverse[order], slot] = vel[order]
+    table_vel[inverse, slot] = np.concatenate([t.velocity_mps for t in tracks.values()])
     return FrameTable(unique.astype(np.int64), table_ids, table_xy, table_vel)
+
+
+def _check_frame_table_size(n_frames: int, most_present: int, source: Path | None) -> None:
+    """A one-line error when a frame table of ``n_frames`` x ``most_present`` cells would
+    exceed :data:`MAX_FRAME_TABLE_CELLS` (before anything of that size is allocated)."""
+    cells = n_frames * most_present
+    if cells <= MAX_FRAME_TABLE_CELLS:
+        return
+    file = None
+    if source is not None:
+        file = source / "obsmat.txt" if source.is_dir() else source
+    raise DeepMotionError(
+        f"{n_frames:,} annotated frames and up to {most_present:,} people in one frame make a "
+        f"table of who is where at each frame of {cells:,} cells; expected at most "
+        f"{MAX_FRAME_TABLE_CELLS:,} (MAX_FRAME_TABLE_CELLS, {MAX_FRAME_TABLE_CELLS * 40 / 1e9:.1f} "
+        "GB): split the recording into shorter scenes",
+        file=file,
+    )
 
 
 # --------------------------------------------------------------------------- loading
