@@ -38,6 +38,12 @@ from deepmotion.errors import DeepMotionError
 from deepmotion.simulator.grid_paths import FreeGrid, cell_index, grow_walls
 from deepmotion.simulator.walls import wall_stop
 
+# The most cells of a route grid (the ETH maps make 8,000 and 26,000 at 0.2 m), and of the
+# shortest paths from every cell to every episode's goal (12 bytes each): both bounded before
+# anything of their size is allocated.
+MAX_ROUTE_CELLS = 1_000_000
+MAX_ROUTE_PATH_CELLS = 50_000_000
+
 
 @dataclass(frozen=True)
 class RouteConfig:
@@ -78,7 +84,8 @@ class RouteMap:
         lo = np.minimum(lo_map, tracks.min(axis=0)) - c.padding_m
         hi = np.maximum(hi_map, tracks.max(axis=0)) + c.padding_m
         self.origin_m = lo
-        self.shape = tuple(int(v) for v in np.ceil((hi - lo) / c.cell_m).astype(int))  # (nx, ny)
+        self.shape = tuple(int(v) for v in np.ceil((hi - lo) / c.cell_m))  # (nx, ny)
+        _check_size(scene, self.shape, hi - lo, len(goals), c.cell_m)
         free = ~grow_walls(self._wall_cells(), c.clearance_m, c.cell_m)
         goal_cells = self.cell_of(goals)
         # a goal cell is always free (people end next to walls; the route ends at the goal)
@@ -136,3 +143,28 @@ class RouteMap:
                 snap_m=c.snap_m,
             )
         return goals
+
+
+def _check_size(
+    scene: Scene, shape: tuple[int, int], size_m: np.ndarray, n_goals: int, cell_m: float
+) -> None:
+    """A one-line error, naming the map and H.txt, for a route grid past
+    :data:`MAX_ROUTE_CELLS` or shortest paths past :data:`MAX_ROUTE_PATH_CELLS`."""
+    cells = shape[0] * shape[1]
+    source = scene.obstacle_map.source or scene.name
+    h_file = scene.folder / "H.txt"
+    if cells > MAX_ROUTE_CELLS:
+        raise DeepMotionError(
+            f"with the scale of {h_file} the map (and the tracks) span {size_m[0]:,.0f} x "
+            f"{size_m[1]:,.0f} m, a route grid of {shape[0]:,} x {shape[1]:,} = {cells:,} cells "
+            f"of {cell_m:g} m; expected at most {MAX_ROUTE_CELLS:,} (MAX_ROUTE_CELLS): check that "
+            "H.txt maps pixels to metres, or run without --route",
+            file=source,
+        )
+    if cells * n_goals > MAX_ROUTE_PATH_CELLS:
+        raise DeepMotionError(
+            f"routes to {n_goals:,} goals over a grid of {cells:,} cells are "
+            f"{cells * n_goals:,} path cells; expected at most {MAX_ROUTE_PATH_CELLS:,} "
+            "(MAX_ROUTE_PATH_CELLS): evaluate fewer people at once, or run without --route",
+            file=source,
+        )
