@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
-from deepmotion.data.obstacles import ObstacleMap
+from deepmotion.data.obstacles import ObstacleMap, boundary_pixels, check_wall_discs
 from deepmotion.data.parsing import (
     MAX_ABS_POSITION_M,
     MAX_ABS_VELOCITY_MPS,
@@ -98,7 +98,8 @@ def read_obsmat(path: Path) -> np.ndarray:
 
 
 def read_map(path: Path) -> np.ndarray:
-    """The obstacle map: True where a pixel is an obstacle. At most :data:`MAX_MAP_PIXELS`."""
+    """The obstacle map: True where a pixel is an obstacle. At most :data:`MAX_MAP_PIXELS`
+    pixels and :data:`~deepmotion.data.obstacles.MAX_WALL_DISCS` wall discs."""
     check_is_file(path)
     too_big = (
         f"expected a map of at most {MAX_MAP_PIXELS:,} pixels (MAX_MAP_PIXELS, e.g. 5000 x 5000)"
@@ -143,6 +144,7 @@ def read_map(path: Path) -> np.ndarray:
         ) from None
     if occupied.ndim != 2 or occupied.size == 0:
         raise DeepMotionError("expected a non-empty 2-D obstacle image", file=path)
+    check_wall_discs(int(boundary_pixels(occupied).sum()), str(path))
     return occupied
 
 

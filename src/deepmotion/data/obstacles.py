@@ -24,6 +24,34 @@ from scipy.spatial import cKDTree
 
 from deepmotion.errors import DeepMotionError
 
+# The most wall discs (boundary obstacle pixels) a map may have: every LiDAR scan and wall
+# stop works through them (the ETH maps have 472 and 2,273).
+MAX_WALL_DISCS = 100_000
+
+
+def boundary_pixels(occupied: np.ndarray) -> np.ndarray:
+    """(rows, cols) True where an obstacle pixel has a free 8-neighbour or lies on the image's
+    border: the pixels that become wall discs."""
+    padded = np.pad(occupied, 1, constant_values=False)
+    rows, cols = occupied.shape
+    interior = occupied.copy()
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            interior &= padded[1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols]
+    return occupied & ~interior
+
+
+def check_wall_discs(count: int, source: str | None) -> None:
+    """A one-line error (naming the map ``source``) when a map makes more than
+    :data:`MAX_WALL_DISCS` wall discs."""
+    if count > MAX_WALL_DISCS:
+        raise DeepMotionError(
+            f"the map has {count:,} boundary obstacle pixels, each a wall disc that every LiDAR "
+            f"scan and every move is tested against; expected at most {MAX_WALL_DISCS:,} "
+            "(MAX_WALL_DISCS): draw obstacles as solid regions, not noise or fine patterns",
+            file=source,
+        )
+
 
 @dataclass(frozen=True, eq=False)
 class Discs:
@@ -101,15 +129,10 @@ class ObstacleMap:
 
     @cached_property
     def boundary_discs(self) -> Discs:
-        """The boundary obstacle pixels as world discs circumscribing each pixel."""
-        occ = self.occupied
-        padded = np.pad(occ, 1, constant_values=False)
-        rows, cols = occ.shape
-        interior = occ.copy()
-        for dr in (-1, 0, 1):
-            for dc in (-1, 0, 1):
-                interior &= padded[1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols]
-        boundary = occ & ~interior
+        """The boundary obstacle pixels as world discs circumscribing each pixel (at most
+        :data:`MAX_WALL_DISCS`)."""
+        boundary = boundary_pixels(self.occupied)
+        check_wall_discs(int(boundary.sum()), self.source or None)
         rc = np.argwhere(boundary).astype(np.float64)
         centres = self.pixel_to_world(rc)
         corners = np.stack(
