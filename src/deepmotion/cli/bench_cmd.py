@@ -19,7 +19,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     lidar = bench_sub.add_parser("lidar", help="LiDAR scans per second for a batch of robots")
     _add_data(lidar)
     lidar.add_argument(
-        "--batch", type=int, default=256, help="robots scanned together (default 256)"
+        "--batch",
+        type=int,
+        default=256,
+        help=f"robots scanned together (default 256, at most {MAX_BENCH_BATCH:,})",
     )
     lidar.add_argument(
         "--range-m", type=float, default=30.0, help="LiDAR range in metres (default 30)"
@@ -122,6 +125,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     training.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     training.add_argument("--out", help="write the results to this JSON file")
     training.set_defaults(func=run_training)
+
+
+# The most robots ``bench lidar`` scans at once (256 by default; about 3 KB each, and more
+# for the discs near them).
+MAX_BENCH_BATCH = 65_536
 
 
 def _add_data(p: argparse.ArgumentParser) -> None:
@@ -240,6 +248,11 @@ def run_crowd(args: argparse.Namespace) -> int:
 
 def run_lidar(args: argparse.Namespace) -> int:
     _at_least_one(args, "batch", "repeats")
+    if args.batch > MAX_BENCH_BATCH:
+        raise DeepMotionError(
+            f"--batch {args.batch:,} robots is more than this benchmark scans at once; expected "
+            f"at most {MAX_BENCH_BATCH:,} (each robot's scan and people take kilobytes)"
+        )
     if args.out:
         _check_out(args.out)
     results = []

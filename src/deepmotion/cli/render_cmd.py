@@ -57,7 +57,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--max-steps",
         type=int,
         default=SimConfig.max_steps,
-        help=f"episode step limit (default {SimConfig.max_steps})",
+        help=f"episode step limit (default {SimConfig.max_steps}, at most 1,000: every frame "
+        "is kept until the GIF is written)",
     )
     p.add_argument(
         "--crowd",
@@ -131,8 +132,9 @@ def make_policy(args: argparse.Namespace, scene: Scene) -> Policy:
 
 
 def run(args: argparse.Namespace) -> int:
-    from deepmotion.report.render import render_episode
+    from deepmotion.report.render import check_render_steps, render_episode
 
+    check_render_steps(args.max_steps)
     scene = pick_scene(load_scenes(resolve_data(args.data)), args.scene, args.person)
     policy = make_policy(args, scene)
     config = SimConfig(

@@ -9,7 +9,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from deepmotion.pipeline.executor import Executor, default_jobs, make_executor
+from deepmotion.pipeline.executor import Executor, available_cores, default_jobs, make_executor
 from deepmotion.pipeline.resume import saved_lines
 
 
@@ -20,8 +20,8 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
         default=None,
         metavar="N",
         help="independent trainings and evaluations run at once, one process each "
-        f"(default: one per core, {default_jobs()} here; 1 runs them one after the other in "
-        "this process). The numbers do not depend on it",
+        f"(default: one per core, {default_jobs()} here, and never more; 1 runs them one after "
+        "the other in this process). The numbers do not depend on it",
     )
     p.add_argument(
         "--ray-address",
@@ -59,7 +59,21 @@ def add_detour_option(p: argparse.ArgumentParser) -> None:
 
 
 def executor_of(args: argparse.Namespace) -> Executor:
-    return make_executor(args.jobs, args.ray_address)
+    return make_executor(capped_jobs(args.jobs, args.ray_address), args.ray_address)
+
+
+def capped_jobs(jobs: int | None, ray_address: str | None) -> int | None:
+    """``--jobs``, at most one process per core this process may use (said on stderr when it
+    asked for more); a Ray cluster's (``--ray-address``) is left as given."""
+    cores = available_cores()
+    if ray_address or jobs is None or jobs <= cores:
+        return jobs
+    print(
+        f"deepmotion: note: --jobs {jobs} is more than the {cores} core"
+        f"{'s' if cores > 1 else ''} here; running {cores} at once",
+        file=sys.stderr,
+    )
+    return cores
 
 
 def continue_command(args: argparse.Namespace) -> str:

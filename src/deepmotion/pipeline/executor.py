@@ -112,9 +112,17 @@ def start_order(costs: Sequence[float], workers: int | None) -> list[int]:
     return best
 
 
+def available_cores() -> int:
+    """The cores this process may run on (its CPU affinity, else the machine's count)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # no affinity on this platform
+        return max(1, os.cpu_count() or 1)
+
+
 def default_jobs() -> int:
-    """One worker per core of this machine."""
-    return max(1, os.cpu_count() or 1)
+    """One worker per core this process may use."""
+    return available_cores()
 
 
 def _worker_init() -> None:

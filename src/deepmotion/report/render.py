@@ -25,6 +25,20 @@ from deepmotion.simulator.lidar import beam_directions
 from deepmotion.simulator.policy import Observation, Policy
 from deepmotion.simulator.replay import ReplayBatch
 
+# The longest episode rendered (steps): every frame stays in memory until the GIF is written
+# (about 0.25 MB each); 1,001 frames play for 6.7 minutes at 2.5 frames per second.
+MAX_RENDER_STEPS = 1000
+
+
+def check_render_steps(max_steps: int) -> None:
+    """A one-line error for an episode step limit a GIF cannot hold (before any work)."""
+    if not 1 <= max_steps <= MAX_RENDER_STEPS:
+        raise DeepMotionError(
+            f"--max-steps must be in [1, {MAX_RENDER_STEPS:,}] for an animation (every frame is "
+            f"kept in memory until the GIF is written), got {max_steps:,}; evaluate longer "
+            "episodes with deepmotion evaluate"
+        )
+
 
 @dataclass(frozen=True)
 class Snapshot:
@@ -199,13 +213,12 @@ def run_recorded_episode(
     return batch.records()[0], snaps
 
 
-def write_gif(path: str | Path, frames: list[np.ndarray], *, fps: float) -> Path:
-    """Write RGB frames as a looping GIF at ``fps`` frames per second, atomically."""
-    from PIL import Image
-
+def write_gif(path: str | Path, frames: list, *, fps: float) -> Path:
+    """Write frames (RGB arrays or palette images) as a looping GIF at ``fps`` frames per
+    second, atomically."""
     if not frames:
         raise DeepMotionError("no frames to write", file=path)
-    images = [Image.fromarray(f).convert("P", palette=Image.Palette.ADAPTIVE) for f in frames]
+    images = [f if not isinstance(f, np.ndarray) else _palette(f) for f in frames]
     duration_ms = max(int(round(1000.0 / fps)), 20)
 
     def writer(fh) -> None:
@@ -244,6 +257,7 @@ def render_episode(
             "the animation is written as a GIF; give a path ending in .gif", file=out_path
         )
     config = config or SimConfig()
+    check_render_steps(config.max_steps)
     record, snaps = run_recorded_episode(policy, scene, person_id, config)
     canvas = EpisodeCanvas(
         scene,
@@ -253,6 +267,13 @@ def render_episode(
         title=f"{getattr(policy, 'name', 'policy')} | {scene.name} person {person_id}",
         ray_step=ray_step,
     )
-    frames = [canvas.draw(s) for s in snaps]
+    frames = [_palette(canvas.draw(s)) for s in snaps]  # a third of an RGB frame's memory
     write_gif(out_path, frames, fps=fps or 1.0 / scene.dt_s)
     return record, len(frames)
+
+
+def _palette(frame: np.ndarray):
+    """An RGB frame as the palette image the GIF stores."""
+    from PIL import Image
+
+    return Image.fromarray(frame).convert("P", palette=Image.Palette.ADAPTIVE)
