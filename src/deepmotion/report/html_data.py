@@ -46,6 +46,8 @@ RAY_BEAMS = 72  # every 5 degrees of the 360-beam scan
 RAY_BUDGET_BYTES = 4_000_000  # base64 text of all stored scans together
 NO_RETURN = 255
 MAP_CELLS = 480
+# The least width and height (m) of the box the report's viewer shows.
+MIN_EXTENT_M = 1.0
 # Rows never driven by a robot: no scans, no robot drawn (the person's own track).
 NOT_DRIVEN = ("human_replay",)
 
@@ -128,6 +130,11 @@ def map_data(scene: Scene) -> dict[str, Any]:
     from PIL import Image
 
     lo, hi = scene.world_bounds_m()  # the map's footprint, or the tracks' box without a map
+    # a box of no width or height (everybody on one line, or at one point) widened about its
+    # centre, so that the raster has a row and a column and the viewer a scale
+    short = (hi - lo) < MIN_EXTENT_M
+    lo = np.where(short, (lo + hi) / 2 - MIN_EXTENT_M / 2, lo)
+    hi = np.where(short, lo + MIN_EXTENT_M, hi)
     cell_m = max(float(np.max(hi - lo)) / MAP_CELLS, 0.01)
     occ = obstacle_raster(scene, lo, hi, cell_m)[::-1]  # row 0 at the top (high y)
     rgba = np.zeros(occ.shape + (4,), dtype=np.uint8)
