@@ -113,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
         **batch,
     )
     scenes = load_scenes(resolve_data(args.data))
-    split = Split.load(args.split) if args.split else None
+    split = load_split(args.split, scenes) if args.split else None
     best = train_run(
         config, scenes, Path(args.out), split=split, progress=not args.quiet, resume=args.resume
     )
@@ -151,9 +151,23 @@ def run_plus(args: argparse.Namespace) -> int:
         values["batch_size"] = args.batch
     config = plus_train_config(**values)
     scenes = load_scenes(resolve_data(args.data))
-    split = Split.load(args.split) if args.split else None
+    split = load_split(args.split, scenes) if args.split else None
     best = train_plus_run(
         config, scenes, Path(args.out), split=split, progress=not args.quiet, resume=args.resume
     )
     print(best)
     return 0
+
+
+def load_split(path: str, scenes: list) -> Split:
+    """``--split``: the split file, checked against the loaded scenes before any output."""
+    split = Split.load(path)
+    names = {s.name for s in scenes}
+    missing = sorted({name for name, _ in split.train + split.test} - names)
+    if missing:
+        raise DeepMotionError(
+            f"the split names scene(s) {', '.join(missing)} that --data does not hold (it holds "
+            f"{', '.join(sorted(names))}); expected the scenes the split was made of",
+            file=path,
+        )
+    return split

@@ -27,10 +27,17 @@ MAX_ABS_POSITION_M = 1e5
 MAX_ABS_VELOCITY_MPS = 100.0
 
 
+# What a path that exists but is neither a regular file nor a folder is told.
+NOT_REGULAR = "exists but is not a regular file (a device, a FIFO or a socket, or a link to one)"
+
+
 def check_is_file(path: Path, *, needed_by: str = "a scene folder in the EWAP layout") -> None:
-    """An error unless ``path`` is a file (a folder, or nothing at all, is named)."""
+    """An error unless ``path`` is a regular file (a folder, a device or FIFO, or nothing at
+    all, is named)."""
     if path.is_dir():
         raise DeepMotionError("is a folder; expected a file of the EWAP layout here", file=path)
+    if path.exists() and not path.is_file():
+        raise DeepMotionError(f"{NOT_REGULAR}; expected a text file", file=path)
     if not path.is_file():
         raise DeepMotionError(f"file not found; {needed_by} needs it", file=path)
 

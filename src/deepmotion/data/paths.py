@@ -7,6 +7,7 @@ from pathlib import Path
 
 from platformdirs import user_cache_dir
 
+from deepmotion.data.parsing import NOT_REGULAR
 from deepmotion.errors import DeepMotionError
 
 ENV_VAR = "DEEPMOTION_DATA"
@@ -20,6 +21,13 @@ def default_data_dir() -> Path:
 def resolve_data(folders: list[str] | None) -> list[Path]:
     """The scene folders to use, or a clear error saying what was looked for."""
     if folders:
+        for folder in map(Path, folders):
+            if folder.exists() and not (folder.is_dir() or folder.is_file()):
+                raise DeepMotionError(
+                    f"{NOT_REGULAR}; expected a scene folder in the EWAP layout, a four-column "
+                    "text file or a folder of them",
+                    file=folder,
+                )
         return [Path(f) for f in folders]
     looked = []
     env = os.environ.get(ENV_VAR)

@@ -260,6 +260,10 @@ class CrowdReplayEnv(gym.Env):
             raise DeepMotionError(
                 f"an action is [heading_deg, speed_mps], shape (2,); got shape {action.shape}"
             )
+        if not np.isfinite(action).all():  # -inf too, which clipping would make a stop
+            raise DeepMotionError(
+                f"an action is two finite numbers [heading_deg, speed_mps]; got {action.tolist()}"
+            )
         self._last = self._batch.step(
             Action(np.mod(action[:1], 360.0), np.clip(action[1:], 0.0, None))
         )

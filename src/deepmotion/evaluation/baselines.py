@@ -44,7 +44,11 @@ class StraightLinePolicy:
 
     def __init__(self, speed_mps: float, *, name: str = "straight_line"):
         if not np.isfinite(speed_mps) or speed_mps <= 0:
-            raise DeepMotionError(f"StraightLinePolicy needs a positive speed, got {speed_mps}")
+            cause = " (nobody moves in the training people)" if speed_mps == 0 else ""
+            raise DeepMotionError(
+                f"straight_line needs a positive speed, the training people's mean speed; got "
+                f"{speed_mps} m/s{cause}"
+            )
         self.name = name
         self.speed_mps = float(speed_mps)
 

@@ -18,6 +18,7 @@ from typing import Any
 
 import torch
 
+from deepmotion.data.parsing import NOT_REGULAR
 from deepmotion.data.split import Split
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import write_with
@@ -109,6 +110,12 @@ def save_checkpoint(
     return write_with(path, lambda fh: torch.save(payload, fh))
 
 
+# How the files torch.save writes begin: a zip archive (PyTorch >= 1.6), or the legacy format's
+# pickle (protocol 2 and up); anything else is no checkpoint, and torch.load is not asked.
+ZIP_MAGIC = b"PK\x03\x04"
+PICKLE_MAGIC = b"\x80"
+
+
 def read_payload(path: str | Path) -> dict[str, Any]:
     """The raw dict of a checkpoint-like file, or a DeepMotionError naming the file.
 
@@ -118,8 +125,21 @@ def read_payload(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     if path.is_dir():
         raise DeepMotionError("is a folder; expected a checkpoint file (.pt)", file=path)
+    if path.exists() and not path.is_file():
+        raise DeepMotionError(f"{NOT_REGULAR}; expected a checkpoint file (.pt)", file=path)
     if not path.is_file():
         raise DeepMotionError("no such checkpoint file", file=path)
+    try:
+        with path.open("rb") as stream:
+            head = stream.read(len(ZIP_MAGIC))
+    except OSError as err:
+        raise DeepMotionError(
+            f"cannot be read ({err.strerror or type(err).__name__})", file=path
+        ) from None
+    if head != ZIP_MAGIC and not head.startswith(PICKLE_MAGIC):
+        raise DeepMotionError(
+            "not a deepmotion checkpoint (expected a file saved by deepmotion train)", file=path
+        )
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except OSError as err:

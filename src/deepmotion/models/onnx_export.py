@@ -23,10 +23,12 @@ from __future__ import annotations
 
 import io
 import json
+import re
 import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from deepmotion.data.parsing import NOT_REGULAR, shown
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import write_atomic
 
@@ -132,10 +134,17 @@ def export_checkpoint(checkpoint: str | Path, out_path: str | Path, *, opset: in
     return export_model(model, out_path, method=meta.method, opset=opset)
 
 
+# A method name as results tables and reports show it (``deepmotion_lstm``, ``emp@onnx``).
+METHOD_NAME = re.compile(r"[A-Za-z0-9_@.\-]{1,64}", re.ASCII)
+
+
 def read_metadata(onnx_path: str | Path) -> dict[str, object]:
     """deepmotion's metadata of an exported model: method, recurrent, hidden_shape, ..."""
     import onnx
 
+    path = Path(onnx_path)
+    if path.exists() and not (path.is_file() or path.is_dir()):
+        raise DeepMotionError(f"{NOT_REGULAR}; expected an ONNX file", file=path)
     try:
         proto = onnx.load(str(onnx_path), load_external_data=False)
     except Exception as err:  # onnx raises several unrelated types for unreadable files
@@ -156,6 +165,12 @@ def read_metadata(onnx_path: str | Path) -> dict[str, object]:
             "recurrent and hidden_shape as 'deepmotion export' writes them",
             file=onnx_path,
         ) from None
+    if not METHOD_NAME.fullmatch(meta["method"]):
+        raise DeepMotionError(
+            f"damaged deepmotion metadata (method {shown(meta['method'], 40)}); expected a method "
+            "name of letters, digits and _ @ . - (at most 64), as 'deepmotion export' writes it",
+            file=onnx_path,
+        )
     shape = meta["hidden_shape"]
     shape_ok = isinstance(shape, list) and all(
         isinstance(d, int) and not isinstance(d, bool) and d > 0 for d in shape

@@ -77,8 +77,10 @@ class EvaluatePlan:
 
 def plan_evaluate(request: EvaluateRequest, scenes: list[Scene]) -> EvaluatePlan:
     """Load the checkpoint, ONNX file or baseline of ``request``: every input error is raised
-    here, before an output folder is made."""
-    return EvaluatePlan(*_what_to_run(request, scenes))
+    here, before an output folder is made (the straight-line floor's speed too)."""
+    plan = EvaluatePlan(*_what_to_run(request, scenes))
+    straight_line_speed_mps(scenes, plan.split)
+    return plan
 
 
 def _what_to_run(
@@ -116,12 +118,19 @@ def straight_line_speed_mps(scenes: list[Scene], split: Split | None) -> tuple[f
     names = {s.name for s in scenes}
     train = [(name, p) for name, p in (split.train if split else ()) if name in names]
     if train:
-        return pooled_mean_speed_mps(scenes, train), f"the {len(train)} training people"
-    everyone = [(s.name, p) for s in scenes for p in s.usable_people]
-    what = "every usable person of the scenes evaluated"
-    if split is not None:
-        what += " (the checkpoint's training people are in none of them)"
-    return pooled_mean_speed_mps(scenes, everyone), what
+        speed, what = pooled_mean_speed_mps(scenes, train), f"the {len(train)} training people"
+    else:
+        everyone = [(s.name, p) for s in scenes for p in s.usable_people]
+        what = "every usable person of the scenes evaluated"
+        if split is not None:
+            what += " (the checkpoint's training people are in none of them)"
+        speed = pooled_mean_speed_mps(scenes, everyone)
+    if not speed > 0:
+        raise DeepMotionError(
+            f"nobody moves: the mean speed of {what} is {speed:g} m/s, and straight_line, the "
+            "floor every row is compared with, walks at it; expected scenes where people walk"
+        )
+    return speed, what
 
 
 def crowd_record(*sims: SimConfig) -> dict:

@@ -72,6 +72,7 @@ from deepmotion.training.plus_state import (
     save_plus_state,
     save_rollouts,
 )
+from deepmotion.training.run_folder import split_removed_on_failure
 
 METHOD = "deepmotion_plus"
 
@@ -367,23 +368,26 @@ def train_plus(
     elif (out_dir / "best.pt").exists() or (out_dir / "metrics.json").exists() or last.exists():
         raise DeepMotionError("a training run is already here; choose another --out", file=out_dir)
     model_config = model_config or PlusConfig()
+    wrote_split = False
     if resumed is None:
         split = split or split_people(scenes, seed=config.seed)
+        wrote_split = not (out_dir / "split.json").exists()
         split.save(out_dir / "split.json")
     assert split is not None
     threads = torch.get_num_threads()
     torch.set_num_threads(config.threads)
     try:
-        return _run(
-            config,
-            scenes,
-            out_dir,
-            split,
-            model_config,
-            progress,
-            on_round_end,
-            None if resumed is None else (resumed[0], resumed[3]),
-        )
+        with split_removed_on_failure(out_dir, written=wrote_split):
+            return _run(
+                config,
+                scenes,
+                out_dir,
+                split,
+                model_config,
+                progress,
+                on_round_end,
+                None if resumed is None else (resumed[0], resumed[3]),
+            )
     finally:
         torch.set_num_threads(threads)
 

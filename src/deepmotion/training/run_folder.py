@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from deepmotion.errors import DeepMotionError
@@ -46,3 +48,17 @@ def check_new_run_folder(out_dir: Path) -> None:
             "Choose a new or empty --out folder",
             file=out_dir,
         )
+
+
+@contextmanager
+def split_removed_on_failure(out_dir: Path, written: bool) -> Iterator[None]:
+    """The block of a new run that has just ``written`` its split.json: if the block fails
+    before the run's first epoch (or round) ends (no last.pt yet), that split.json is removed
+    again, so that a failed start leaves no half-made run folder. Only what this run made
+    goes: a split.json that was there before it is kept."""
+    try:
+        yield
+    except BaseException:
+        if written and not (out_dir / "last.pt").exists():
+            (out_dir / "split.json").unlink(missing_ok=True)
+        raise

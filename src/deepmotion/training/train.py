@@ -52,7 +52,7 @@ from deepmotion.training.curve import plot_training_curve
 from deepmotion.training.data import RunSamples, prepare_samples, streams, torch_seed
 from deepmotion.training.loss import imitation_loss
 from deepmotion.training.metrics import evaluate_samples
-from deepmotion.training.run_folder import check_new_run_folder
+from deepmotion.training.run_folder import check_new_run_folder, split_removed_on_failure
 from deepmotion.training.state import TrainState, save_state
 
 # Fields that may differ between an interrupted run and its resumption.
@@ -288,6 +288,7 @@ def train_run(
     """
     out_dir = Path(out_dir)
     with output_dir(out_dir, what="--out"), folder_lock(out_dir):
+        wrote_split = False  # this run's split.json, removed again if it fails at the start
         if (out_dir / "last.pt").exists():
             if not resume:
                 raise DeepMotionError(
@@ -306,14 +307,24 @@ def train_run(
             model_config = model_config or default_config(config.method)
             model, state = _new_run(config, model_config)
             split = split or split_people(scenes, seed=config.seed)
+            wrote_split = not (out_dir / "split.json").exists()
             split.save(out_dir / "split.json")
 
         threads = torch.get_num_threads()
         torch.set_num_threads(config.threads)
         try:
-            return _train(
-                config, scenes, out_dir, split, model, model_config, state, progress, on_epoch_end
-            )
+            with split_removed_on_failure(out_dir, written=wrote_split):
+                return _train(
+                    config,
+                    scenes,
+                    out_dir,
+                    split,
+                    model,
+                    model_config,
+                    state,
+                    progress,
+                    on_epoch_end,
+                )
         finally:
             torch.set_num_threads(threads)
 
