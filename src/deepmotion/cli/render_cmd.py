@@ -56,7 +56,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--max-steps",
         type=int,
         default=SimConfig.max_steps,
-        help=f"episode step limit (default {SimConfig.max_steps})",
+        help=f"episode step limit (default {SimConfig.max_steps}, at most 1,000: every frame "
+        "is kept until the GIF is written)",
     )
     p.add_argument(
         "--crowd",
@@ -133,9 +134,10 @@ def make_policy(args: argparse.Namespace, scene: Scene) -> Policy:
 
 
 def run(args: argparse.Namespace) -> int:
-    from deepmotion.report.render import check_fps, render_episode
+    from deepmotion.report.render import check_fps, check_render_steps, render_episode
 
     check_fps(args.fps)
+    check_render_steps(args.max_steps)
     scene = pick_scene(load_scenes(resolve_data(args.data)), args.scene, args.person)
     policy = make_policy(args, scene)
     config = SimConfig(

@@ -29,10 +29,17 @@ MAX_ABS_POSITION_M = 1e5
 MAX_ABS_VELOCITY_MPS = 100.0
 
 
+# What a path that exists but is neither a regular file nor a folder is told.
+NOT_REGULAR = "exists but is not a regular file (a device, a FIFO or a socket, or a link to one)"
+
+
 def check_is_file(path: Path, *, needed_by: str = "a scene folder in the EWAP layout") -> None:
-    """An error unless ``path`` is a file (a folder, or nothing at all, is named)."""
+    """An error unless ``path`` is a regular file (a folder, a device or FIFO, or nothing at
+    all, is named)."""
     if path.is_dir():
         raise DeepMotionError("is a folder; expected a file of the EWAP layout here", file=path)
+    if path.exists() and not path.is_file():
+        raise DeepMotionError(f"{NOT_REGULAR}; expected a text file", file=path)
     if not path.is_file():
         raise DeepMotionError(f"file not found; {needed_by} needs it", file=path)
 
@@ -45,20 +52,21 @@ def cannot_read(path: Path, err: OSError) -> DeepMotionError:
     )
 
 
+def read_lines(path: Path) -> list[str]:
+    """The lines of a UTF-8 text file (LF, CRLF or CR endings; a leading byte-order mark is
+    dropped), or a one-line error."""
+    return read_text(path).splitlines()  # handles LF, CRLF and CR line endings
+
+
 def read_text(path: Path) -> str:
-    """The text of a UTF-8 file, or a one-line error."""
+    """The text of a UTF-8 text file (a leading byte-order mark dropped), or a one-line error."""
     check_is_file(path)
     try:
-        return path.read_text(encoding="utf-8", errors="strict")
+        return path.read_text(encoding="utf-8-sig", errors="strict")
     except UnicodeDecodeError as err:
         raise DeepMotionError(f"not a text file ({err.reason})", file=path) from None
     except OSError as err:  # permissions, I/O errors, a folder after all
         raise cannot_read(path, err) from None
-
-
-def read_lines(path: Path) -> list[str]:
-    """The lines of a UTF-8 text file (LF, CRLF or CR endings), or a one-line error."""
-    return read_text(path).splitlines()  # handles LF, CRLF and CR line endings
 
 
 def shown(line: str, limit: int = 80) -> str:
