@@ -4,6 +4,7 @@ per task, errors as they were raised, a clear message without Ray."""
 from __future__ import annotations
 
 import math
+import os
 import sys
 
 import pytest
@@ -125,5 +126,74 @@ def test_workers_die_with_their_parent_when_it_is_killed(tmp_path) -> None:
     finally:
         parent.kill()
         for pid in workers:  # the workers this test started, if the assertion failed
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
+
+
+def _children(pid: int) -> list[int]:
+    """The pids of ``pid``'s children (every thread's), from /proc."""
+    found: list[int] = []
+    try:
+        tasks = os.listdir(f"/proc/{pid}/task")
+    except FileNotFoundError:
+        return found
+    for tid in tasks:
+        try:
+            with open(f"/proc/{pid}/task/{tid}/children") as fh:
+                found += [int(c) for c in fh.read().split()]
+        except FileNotFoundError:
+            continue
+    return found
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as fh:
+            return fh.read().replace(b"\0", b" ").decode(errors="replace")
+    except FileNotFoundError:
+        return ""
+
+
+def _is_worker(pid: int) -> bool:
+    """A pool worker (a spawned process), not the pool's resource tracker."""
+    return _alive(pid) and "spawn_main" in _cmdline(pid)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_kill_9_of_a_reproduce_with_two_jobs_leaves_no_worker(synthetic_dir, tmp_path) -> None:
+    """The issue's own case: ``deepmotion reproduce --jobs 2`` killed with SIGKILL while its
+    two workers train; no worker is alive 5 s later."""
+    import signal
+    import subprocess
+    import time
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    env = {**os.environ, "PYTHONPATH": str(root / "src")}
+    cmd = [sys.executable, "-m", "deepmotion.cli.main", "reproduce", "--data", str(synthetic_dir)]
+    cmd += ["--out", str(tmp_path / "out"), "--networks", "emp", "grp", "--jobs", "2"]
+    cmd += ["--no-progress"]
+    parent = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 120
+        # Both workers started and training (each has written into its run folder).
+        while (
+            len(list((tmp_path / "out" / "runs").glob("*/split.json"))) < 2
+            or len(workers := [pid for pid in _children(parent.pid) if _is_worker(pid)]) < 2
+        ):
+            assert parent.poll() is None, f"reproduce ended early ({parent.returncode})"
+            assert time.monotonic() < deadline, f"no two trainings under way ({workers})"
+            time.sleep(0.1)
+        parent.send_signal(signal.SIGKILL)
+        parent.wait(timeout=10)
+        deadline = time.monotonic() + 5
+        while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        alive = [(pid, _cmdline(pid)) for pid in workers if _alive(pid)]
+        assert not alive, f"workers outlived their parent: {alive}"
+    finally:
+        parent.kill()
+        for pid in workers:
             if _alive(pid):
                 os.kill(pid, signal.SIGKILL)
