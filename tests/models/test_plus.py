@@ -412,3 +412,36 @@ def test_the_pace_features_follow_the_people_seen_and_vanish_alone() -> None:
     assert PlusConfig().pace_features is False
     with_pace = PlusNet(PlusConfig(pace_features=True))
     assert with_pace.fc[0].in_features == PlusNet(PlusConfig()).fc[0].in_features + 2
+
+
+def test_follow_pace_caps_the_speed_at_the_walkers_and_leaves_it_alone() -> None:
+    from deepmotion.models.plus import walkers_pace
+
+    config = PlusConfig()
+    nb = config.n_beams
+    speed = torch.tensor([1.5, 1.5, 1.5, 0.5])
+    prob = torch.zeros(4, nb)
+    velocity = torch.zeros(4, nb, 2)
+    pooled = torch.full((4, nb), config.view_range_m)
+    # 1: two people walking 0.8 and 1.0 m/s within view; 2: one standing still;
+    # 3: a walker beyond the view; 4: walkers faster than the robot.
+    prob[0, 3], velocity[0, 3, 0], pooled[0, 3] = 0.9, 0.8, 2.0
+    prob[0, 40], velocity[0, 40, 1], pooled[0, 40] = 0.9, -1.0, 4.0
+    prob[1, 5], pooled[1, 5] = 0.9, 1.0
+    prob[2, 7], velocity[2, 7, 0] = 0.9, 0.7
+    prob[3, 9], velocity[3, 9, 0], pooled[3, 9] = 0.9, 1.2, 3.0
+    out = walkers_pace(speed, prob, velocity, pooled, config)
+    torch.testing.assert_close(out, torch.tensor([0.9, 1.5, 1.5, 0.5]), atol=1e-5, rtol=0)
+
+
+def test_a_checkpoint_is_evaluated_with_other_decision_settings_only(tmp_path) -> None:
+    from deepmotion.models.checkpoint import load_checkpoint, save_checkpoint
+
+    net = _net()
+    path = save_checkpoint(tmp_path / "plus.pt", net, net.config)
+    model, meta = load_checkpoint(path, decision={"safety_weight": 1.0, "follow_pace": True})
+    assert meta.model_config.safety_weight == 1.0 and meta.model_config.follow_pace
+    for name, value in net.state_dict().items():  # the same weights
+        torch.testing.assert_close(model.state_dict()[name], value)
+    with pytest.raises(DeepMotionError, match="not a decision setting"):
+        load_checkpoint(path, decision={"view_range_m": None})

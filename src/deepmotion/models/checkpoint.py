@@ -204,13 +204,33 @@ def _first_non_finite(state_dict: dict[str, torch.Tensor]) -> str | None:
     return None
 
 
+def with_decision(method: str, config: Any, decision: dict[str, Any] | None, path: str | Path):
+    """``config`` with the decision settings ``decision`` (``deepmotion_plus`` only: the
+    names of :data:`deepmotion.models.plus.DECISION_SETTINGS`, which no weight depends on)."""
+    if not decision:
+        return config
+    from deepmotion.models.plus import DECISION_SETTINGS, PlusConfig
+
+    if not isinstance(config, PlusConfig):
+        raise DeepMotionError(f"{method} has no decision settings to change", file=path)
+    unknown = sorted(set(decision) - set(DECISION_SETTINGS))
+    if unknown:
+        raise DeepMotionError(
+            f"{', '.join(unknown)} is not a decision setting of {method} (those are "
+            f"{', '.join(DECISION_SETTINGS)}; the others need a new training)",
+            file=path,
+        )
+    return dataclasses.replace(config, **decision)
+
+
 def model_from_payload(
-    payload: dict[str, Any], path: str | Path
+    payload: dict[str, Any], path: str | Path, decision: dict[str, Any] | None = None
 ) -> tuple[StateNetwork, Checkpoint]:
     """Rebuild the model (eval mode) and the metadata from a checkpoint dict; weights must be
     finite. The config's sizes (``registry.check_config_sizes``, at most
     ``registry.MAX_PARAMETERS`` parameters) and the stored tensors' names and shapes are
-    checked before the model is built."""
+    checked before the model is built. ``decision`` changes decision settings
+    (:func:`with_decision`)."""
     if not isinstance(payload, dict):
         raise DeepMotionError("not a deepmotion checkpoint (expected a dict)", file=path)
     if payload.get("format") != FORMAT:
@@ -225,6 +245,7 @@ def model_from_payload(
     try:
         method = payload["method"]
         config = config_from_dict(method, dict(payload["model_config"]))
+        config = with_decision(method, config, decision, path)
         # Sizes and stored shapes are checked before the model is built: a small file must
         # not make us allocate a huge network.
         state_dict = check_state_shapes(payload["state_dict"], expected_shapes(method, config))
@@ -261,18 +282,27 @@ def model_from_payload(
     return model, meta
 
 
-def load_checkpoint(path: str | Path) -> tuple[StateNetwork, Checkpoint]:
-    """The model (in eval mode, on the CPU) and the metadata of a checkpoint."""
-    return model_from_payload(read_payload(path), path)
+def load_checkpoint(
+    path: str | Path, *, decision: dict[str, Any] | None = None
+) -> tuple[StateNetwork, Checkpoint]:
+    """The model (in eval mode, on the CPU) and the metadata of a checkpoint; ``decision``
+    changes ``deepmotion_plus``'s decision settings (:func:`with_decision`)."""
+    return model_from_payload(read_payload(path), path, decision)
 
 
 def load_policy(
-    path: str | Path, *, name: str | None = None, device: str = "cpu", detour: bool = True
+    path: str | Path,
+    *,
+    name: str | None = None,
+    device: str = "cpu",
+    detour: bool = True,
+    decision: dict[str, Any] | None = None,
 ) -> Policy:
     """A :class:`NetworkPolicy` driving the checkpoint's model, named by its method by default;
     for ``deepmotion_plus`` (unless ``detour`` is False) inside the detour that goes round the
-    walls its scan shows (:mod:`deepmotion.models.detour`)."""
-    model, meta = load_checkpoint(path)
+    walls its scan shows (:mod:`deepmotion.models.detour`), with ``decision`` settings changed
+    if given (:func:`with_decision`)."""
+    model, meta = load_checkpoint(path, decision=decision)
     return with_detour(
         NetworkPolicy(model, name or meta.method, device=device), meta.method, detour
     )

@@ -67,6 +67,16 @@ DISTANCE_COLUMN = 2 * N_BINS
 DEG = torch.pi / 180.0  # radians per degree (torch.deg2rad does not export to ONNX)
 SCORE_PER_M = 10.0  # the safety penalty is counted per 0.1 m of missing clearance
 N_PACE_FEATURES = 2  # the crowd's pace (m/s / 2) and how many it is seen in (log1p of people)
+# The settings that act only when deciding (no weight depends on them): a trained checkpoint can
+# be evaluated with other values (``decision`` of ``load_policy``), e.g. chosen on validation.
+DECISION_SETTINGS = (
+    "person_threshold",
+    "safety_margin_m",
+    "safety_weight",
+    "slow_down",
+    "follow_pace",
+    "walking_mps",
+)
 
 
 @dataclass(frozen=True)
@@ -101,6 +111,11 @@ class PlusConfig:
     # they are, so that the speed can follow the people around (and, alone, the pace learned
     # from people alone). Off in checkpoints written before it existed.
     pace_features: bool = False
+    # Decision (no parameters): walk no faster than the people walking within view (their
+    # mean speed as the perception head estimates it, people below ``walking_mps`` left out);
+    # alone, or among people who stand, at the predicted speed.
+    follow_pace: bool = False
+    walking_mps: float = 0.3
     slow_down: bool = False  # drop to a safer speed level when the best heading is short
     max_speed_mps: float = 2.5
 
@@ -134,6 +149,8 @@ class PlusConfig:
             problems.append("wall_contact_m >= 0 and 0 <= wall_margin_m <= safety_margin_m")
         if self.safety_weight < 0 or not 0.0 <= self.safety_margin_m < self.max_clearance_m:
             problems.append("safety_weight >= 0 and 0 <= safety_margin_m < max_clearance_m")
+        if not self.walking_mps >= 0:
+            problems.append("walking_mps >= 0")
         if problems:
             raise DeepMotionError(f"PlusConfig needs {', '.join(problems)}; got {self}")
 
@@ -203,6 +220,27 @@ def crowd_pace(seen: torch.Tensor, pooled_m: torch.Tensor, config: PlusConfig) -
     total = weight.sum(dim=1, keepdim=True)
     pace = (weight * speed).sum(dim=1, keepdim=True) / (total + 1e-3)
     return torch.cat([pace / 2.0, torch.log1p(total / 2.0)], dim=1)
+
+
+def walkers_pace(
+    speed_mps: torch.Tensor,
+    person_prob: torch.Tensor,
+    person_velocity_mps: torch.Tensor,
+    pooled_m: torch.Tensor,
+    config: PlusConfig,
+) -> torch.Tensor:
+    """The speed (B,) capped at the pace of the people walking within view: the mean of the
+    estimated speeds of the beams seen as people (probability above ``person_threshold``,
+    nearer than the view) whose speed is at least ``walking_mps``; unchanged where nobody walks
+    within view."""
+    seen = person_prob > config.person_threshold
+    if config.view_range_m is not None:
+        seen = seen & (pooled_m < config.view_range_m - 1e-3)
+    people_speed = torch.sqrt((person_velocity_mps * person_velocity_mps).sum(-1) + 1e-12)
+    walking = (seen & (people_speed >= config.walking_mps)).to(speed_mps.dtype)
+    count = walking.sum(dim=1)
+    pace = (walking * people_speed).sum(dim=1) / torch.clamp(count, min=1.0)
+    return torch.where(count > 0, torch.minimum(speed_mps, pace), speed_mps)
 
 
 class PlusNet(StateNetwork):
@@ -499,7 +537,10 @@ class PlusNet(StateNetwork):
         logits, speed, person_logit, person_velocity = self._heads_on_pooled(
             pooled, velocities, distance
         )
-        clearance = self.clearance(torch.sigmoid(person_logit), person_velocity, pooled[:, 0])
+        person_prob = torch.sigmoid(person_logit)
+        clearance = self.clearance(person_prob, person_velocity, pooled[:, 0])
+        if self.config.follow_pace:
+            speed = walkers_pace(speed, person_prob, person_velocity, pooled[:, 0], self.config)
         return self.decide(logits, speed, clearance)
 
     def forward(

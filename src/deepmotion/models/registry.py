@@ -32,7 +32,7 @@ _CONFIG_TYPES: dict[str, type] = {
 # Fields added to a config after checkpoints had been written without them: what their absence
 # meant (so an older checkpoint keeps behaving as it did when it was trained).
 _ADDED_LATER: dict[type, dict[str, Any]] = {
-    PlusConfig: {"view_range_m": None, "pace_features": False}
+    PlusConfig: {"view_range_m": None, "pace_features": False, "follow_pace": False}
 }
 
 

@@ -28,9 +28,11 @@ def network_policy(
     notes: dict | None = None,
     *,
     detour: bool = True,
+    decision: dict | None = None,
 ) -> Policy:
     """The checkpoint's network as a policy (``load_policy``), named ``name`` (default: its
-    method); ``detour`` as for ``load_policy`` (``deepmotion_plus`` goes round walls).
+    method); ``detour`` and ``decision`` as for ``load_policy`` (``deepmotion_plus`` goes round
+    walls; its decision settings changed).
 
     If the fast inference path (folded batch norm) cannot be built for this model, the network
     runs as trained instead (same outputs, slower); ``notes["inference"]`` records which.
@@ -40,10 +42,10 @@ def network_policy(
     from deepmotion.models.policy import NetworkPolicy
 
     try:
-        policy = load_policy(checkpoint, name=name, detour=detour)
+        policy = load_policy(checkpoint, name=name, detour=detour, decision=decision)
         mode = "fast"
     except (RuntimeError, ValueError) as err:
-        model, meta = load_checkpoint(checkpoint)
+        model, meta = load_checkpoint(checkpoint, decision=decision)
         policy = with_detour(
             NetworkPolicy(model, name or meta.method, fast=False), meta.method, detour
         )

@@ -167,6 +167,13 @@ class ReproduceConfig:
             object.__setattr__(self, name, pairs)
         self.plus_model_config()  # unknown or bad settings: one error now
 
+    def plus_decision(self) -> tuple[tuple[str, Any], ...]:
+        """The decision settings among ``plus_model``: applied when deepmotion_plus's rows
+        are evaluated, also to a checkpoint trained before (``--resume``)."""
+        from deepmotion.models.plus import DECISION_SETTINGS
+
+        return tuple((k, v) for k, v in self.plus_model if k in DECISION_SETTINGS)
+
     def plus_model_config(self) -> PlusConfig | None:
         """deepmotion_plus's model settings (None: the defaults, PlusConfig())."""
         if not self.plus_model:
@@ -449,11 +456,16 @@ class RowSource:
     baseline: str | None = None
     train_speed_mps: float | None = None
     detour: bool = True  # False: deepmotion_plus's network alone (deepmotion.models.detour)
+    # deepmotion_plus's decision settings other than its checkpoint's: (name, value) pairs
+    decision: tuple[tuple[str, Any], ...] = ()
 
     def build(self) -> EpisodeSource:
         """The row's method (a network loads its checkpoint afresh: a fresh recurrent state)."""
         if self.checkpoint is not None:
-            return ClosedLoop(network_policy(self.checkpoint, self.key, detour=self.detour))
+            policy = network_policy(
+                self.checkpoint, self.key, detour=self.detour, decision=dict(self.decision)
+            )
+            return ClosedLoop(policy)
         return baseline_method(str(self.baseline), train_speed_mps=self.train_speed_mps)
 
 
@@ -463,12 +475,13 @@ def table_rows(
     sim: SimConfig,
     short_sim: SimConfig,
     blind_sim: SimConfig | None = None,
+    decision: tuple[tuple[str, Any], ...] = (),
 ) -> list[tuple[str, RowSource, SimConfig]]:
     """Every row of the table as ``(key, what it runs, simulator settings)``, in table order:
     each network, then its short-range row (:data:`SHORT_RANGE_METHODS`), its people-blind
     row (``blind_sim``; default ``sim`` with ``lidar_sees_people=False``) and, for a method
     that detours (``deepmotion_plus``), its row without the detour (``@nodetour``), then the
-    baselines."""
+    baselines. ``decision``: deepmotion_plus's decision settings for every one of its rows."""
     blind_sim = blind_sim or dataclasses.replace(sim, lidar_sees_people=False)
     rows: list[tuple[str, RowSource, SimConfig]] = []
     for m, run in trained.items():
@@ -476,10 +489,14 @@ def table_rows(
         if m in SHORT_RANGE_METHODS:
             variants.append((range_key(m, short_sim.lidar_range_m), short_sim))
         variants.append((blind_key(m), blind_sim))
-        rows += [(key, RowSource(key, checkpoint=run.checkpoint), s) for key, s in variants]
+        own = decision if m == PLUS else ()
+        rows += [
+            (key, RowSource(key, checkpoint=run.checkpoint, decision=own), s) for key, s in variants
+        ]
         if m in DETOUR_METHODS:
             key = detour_key(m, detour=False)
-            rows.append((key, RowSource(key, checkpoint=run.checkpoint, detour=False), sim))
+            source = RowSource(key, checkpoint=run.checkpoint, detour=False, decision=own)
+            rows.append((key, source, sim))
     rows += [(k, RowSource(k, baseline=k, train_speed_mps=train_speed_mps), sim) for k in BASELINES]
     return sorted(rows, key=lambda row: row_rank(row[0]))
 
@@ -741,6 +758,7 @@ def run_split(
                 mode_sim,
                 dataclasses.replace(short_sim, crowd=mode),
                 dataclasses.replace(blind_sim, crowd=mode),
+                decision=config.plus_decision(),
             )
             if not row_sims:
                 row_sims = {key: row_sim for key, _, row_sim in rows}
@@ -795,6 +813,8 @@ def run_split(
             "short_range_sim": dataclasses.asdict(short_sim),
             "blind_sim": dataclasses.asdict(blind_sim),
             "straight_line_speed_mps": speed,
+            # deepmotion_plus's decision settings at evaluation (its checkpoint's otherwise)
+            "plus_decision": dict(config.plus_decision()),
             "data": data,
             "scenes": [s.name for s in scenes],
             "test_people": test,

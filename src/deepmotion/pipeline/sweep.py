@@ -351,7 +351,8 @@ def run_cell(
             mode = "restart"
         _, training = train_task(method, fold_scenes, split, run_dir, cfg, None, mode)
         checkpoint = run_dir / "best.pt"
-        source = RowSource(method, checkpoint=checkpoint)
+        decision = cfg.plus_decision() if method == PLUS else ()
+        source = RowSource(method, checkpoint=checkpoint, decision=decision)
     else:
         speed = pooled_mean_speed_mps(fold_scenes, list(split.train))
         source = RowSource(method, baseline=method, train_speed_mps=speed)
