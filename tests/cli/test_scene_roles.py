@@ -90,3 +90,26 @@ def test_a_scene_the_roles_do_not_name_is_refused_before_anything_runs(
     err = capsys.readouterr().err
     assert "no role for scene(s) b, v" in err and "partial.toml" in err
     assert not out.exists()
+
+
+def test_sweep_leave_one_out_with_roles_folds_over_the_test_scenes(
+    data: Path, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    out = tmp_path / "sweep"
+    argv = ["sweep", "--methods", "straight_line", "emp", "--seeds", "0", "--quick"]
+    argv += ["--data", str(data / "data"), "--scenes", str(data / "scenes.toml")]
+    argv += ["--leave-one-out", "--out", str(out), "--test-people", "3", "--max-steps", "10"]
+    assert main([*argv, "--jobs", "1", "--no-progress"]) == 0
+    sweep = json.loads((out / "sweep.json").read_text())
+    cells = sorted(sweep["cells"])
+    assert cells == ["emp/seed0/a", "emp/seed0/b", "straight_line/seed0/a", "straight_line/seed0/b"]
+    cell = json.loads((out / sweep["cells"]["emp/seed0/a"]).read_text())
+    fold = cell["settings"]["fold"]
+    assert fold["train"] == ["b", "c"] and fold["test"] == ["a"] and fold["validation"] == ["v"]
+    assert {s for s, _ in cell["episodes"]["keys"]} == {"a"}
+    # --scenes goes with --leave-one-out in a sweep.
+    capsys.readouterr()
+    bad = ["sweep", "--methods", "straight_line", "--seeds", "0", "--data", str(data / "data")]
+    bad += ["--scenes", str(data / "scenes.toml"), "--out", str(tmp_path / "never")]
+    assert main([*bad, "--no-progress"]) == 1
+    assert "sweep takes --scenes with --leave-one-out" in capsys.readouterr().err
