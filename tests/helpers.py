@@ -149,3 +149,13 @@ def write_edinburgh(path: Path, tracks: dict[int, list[tuple[float, float, int]]
         lines.append(f" TRACK.R{tid}=[{body}];")
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def one_line_error(capsys: pytest.CaptureFixture, *words: str) -> str:
+    """The command's stderr: one ``deepmotion: error:`` line, no traceback, holding ``words``."""
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.count("\n") == 1, err
+    assert err.startswith("deepmotion: error: "), err
+    for word in words:
+        assert word in err, err
+    return err

@@ -10,6 +10,7 @@ import pytest
 from deepmotion.cli.main import main
 from deepmotion.models.checkpoint import save_checkpoint
 from tests.export.test_onnx import small_model
+from tests.helpers import one_line_error
 from tests.models.tiny import TINY
 
 READ_ONLY = Path("/sys/deepmotion-test-output")  # sysfs refuses mkdir, even to root
@@ -32,15 +33,6 @@ def _impossible(kind: str, tmp_path: Path, name: str) -> Path:
     if kind == "read_only":
         return _read_only_or_skip() / name
     raise AssertionError(kind)
-
-
-def _one_line_error(capsys: pytest.CaptureFixture, *words: str) -> str:
-    err = capsys.readouterr().err
-    assert "Traceback" not in err and err.count("\n") == 1, err
-    assert err.startswith("deepmotion: error: "), err
-    for word in words:
-        assert word in err, err
-    return err
 
 
 @pytest.fixture
@@ -71,7 +63,7 @@ def test_an_output_folder_that_cannot_be_written_is_one_error_before_the_work(
         "demo": ["demo", "--no-progress"],
     }[command]
     assert main([*argv, "--out", str(out)]) == 1
-    _one_line_error(capsys, str(out))
+    one_line_error(capsys, str(out))
     assert not ran  # the error came before any evaluation
     if kind == "under_a_file":
         assert (tmp_path / "a_file").read_text() == "mine\n"
@@ -88,7 +80,7 @@ def test_an_output_folder_that_is_a_file_is_refused(
         ["data", "synthetic"],
     ):
         assert main([*argv, "--out", str(mine)]) == 1
-        _one_line_error(capsys, str(mine), "not a folder")
+        one_line_error(capsys, str(mine), "not a folder")
     assert mine.read_text() == "keep\n"
 
 
@@ -98,7 +90,7 @@ def test_an_existing_read_only_folder_fails_the_write_probe(
     folder = _read_only_or_skip().parent  # /sys: exists, is not empty, cannot be written
     argv = ["evaluate", "--method", "human_replay", "--data", str(synthetic_dir)]
     assert main([*argv, "--out", str(folder), "--overwrite"]) == 1
-    _one_line_error(capsys, str(folder), "cannot write here")
+    one_line_error(capsys, str(folder), "cannot write here")
 
 
 @pytest.mark.parametrize("kind", ["under_a_file", "read_only", "a_folder"])
@@ -111,7 +103,7 @@ def test_export_to_a_path_that_cannot_be_written_is_one_error(
     else:
         out = _impossible(kind, tmp_path, "x.onnx")
     assert main(["export", "--checkpoint", str(checkpoint), "--onnx", str(out)]) == 1
-    _one_line_error(capsys, str(out if kind == "a_folder" else out.parent))
+    one_line_error(capsys, str(out if kind == "a_folder" else out.parent))
 
 
 @pytest.mark.parametrize("kind", ["under_a_file", "read_only", "a_folder"])
@@ -127,7 +119,7 @@ def test_render_to_a_path_that_cannot_be_written_is_one_error(
     monkeypatch.setattr("deepmotion.report.render.render_episode", lambda *a, **k: ran.append(1))
     argv = ["render", "--method", "straight_line", "--data", str(synthetic_dir), "--person"]
     assert main([*argv, str(synthetic_scene.people[0]), "--out", str(out)]) == 1
-    _one_line_error(capsys, str(out if kind == "a_folder" else out.parent))
+    one_line_error(capsys, str(out if kind == "a_folder" else out.parent))
     assert not ran
 
 
@@ -138,7 +130,7 @@ def test_export_never_overwrites_without_overwrite(
     out.write_bytes(b"my own model")
     argv = ["export", "--checkpoint", str(checkpoint), "--onnx", str(out)]
     assert main(argv) == 1
-    _one_line_error(capsys, str(out), "--overwrite")
+    one_line_error(capsys, str(out), "--overwrite")
     assert out.read_bytes() == b"my own model"
     assert main([*argv, "--overwrite"]) == 0
     assert out.read_bytes() != b"my own model"
@@ -152,7 +144,7 @@ def test_render_never_overwrites_without_overwrite(
     argv = ["render", "--method", "straight_line", "--data", str(synthetic_dir), "--person"]
     argv += [str(synthetic_scene.people[0]), "--out", str(out), "--max-steps", "3"]
     assert main(argv) == 1
-    _one_line_error(capsys, str(out), "--overwrite")
+    one_line_error(capsys, str(out), "--overwrite")
     assert out.read_bytes() == b"my own animation"
     assert main([*argv, "--overwrite"]) == 0
     assert out.read_bytes()[:3] == b"GIF"
@@ -165,7 +157,7 @@ def test_data_synthetic_refuses_a_folder_holding_anything(
     out.mkdir()
     (out / "notes.txt").write_text("keep\n")
     assert main(["data", "synthetic", "--out", str(out)]) == 1
-    _one_line_error(capsys, str(out), "new or empty")
+    one_line_error(capsys, str(out), "new or empty")
     assert [p.name for p in out.iterdir()] == ["notes.txt"]
     empty = tmp_path / "empty"
     empty.mkdir()
@@ -178,7 +170,7 @@ def test_a_failed_evaluate_leaves_no_folder_behind(
     out = tmp_path / "a" / "b" / "eval"
     argv = ["evaluate", "--data", str(synthetic_dir), "--out", str(out)]
     assert main([*argv, "--checkpoint", str(tmp_path / "missing.pt")]) == 1
-    _one_line_error(capsys, "missing.pt")
+    one_line_error(capsys, "missing.pt")
     assert not (tmp_path / "a").exists()
 
     from deepmotion.errors import DeepMotionError
@@ -188,7 +180,7 @@ def test_a_failed_evaluate_leaves_no_folder_behind(
 
     monkeypatch.setattr("deepmotion.pipeline.evaluate.evaluate", broken)
     assert main([*argv, "--method", "human_replay"]) == 1
-    _one_line_error(capsys, "half-way")
+    one_line_error(capsys, "half-way")
     assert not (tmp_path / "a").exists()
 
 
@@ -203,7 +195,7 @@ def test_a_full_disk_during_a_write_is_one_error_and_leaves_nothing(
     monkeypatch.setattr("deepmotion.io.os.fsync", full)
     out = tmp_path / "scene"
     assert main(["data", "synthetic", "--out", str(out)]) == 1
-    _one_line_error(capsys, "No space left on device")
+    one_line_error(capsys, "No space left on device")
     assert not out.exists()  # no half-written file, and not the folder the command made
 
 
@@ -215,7 +207,7 @@ def test_bench_out_that_cannot_be_written_is_one_error_before_the_benchmark(
     monkeypatch.setattr("deepmotion.cli.bench_cmd.bench_lidar", lambda *a, **k: ran.append(1))
     out = tmp_path / "a_file" / "bench.json"
     assert main(["bench", "lidar", "--data", str(synthetic_dir), "--out", str(out)]) == 1
-    _one_line_error(capsys, str(out.parent))
+    one_line_error(capsys, str(out.parent))
     assert not ran
 
 
@@ -226,7 +218,7 @@ def test_a_split_file_that_is_not_text_is_one_error(
     split.write_bytes(b"\xff\xfe\x00garbage")
     argv = ["train", "--method", "emp", "--data", str(synthetic_dir), "--split", str(split)]
     assert main([*argv, "--out", str(tmp_path / "run")]) == 1
-    _one_line_error(capsys, str(split))
+    one_line_error(capsys, str(split))
 
 
 @pytest.mark.parametrize(
@@ -260,7 +252,7 @@ def test_bench_and_tune_never_overwrite_a_file_without_overwrite(
     if argv[1] == "networks":
         data = []
     assert main([*argv, *data, "--out", str(thesis)]) == 1
-    _one_line_error(capsys, str(thesis), "--overwrite")
+    one_line_error(capsys, str(thesis), "--overwrite")
     assert thesis.read_text() == "precious\n"
     assert not ran  # refused before the work
 

@@ -11,6 +11,7 @@ from deepmotion.cli.main import main
 from deepmotion.models.checkpoint import save_checkpoint
 from deepmotion.models.onnx_export import supported_opsets
 from tests.export.test_onnx import small_model
+from tests.helpers import one_line_error
 from tests.models.tiny import TINY
 
 pytest.importorskip("onnx")
@@ -18,15 +19,6 @@ pytest.importorskip("onnx")
 
 def _checkpoint(tmp_path: Path, method: str) -> Path:
     return save_checkpoint(tmp_path / f"{method}.pt", small_model(method), TINY[method])
-
-
-def _one_line_error(capsys: pytest.CaptureFixture, *words: str) -> str:
-    err = capsys.readouterr().err
-    assert "Traceback" not in err and err.count("\n") == 1, err
-    assert err.startswith("deepmotion: error: "), err
-    for word in words:
-        assert word in err, err
-    return err
 
 
 def test_the_supported_opsets_are_the_torchscript_exporters() -> None:
@@ -42,7 +34,7 @@ def test_an_opset_the_exporter_does_not_support_is_one_error(
     out = tmp_path / "model.onnx"
     argv = ["export", "--checkpoint", str(_checkpoint(tmp_path, "emp")), "--onnx", str(out)]
     assert main([*argv, "--opset", opset]) == 1
-    _one_line_error(capsys, "--opset", opset, f"{opsets.start}", f"{opsets.stop - 1}")
+    one_line_error(capsys, "--opset", opset, f"{opsets.start}", f"{opsets.stop - 1}")
     assert not out.exists()
 
 
@@ -52,7 +44,7 @@ def test_a_network_that_needs_a_later_opset_says_so(
     out = tmp_path / "plus.onnx"
     argv = ["export", "--checkpoint", str(_checkpoint(tmp_path, "deepmotion_plus"))]
     assert main([*argv, "--onnx", str(out), "--opset", "9"]) == 1
-    _one_line_error(capsys, "deepmotion_plus", "opset 9", "13")
+    one_line_error(capsys, "deepmotion_plus", "opset 9", "13")
     assert not out.exists()
     assert main([*argv, "--onnx", str(out), "--opset", "13"]) == 0
     assert out.is_file()

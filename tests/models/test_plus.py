@@ -50,10 +50,12 @@ def _rotate_hidden(hidden: torch.Tensor, k: int) -> torch.Tensor:
 
 
 @pytest.mark.parametrize("k", [1, 37, 90, 359])
-def test_a_rotated_scene_gives_the_rotated_action(k: int) -> None:
+@pytest.mark.parametrize("changes", [{}, {"pace_features": True}, {"follow_pace": True}])
+def test_a_rotated_scene_gives_the_rotated_action(k: int, changes: dict) -> None:
     """Rotating the world by k whole degrees rotates the decision by k bins, exactly, and
-    leaves the speed unchanged, over several steps with the state the network keeps."""
-    net = _net()
+    leaves the speed unchanged, over several steps with the state the network keeps (with
+    the pace features and the pace-following decision too)."""
+    net = _net(**changes)
     rng = np.random.default_rng(k)
     hidden, hidden_rot = None, None
     for step in range(4):
@@ -371,20 +373,6 @@ def test_with_a_6m_view_a_30m_and_a_6m_lidar_drive_the_same_paths(synthetic_scen
     assert len(paths[0]) == 8 and max(len(p) for p in paths[0]) > 5
     for a, b in zip(*paths, strict=True):
         assert np.array_equal(a, b)
-
-
-@pytest.mark.parametrize("k", [1, 90, 233])
-def test_with_pace_features_a_rotated_scene_still_gives_the_rotated_action(k: int) -> None:
-    net = _net(pace_features=True)
-    rng = np.random.default_rng(k)
-    hidden, hidden_rot = None, None
-    for _ in range(3):
-        state = _state(rng, goal_bin=int(rng.integers(360)))
-        with torch.no_grad():
-            scores, speed, hidden = net(state, hidden)
-            scores_rot, speed_rot, hidden_rot = net(_rotate_state(state, k), hidden_rot)
-        torch.testing.assert_close(scores_rot, torch.roll(scores, k, dims=-1), atol=1e-4, rtol=0)
-        torch.testing.assert_close(speed_rot, speed, atol=1e-5, rtol=0)
 
 
 def test_the_pace_features_follow_the_people_seen_and_vanish_alone() -> None:
