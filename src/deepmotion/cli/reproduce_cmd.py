@@ -258,19 +258,14 @@ def _protocol_args(args: argparse.Namespace) -> str:
 
 
 def training_config(args: argparse.Namespace, *, seed: int) -> ReproduceConfig:
-    """The reproduce settings of ``--quick``, ``--epochs``, ``--test-people``, ``--max-steps`` and
-    ``--plus-round-epochs`` (shared by ``reproduce`` and ``sweep``), each checked."""
+    """The reproduce settings of ``--quick``, ``--epochs``, ``--test-people``, ``--max-steps``,
+    ``--plus-round-epochs`` and the other ``--plus-*`` options (shared by ``reproduce`` and
+    ``sweep``), each checked."""
     config = ReproduceConfig.quick_config(seed) if args.quick else ReproduceConfig(seed=seed)
     for flag, field, value in (
         ("--epochs", "epochs", args.epochs),
         ("--test-people", "max_test_people", args.test_people),
         ("--max-steps", "max_steps", args.max_steps),
-    ):
-        if value is not None:
-            if value < 1:
-                raise DeepMotionError(f"{flag} must be >= 1, got {value}")
-            config = dataclasses.replace(config, **{field: value})
-    for flag, field, value in (
         ("--plus-states-per-scene", "plus_recorded_per_scene", args.plus_states_per_scene),
         ("--plus-rollout-people", "plus_rollout_people_per_scene", args.plus_rollout_people),
     ):
@@ -281,10 +276,11 @@ def training_config(args: argparse.Namespace, *, seed: int) -> ReproduceConfig:
     model, trainer = plus_settings(args.plus_setting)
     if args.plus_pace:
         model["pace_features"] = True
+    # replace() checks the model settings (ReproduceConfig.__post_init__); plus_config the
+    # trainer's: a bad value is one error now, before any work.
     config = dataclasses.replace(
         config, plus_model=tuple(model.items()), plus_train=tuple(trainer.items())
     )
-    config.plus_model_config()  # a bad value: one error now
     plus_config(config)
     if args.plus_round_epochs is not None:
         if min(args.plus_round_epochs) < 0 or sum(args.plus_round_epochs) < 1:
@@ -322,18 +318,19 @@ def run(args: argparse.Namespace) -> int:
                 roles["train"], roles["test"], validation_scenes=roles["validation"]
             )
         elif protocol == "leave_one_out":
-            fold_scenes = scenes if roles is None else roles["test"]
-            fixed = (
-                {}
-                if roles is None
-                else {
+            # The folds: every scene, or with roles the test scenes beside fixed train and
+            # validation scenes.
+            fixed = {"train_scenes": [], "validation_scenes": [], "roles_file": None}
+            fold_scenes = scenes
+            if roles is not None:
+                fold_scenes = roles["test"]
+                fixed = {
                     "train_scenes": roles["train"],
                     "validation_scenes": roles["validation"],
                     "roles_file": str(args.scenes),
                 }
-            )
             check_leave_one_out(  # before --out is made
-                fold_scenes, fixed.get("train_scenes", ()), fixed.get("validation_scenes", ())
+                fold_scenes, fixed["train_scenes"], fixed["validation_scenes"]
             )
     if args.resume:
         check_resumable(args.out)

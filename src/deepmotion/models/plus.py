@@ -206,6 +206,17 @@ def _rotate(vectors: torch.Tensor, angle_deg: torch.Tensor) -> torch.Tensor:
     return torch.stack([c * x - s * y, s * x + c * y], dim=-1)
 
 
+def _in_view(pooled_m: torch.Tensor, config: PlusConfig) -> torch.Tensor:
+    """Which pooled beams (B, n_beams) have a return within the view (a beam clipped to the
+    view reads "nothing in view"; every beam without a view limit)."""
+    return pooled_m < (config.view_range_m or float("inf")) - 1e-3
+
+
+def _speeds(velocity_mps: torch.Tensor) -> torch.Tensor:
+    """Speeds (...) of velocities (..., 2) in m/s (a square root safe at 0)."""
+    return torch.sqrt((velocity_mps * velocity_mps).sum(-1) + 1e-12)
+
+
 def crowd_pace(seen: torch.Tensor, pooled_m: torch.Tensor, config: PlusConfig) -> torch.Tensor:
     """The pace features (B, 2) from the perception outputs ``seen`` (B, 3, n_beams: person
     logit, velocity along and across each pooled beam) and the current pooled ranges (B,
@@ -214,9 +225,8 @@ def crowd_pace(seen: torch.Tensor, pooled_m: torch.Tensor, config: PlusConfig) -
     number of people seen (the weights' sum over the beams a disc spans, about two). Alone,
     both are about 0. Computed on the perception outputs detached: the speed's loss does not
     train the perception head."""
-    in_view = pooled_m < (config.view_range_m or float("inf")) - 1e-3
-    weight = torch.sigmoid(seen[:, 0]) * in_view.to(seen.dtype)  # (B, n_beams)
-    speed = torch.sqrt((seen[:, 1:] * seen[:, 1:]).sum(dim=1) + 1e-12)  # (B, n_beams)
+    weight = torch.sigmoid(seen[:, 0]) * _in_view(pooled_m, config).to(seen.dtype)
+    speed = _speeds(seen[:, 1:].transpose(1, 2))  # (B, n_beams)
     total = weight.sum(dim=1, keepdim=True)
     pace = (weight * speed).sum(dim=1, keepdim=True) / (total + 1e-3)
     return torch.cat([pace / 2.0, torch.log1p(total / 2.0)], dim=1)
@@ -233,10 +243,8 @@ def walkers_pace(
     estimated speeds of the beams seen as people (probability above ``person_threshold``,
     nearer than the view) whose speed is at least ``walking_mps``; unchanged where nobody walks
     within view."""
-    seen = person_prob > config.person_threshold
-    if config.view_range_m is not None:
-        seen = seen & (pooled_m < config.view_range_m - 1e-3)
-    people_speed = torch.sqrt((person_velocity_mps * person_velocity_mps).sum(-1) + 1e-12)
+    seen = (person_prob > config.person_threshold) & _in_view(pooled_m, config)
+    people_speed = _speeds(person_velocity_mps)
     walking = (seen & (people_speed >= config.walking_mps)).to(speed_mps.dtype)
     count = walking.sum(dim=1)
     pace = (walking * people_speed).sum(dim=1) / torch.clamp(count, min=1.0)

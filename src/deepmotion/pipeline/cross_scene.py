@@ -34,7 +34,7 @@ from tqdm import tqdm
 
 from deepmotion import __version__
 from deepmotion.data.scene import Scene
-from deepmotion.data.split import cross_scene_split
+from deepmotion.data.split import Split, cross_scene_split
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.metrics import METRIC_KEYS, per_episode
 from deepmotion.evaluation.results import build_results, format_table
@@ -117,19 +117,20 @@ def check_leave_one_out(
             f"--leave-one-out needs at least two scenes, got {len(scenes)} ({_names(scenes)})"
         )
     for scene in scenes:
-        _fold_split(scene, scenes, train_scenes, validation_scenes, seed=0)
+        fold_split(scene, scenes, train_scenes, validation_scenes, seed=0)
 
 
-def _fold_split(
+def fold_split(
     scene: Scene,
     scenes: Sequence[Scene],
     train_scenes: Sequence[Scene],
     validation_scenes: Sequence[Scene],
     *,
     seed: int,
-):
-    """The split of the fold that tests on ``scene``: trained on the other fold scenes and
-    ``train_scenes``, validated on ``validation_scenes``."""
+) -> tuple[list[Scene], Split]:
+    """The training scenes and the split of the leave-one-out fold that tests on ``scene``
+    (one of ``scenes``): trained on the other fold scenes and ``train_scenes``, validated on
+    ``validation_scenes`` (``reproduce`` and ``sweep`` make their folds with it)."""
     others = [*(s for s in scenes if s is not scene), *train_scenes]
     return others, cross_scene_split(
         others, [scene], seed=seed, validation_scenes=list(validation_scenes)
@@ -161,12 +162,12 @@ def run_leave_one_out(
     # together: with several workers the
     # folds train side by side), then each fold's evaluations and files.
     jobs: list[TrainingJob] = []
+    trained_on: dict[str, list[Scene]] = {}  # each fold's training scenes
     for scene in scenes:
         fold_dir = out / FOLDS_DIR / scene.name
         fold_dir.mkdir(parents=True, exist_ok=True)
-        others, split = _fold_split(
-            scene, scenes, train_scenes, validation_scenes, seed=config.seed
-        )
+        others, split = fold_split(scene, scenes, train_scenes, validation_scenes, seed=config.seed)
+        trained_on[scene.name] = others
         split.save(fold_dir / "split.json")
         jobs += training_jobs(
             [*others, *validation_scenes, scene],
@@ -189,9 +190,8 @@ def run_leave_one_out(
     per_fold = len(config.networks)
     folds: dict[str, Run] = {}
     for k, scene in enumerate(scenes):
-        others = [*(s for s in scenes if s is not scene), *train_scenes]
         folds[scene.name] = run_cross_scene(
-            others,
+            trained_on[scene.name],
             [scene],
             out / FOLDS_DIR / scene.name,
             config,

@@ -50,6 +50,7 @@ from deepmotion.evaluation.baselines import BASELINES
 from deepmotion.evaluation.metrics import bootstrap_ci, per_episode
 from deepmotion.io import json_safe, write_atomic, write_json
 from deepmotion.models.detour import detour_record
+from deepmotion.pipeline.cross_scene import check_leave_one_out, fold_split
 from deepmotion.pipeline.executor import Executor, LocalExecutor, Task
 from deepmotion.pipeline.reproduce import (
     LEARNED,
@@ -123,14 +124,13 @@ def leave_one_out_folds(
     validation_scenes: Sequence[Scene] = (),
 ) -> list[Fold]:
     """A fold per scene of ``scenes``: trained on the others and ``train_scenes``, every
-    choice made on ``validation_scenes`` (when given), tested on it."""
-    if len(scenes) < (1 if train_scenes else 2):
-        raise DeepMotionError(f"--leave-one-out needs at least two scenes, got {len(scenes)}")
+    choice made on ``validation_scenes`` (when given), tested on it (the folds of
+    ``reproduce --leave-one-out``: :func:`deepmotion.pipeline.cross_scene.fold_split`)."""
+    check_leave_one_out(scenes, train_scenes, validation_scenes)
+    validation = tuple(s.name for s in validation_scenes)
     folds = []
     for scene in scenes:
-        others = [*(s for s in scenes if s is not scene), *train_scenes]
-        cross_scene_split(others, [scene], validation_scenes=list(validation_scenes))
-        validation = tuple(s.name for s in validation_scenes)
+        others, _ = fold_split(scene, scenes, train_scenes, validation_scenes, seed=0)
         folds.append(
             Fold(scene.name, tuple(s.name for s in others), (scene.name,), False, validation)
         )

@@ -359,6 +359,12 @@ def _finish(
     )
 
 
+def usable_tracks(scene: Scene, person_ids: list[int]) -> list[Track]:
+    """The tracks of ``person_ids`` that are usable (``Scene.usable_people``), in that order."""
+    usable = set(scene.usable_people)  # once: the property builds a new list at every call
+    return [scene.track(p) for p in person_ids if p in usable]
+
+
 # Which steps of each person to build states of: {person id: sorted step indices}; None: all.
 Steps = dict[int, np.ndarray]
 
@@ -389,7 +395,7 @@ def step_difficulty(
     ``near_gap_m`` (gap), plus 1 when the next move turns ``turn_deg`` or more from the goal
     bearing (the states the loss weighs more). Cheap: no ray is cast."""
     out = {}
-    for track in (scene.track(p) for p in person_ids if p in set(scene.usable_people)):
+    for track in usable_tracks(scene, person_ids):
         n = len(track) - 1
         _, direction = _recorded_moves(track, scene)
         goal_bin = direction_bin(track.goal_xy_m - track.xy_m[:n])
@@ -433,7 +439,7 @@ def recorded_samples(
     """Every step (or the ``steps`` drawn, :func:`sample_steps`) of every person, on their
     recorded positions (people with < 2 positions give none). A still step keeps the previous
     step's direction (the goal's on a first step)."""
-    tracks = [scene.track(p) for p in person_ids if p in set(scene.usable_people)]
+    tracks = usable_tracks(scene, person_ids)
     people_velocities = forward_velocities(scene)
     parts = []
     for track in tracks:
@@ -478,7 +484,7 @@ def perturbed_samples(
     A displacement that puts the robot on an obstacle pixel or inside a person is drawn again
     (up to 4 times, then the copy is dropped).
     """
-    tracks = [scene.track(p) for p in person_ids if p in set(scene.usable_people)]
+    tracks = usable_tracks(scene, person_ids)
     people_velocities = forward_velocities(scene)
     parts = []
     for track in tracks:
