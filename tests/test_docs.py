@@ -160,3 +160,35 @@ def test_every_option_has_help_text() -> None:
     ]
     assert missing == []
     assert len(list(_options(build_parser()))) > 60
+
+
+def _anchors(path: Path) -> set[str]:
+    """The anchors a Markdown renderer makes of a file's headings (outside code blocks)."""
+    text = FENCE.sub("", path.read_text())
+    return {
+        re.sub(r"[^\w\- ]", "", h.strip().lower()).replace(" ", "-")
+        for h in re.findall(r"^#+ (.+)$", text, re.M)
+    }
+
+
+def test_every_link_between_the_docs_reaches_a_file_and_a_heading() -> None:
+    broken = []
+    for doc in DOCS:
+        for link in re.findall(r"\]\(([^)\s]+)\)", FENCE.sub("", doc.read_text())):
+            if re.match(r"[a-z]+://", link):
+                continue
+            name, _, anchor = link.partition("#")
+            target = doc.parent / name if name else doc
+            if not target.exists() or (
+                anchor and target.suffix == ".md" and anchor not in _anchors(target)
+            ):
+                broken.append(f"{doc.name}: {link}")
+    assert broken == []
+
+
+def test_the_readme_is_read_in_two_minutes() -> None:
+    lines = (ROOT / "README.md").read_text().splitlines()
+    assert len(lines) < 200
+    first_screen = "\n".join(lines[:40])
+    for what in ("pip install", "deepmotion demo", "pytest", "report.html"):
+        assert what in first_screen, what

@@ -15,7 +15,7 @@ CROWD_MODES = ("replay", "reactive")
 
 @dataclass(frozen=True)
 class SimConfig:
-    """Simulator settings (README, Conventions: Simulator and LiDAR). Times in seconds, lengths in metres."""
+    """Simulator settings (docs/conventions.md: Simulator and LiDAR). Times in seconds, lengths in metres."""
 
     lidar_range_m: float = 30.0
     n_beams: int = 360
