@@ -10,6 +10,7 @@ leaves them empty.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -22,6 +23,12 @@ from typing import Any
 from deepmotion.errors import DeepMotionError
 
 PROBE_PREFIX = ".deepmotion-probe."
+
+
+def file_sha256(path: str | Path) -> str:
+    """The SHA-256 of a file's bytes, as hex."""
+    with open(path, "rb") as fh:
+        return hashlib.file_digest(fh, "sha256").hexdigest()
 
 
 def write_atomic(path: str | Path, data: bytes | str) -> Path:

@@ -44,7 +44,7 @@ from typing import IO
 
 from deepmotion.data.paths import default_data_dir
 from deepmotion.errors import DeepMotionError
-from deepmotion.io import output_dir
+from deepmotion.io import file_sha256, output_dir
 from deepmotion.locking import is_locked, release, try_lock
 
 DEFAULT_URL = "https://data.vision.ee.ethz.ch/cvl/aem/ewap_dataset_full.tgz"
@@ -89,14 +89,6 @@ def pinned_sha256() -> dict[str, str]:
     """The pinned sums {``seq_eth/obsmat.txt``: hex, ...} shipped with the package."""
     text = resources.files("deepmotion.data").joinpath(PINNED_SUMS_FILE).read_text("utf-8")
     return read_sums(text)
-
-
-def sha256_file(path: str | Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(CHUNK_BYTES), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
 
 
 @dataclass(frozen=True)
@@ -271,7 +263,7 @@ def verify(folder: Path, sums: Mapping[str, str]) -> list[tuple[str, str, str]]:
     """(relative path, expected, actual) for every file whose SHA-256 differs from ``sums``."""
     bad = []
     for rel, expected in sorted(sums.items()):
-        actual = sha256_file(folder.joinpath(*rel.split("/")))
+        actual = file_sha256(folder.joinpath(*rel.split("/")))
         if actual != expected:
             bad.append((rel, expected, actual))
     return bad

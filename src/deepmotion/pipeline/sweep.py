@@ -31,7 +31,6 @@ Output folder layout::
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import math
 from collections.abc import Callable, Sequence
@@ -48,7 +47,7 @@ from deepmotion.data.split import Split, cross_scene_split, split_people
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.baselines import BASELINES
 from deepmotion.evaluation.metrics import bootstrap_ci, per_episode
-from deepmotion.io import json_safe, write_atomic, write_json
+from deepmotion.io import file_sha256, json_safe, write_atomic, write_json
 from deepmotion.models.detour import detour_record
 from deepmotion.pipeline.cross_scene import check_leave_one_out, fold_split
 from deepmotion.pipeline.executor import Executor, LocalExecutor, Task
@@ -197,14 +196,6 @@ def _sim(config: ReproduceConfig) -> SimConfig:
     return SimConfig(lidar_range_m=config.lidar_range_m, max_steps=config.max_steps)
 
 
-def sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with path.open("rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def _with_later_defaults(saved: object) -> object:
     """A saved cell's settings with every simulator setting added since it was written (absent
     from its ``sim``) at its default, which is what every earlier run used (``route``, for
@@ -318,7 +309,7 @@ def complete_cell(
     checkpoint = cell.get("checkpoint_sha256")
     if checkpoint is not None:
         best = folder / "run" / "best.pt"
-        if not best.is_file() or sha256(best) != checkpoint:
+        if not best.is_file() or file_sha256(best) != checkpoint:
             return None
     return cell
 
@@ -369,7 +360,7 @@ def run_cell(
             "keys": [[r.scene, int(r.person_id)] for r in ev.records],
             **{m: json_safe(values[m].tolist()) for m in DIFF_METRICS},
         },
-        "checkpoint_sha256": None if checkpoint is None else sha256(checkpoint),
+        "checkpoint_sha256": None if checkpoint is None else file_sha256(checkpoint),
         "training": training,
     }
     write_json(folder / "cell.json", cell)
