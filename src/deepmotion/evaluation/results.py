@@ -22,6 +22,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from deepmotion.errors import DeepMotionError
+from deepmotion.evaluation.row_keys import BLIND
 from deepmotion.io import json_safe, write_atomic, write_json
 
 # The key of a second table, the reactive crowd's, next to the replay one (reproduce).
@@ -129,7 +130,7 @@ def row_rank(key: str) -> tuple[int, str, int, str]:
         kind = 0
     elif re.fullmatch(r"[0-9.]+m", variant):
         kind = 1
-    elif variant == "blind":
+    elif variant == BLIND:
         kind = 2
     else:
         kind = 3

@@ -45,6 +45,7 @@ from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.baselines import BASELINES, baseline_method
 from deepmotion.evaluation.comparison import add_comparisons
 from deepmotion.evaluation.results import build_results, row_rank, write_episodes, write_results
+from deepmotion.evaluation.row_keys import blind_key, range_key
 from deepmotion.evaluation.runner import ClosedLoop, EpisodeSource, Evaluation, evaluate
 from deepmotion.models.detour import DETOUR_METHODS, detour_key, detour_record
 from deepmotion.pipeline.evaluate import crowd_record, route_note
@@ -74,17 +75,6 @@ BUDGET_SHARE = {
 }
 # The networks evaluated again with the short-range LiDAR (the paper's 6 m experiment).
 SHORT_RANGE_METHODS = (PLUS, "deepmotion_lstm")
-BLIND = "blind"
-
-
-def range_key(method: str, range_m: float) -> str:
-    """The row key of ``method`` evaluated with a LiDAR of ``range_m`` (``deepmotion_lstm@6m``)."""
-    return f"{method}@{range_m:g}m"
-
-
-def blind_key(method: str) -> str:
-    """The row key of ``method`` evaluated with a people-blind LiDAR (``emp@blind``)."""
-    return f"{method}@{BLIND}"
 
 
 @dataclass(frozen=True)
