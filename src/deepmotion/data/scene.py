@@ -280,6 +280,12 @@ def pooled_mean_speed_mps(scenes: list[Scene], people: list[tuple[str, int]]) ->
     return float(np.mean(speeds))
 
 
+def scene_folders(scenes: list[Scene]) -> dict[str, str]:
+    """Where each scene was loaded from, ``{name: absolute path}`` (each loads again with
+    :func:`load_scene`): what a checkpoint records of the scenes it was trained and tested on."""
+    return {s.name: str(Path(s.folder).resolve()) for s in scenes}
+
+
 def _build_frame_table(tracks: dict[int, Track], source: Path | None = None) -> FrameTable:
     """The :class:`FrameTable` of ``tracks``; refused up front (naming ``source``, the scene's
     folder or file) when it would exceed :data:`MAX_FRAME_TABLE_CELLS`."""

@@ -43,6 +43,9 @@ from deepmotion.simulator.policy import Policy
 
 FORMAT = "deepmotion-checkpoint"
 VERSION = 1
+# The key of ``extra`` holding the scenes of the run, {name: folder} (data.scene.scene_folders):
+# where ``evaluate --checkpoint`` without ``--data`` finds the checkpoint's test people.
+SCENE_FOLDERS = "scene_folders"
 
 
 @dataclass(frozen=True)

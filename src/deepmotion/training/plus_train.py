@@ -39,11 +39,16 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from deepmotion.data.scene import Scene
+from deepmotion.data.scene import Scene, scene_folders
 from deepmotion.data.split import Split, split_people
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import write_json
-from deepmotion.models.checkpoint import checkpoint_payload, model_from_payload, save_checkpoint
+from deepmotion.models.checkpoint import (
+    SCENE_FOLDERS,
+    checkpoint_payload,
+    model_from_payload,
+    save_checkpoint,
+)
 from deepmotion.models.fast import flush_denormals
 from deepmotion.models.plus import PlusConfig, PlusNet, min_pool
 from deepmotion.models.policy import NetworkPolicy
@@ -617,7 +622,12 @@ def _run(
         if score < state.best_score:
             state.best_score, state.best_round = score, rnd
             save_checkpoint(
-                best_path, model, model_config, config, split, {"round": rnd, "metrics": row}
+                best_path,
+                model,
+                model_config,
+                config,
+                split,
+                {"round": rnd, "metrics": row, SCENE_FOLDERS: scene_folders(scenes)},
             )
         # The round is closed: the next one starts with its aggregation.
         state.round, state.epochs_done, state.aggregated = rnd + 1, 0, False

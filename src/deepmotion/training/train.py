@@ -31,13 +31,14 @@ from typing import Any
 import numpy as np
 import torch
 
-from deepmotion.data.scene import Scene
+from deepmotion.data.scene import Scene, scene_folders
 from deepmotion.data.split import Split, split_people
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import output_dir, write_json
 from deepmotion.locking import folder_lock
 from deepmotion.models.base import StateNetwork, count_parameters
 from deepmotion.models.checkpoint import (
+    SCENE_FOLDERS,
     checkpoint_payload,
     model_from_payload,
     read_payload,
@@ -410,7 +411,12 @@ def _train(
                 model_config,
                 config,
                 split,
-                {"epoch": epoch, "metrics": row, "samples": sizes},
+                {
+                    "epoch": epoch,
+                    "metrics": row,
+                    "samples": sizes,
+                    SCENE_FOLDERS: scene_folders(scenes),
+                },
             )
         else:
             state.bad_epochs += 1
