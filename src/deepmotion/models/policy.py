@@ -1,5 +1,10 @@
 """A trained network as a simulator :class:`~deepmotion.simulator.policy.Policy`.
 
+The protocol itself (``name``, ``reset(n_episodes)``, ``act(observation) -> Action``, what each
+is called with and must return) is documented where it is defined,
+:class:`deepmotion.simulator.policy.Policy`; a planner of your own implements the same three
+members and is scored beside the networks with ``deepmotion evaluate --policy``.
+
 Heading convention: the argmax bin ``k`` covers ``[k, k + 1)`` degrees (labels and the target
 one-hot use ``floor`` of the angle), so the policy heads for the bin centre, ``k + 0.5`` degrees;
 heading for ``k`` would bias every move by half a degree clockwise.

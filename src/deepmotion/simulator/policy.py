@@ -49,7 +49,26 @@ class Action:
 
 @runtime_checkable
 class Policy(Protocol):
-    """Drives a batch of robots. ``reset`` starts new episodes; ``act`` maps one step."""
+    """Drives a batch of robots: anything with these three members is a policy (no base class
+    to inherit), which ``deepmotion evaluate --policy package.module:Class`` (or
+    ``path/to/file.py:Class``) scores beside the package's own rows.
+
+    - ``name``: a str, the row's key in the results table (1 to 64 letters, digits and
+      ``_ @ . -``).
+    - ``reset(n_episodes)``: called before every batch of episodes (one batch per scene); forget
+      everything of the previous batch (a recurrent state, for instance).
+    - ``act(observation) -> Action``: called once per simulator step (0.4 s) with the whole
+      batch's :class:`Observation`, N = ``n_episodes`` rows; return an :class:`Action` of N
+      headings (degrees, world frame, counter-clockwise from +x) and N speeds (m/s), finite
+      where ``observation.active`` (a NaN is an error); the simulator clips the speeds to
+      [0, ``SimConfig.max_speed_mps``] and stops a move at a wall (a wall contact). Rows whose
+      ``observation.active`` is False have ended: their action is ignored.
+
+    A learned policy reads ``observation.state`` only, the (N, 2, 721) LiDAR-and-goal matrix the
+    networks see; a privileged planner (``sfm``, ``dwa``) may read the people's true positions
+    and velocities, the goal and ``observation.scene`` (the static map). The episode ends at the
+    goal (0.5 m) or at the step limit; contacts are counted, never prevented.
+    """
 
     name: str
 
