@@ -1,92 +1,112 @@
-"""``deepmotion evaluate``: closed-loop metrics of one checkpoint or one non-learned method."""
+"""``deepmotion evaluate``: closed-loop metrics of one or several rows (checkpoints, ONNX files,
+your own policy classes, non-learned methods) on the same people, in one table.
+
+Only argparse and the light option helpers are imported here: the parser is built for every
+``--help``; the pipeline, torch and numpy are loaded when the command runs."""
 
 from __future__ import annotations
 
 import argparse
+import sys
 
-from deepmotion.cli.run_options import add_detour_option, add_route_option
-from deepmotion.data.paths import resolve_data
-from deepmotion.data.scene import load_scenes
-from deepmotion.errors import DeepMotionError
-from deepmotion.evaluation.baselines import BASELINES
-from deepmotion.evaluation.results import format_table
-from deepmotion.pipeline.evaluate import (
-    SPLIT_SIDES,
-    EvaluateRequest,
-    plan_evaluate,
-    run_evaluate,
+from deepmotion.cli.sim_options import (
+    BASELINE_LIST,
+    add_crowd_option,
+    add_detour_option,
+    add_lidar_range_option,
+    add_max_steps_option,
+    add_route_option,
+    sim_config,
 )
-from deepmotion.pipeline.outputs import open_out_dir
-from deepmotion.pipeline.reproduce import LEARNED as NETWORK_KEYS
-from deepmotion.simulator.config import CROWD_MODES, SimConfig
+from deepmotion.errors import DeepMotionError
+from deepmotion.evaluation.row_keys import BASELINES, SPLIT_SIDES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "evaluate",
-        help="run a trained network or a baseline through the replay simulator and score it",
-        description="Closed-loop evaluation (SPD, DTW, proximity, collisions, target) with 95 % "
-        "bootstrap intervals; writes results.json, results.md and figures into --out.",
+        help="score trained networks, your own policies and baselines in one table",
+        description="Closed-loop evaluation (SPD, DTW, proximity, collisions, target, pace) with "
+        "95 % bootstrap intervals of every row given (--checkpoint, --onnx, --policy, --method, "
+        "each taking one or more), all on the same people, with the paired differences to "
+        "straight_line; writes results.json, results.md, episodes.json, report.html and "
+        "figures into --out.",
     )
-    which = p.add_mutually_exclusive_group(required=True)
-    which.add_argument("--checkpoint", help="a checkpoint written by 'deepmotion train'")
-    which.add_argument(
-        "--method",
-        metavar="BASELINE",
-        help=f"a non-learned method: {', '.join(BASELINES)} (a network is evaluated from its "
-        "--checkpoint or --onnx file)",
+    rows = p.add_argument_group("rows (one or more of each; at least one row in all)")
+    rows.add_argument(
+        "--checkpoint",
+        nargs="+",
+        action="extend",
+        default=[],
+        metavar="FILE",
+        help="checkpoints written by 'deepmotion train' or 'reproduce' (two of the same method "
+        "are told apart by their file or folder name: deepmotion_lstm@run_a)",
     )
-    which.add_argument(
+    rows.add_argument(
         "--onnx",
-        help="a network exported by 'deepmotion export', run with ONNX Runtime (its test split "
-        "is the one --seed makes, as for baselines: reproduce's with the same seed)",
+        nargs="+",
+        action="extend",
+        default=[],
+        metavar="FILE",
+        help="networks exported by 'deepmotion export', run with ONNX Runtime (rows METHOD@onnx)",
+    )
+    rows.add_argument(
+        "--policy",
+        nargs="+",
+        action="extend",
+        default=[],
+        metavar="MODULE:CLASS",
+        help="your own planner: package.module:Class or path/to/file.py:Class, called with no "
+        "arguments to make a deepmotion.simulator.policy.Policy (name, reset, act; see "
+        "docs/using.md); the row is named by its name",
+    )
+    rows.add_argument(
+        "--method",
+        nargs="+",
+        action="extend",
+        default=[],
+        metavar="BASELINE",
+        help=f"non-learned methods: {BASELINE_LIST} (a network is evaluated from its "
+        "--checkpoint or --onnx file)",
     )
     p.add_argument(
         "--data",
         nargs="*",
-        help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA)",
+        help="scenes: EWAP folders, four-column files or folders of them (default: with "
+        "--checkpoint the scenes of the first checkpoint's split, found where it was trained; "
+        "else $DEEPMOTION_DATA or the cache)",
     )
     p.add_argument(
         "--split",
         choices=SPLIT_SIDES,
-        default=EvaluateRequest.split_side,
-        help="test: the checkpoint's saved test people (baselines: a split made with --seed); "
-        "all: every person of the scenes",
+        default=SPLIT_SIDES[0],
+        help="test: the first checkpoint's saved test people (without one: a split made with "
+        "--seed, the one train and reproduce make); all: every person of the scenes",
     )
     p.add_argument(
-        "--lidar-range",
-        "--lidar-range-m",
-        dest="lidar_range_m",
-        type=float,
-        default=SimConfig.lidar_range_m,
-        help=f"LiDAR range in metres (default {SimConfig.lidar_range_m:g})",
-    )
-    p.add_argument(
-        "--max-steps",
+        "--test-people",
         type=int,
-        default=SimConfig.max_steps,
-        help=f"episode step limit (default {SimConfig.max_steps})",
+        default=None,
+        metavar="N",
+        help="a seeded subset of N of those people (as reproduce --test-people draws it with "
+        "the same --seed; default: all of them)",
     )
-    p.add_argument(
-        "--crowd",
-        choices=CROWD_MODES,
-        default=SimConfig.crowd,
-        help="the other people: replay (as recorded, default) or reactive (simulated from "
-        "their recorded starts and goals, making way for the robot; adds the disturbance)",
-    )
+    add_lidar_range_option(p, "; another names the learned rows METHOD@6m, as reproduce's")
+    add_max_steps_option(p)
+    add_crowd_option(p, "adds the disturbance")
     p.add_argument(
         "--people-blind",
         action="store_true",
-        help="a LiDAR that sees the static map only (reproduce's METHOD@blind rows); contacts "
-        "and gaps still count the people",
+        help="a LiDAR that sees the static map only (learned rows are named METHOD@blind, as "
+        "reproduce's); contacts and gaps still count the people",
     )
     add_route_option(p)
     add_detour_option(p)
     p.add_argument(
         "--seed",
         type=int,
-        default=EvaluateRequest.seed,
-        help="split seed (ONNX, baselines) and bootstrap seed (default 0)",
+        default=0,
+        help="split seed (without a checkpoint), --test-people seed and bootstrap seed (default 0)",
     )
     p.add_argument("--out", required=True, help="output folder (new or empty)")
     p.add_argument("--overwrite", action="store_true", help="write into an existing --out folder")
@@ -94,9 +114,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def check_baseline(method: str | None) -> None:
+def check_baselines(methods: list[str]) -> None:
     """A one-line error for a ``--method`` that is not a baseline, saying where networks go."""
-    if method is not None and method not in BASELINES:
+    from deepmotion.pipeline.reproduce import LEARNED as NETWORK_KEYS
+
+    for method in methods:
+        if method in BASELINES:
+            continue
         hint = (
             f" {method} is a network: pass its checkpoint, e.g. --checkpoint "
             f"runs/reproduce/runs/{method}/best.pt"
@@ -104,39 +128,72 @@ def check_baseline(method: str | None) -> None:
             else ""
         )
         raise DeepMotionError(
-            f"--method takes a non-learned method ({', '.join(BASELINES)}), got {method!r}.{hint}"
+            f"--method takes non-learned methods ({BASELINE_LIST}), got {method!r}.{hint}"
         )
 
 
 def run(args: argparse.Namespace) -> int:
-    check_baseline(args.method)
+    from deepmotion.evaluation.results import format_table
+    from deepmotion.pipeline.evaluate import EvaluateRequest, plan_evaluate, run_evaluate
+    from deepmotion.pipeline.outputs import open_out_dir
+
+    check_baselines(args.method)
     if args.max_steps < 1 or args.lidar_range_m <= 0:
         raise DeepMotionError("--max-steps must be >= 1 and --lidar-range > 0")
     request = EvaluateRequest(
-        checkpoint=args.checkpoint,
-        onnx=args.onnx,
-        method=args.method,
+        checkpoints=tuple(args.checkpoint),
+        onnx=tuple(args.onnx),
+        policies=tuple(args.policy),
+        methods=tuple(args.method),
         split_side=args.split,
         seed=args.seed,
-        sim=SimConfig(
-            lidar_range_m=args.lidar_range_m,
-            max_steps=args.max_steps,
-            crowd=args.crowd,
-            lidar_sees_people=not args.people_blind,
-            route=args.route,
-        ),
+        test_people=args.test_people,
+        sim=sim_config(args, lidar_sees_people=not args.people_blind),
         figures=not args.no_figures,
         detour=not args.no_detour,
     )
-    folders = resolve_data(args.data)
-    scenes = load_scenes(folders)
+    scenes, folders = load_data(args.data, request.checkpoints)
     plan = plan_evaluate(request, scenes)  # input errors before any folder is made
+    n_episodes = sum(len(ids) for ids in plan.people.values())
+    several = len(plan.rows) > 1
+    if several:
+        print(f"{len(plan.rows)} rows, each on the same {n_episodes} episodes", file=sys.stderr)
+
+    def done(ev) -> None:
+        if several:
+            print(f"  {ev.key}: {ev.seconds:.1f} s", file=sys.stderr)
+
     with open_out_dir(args.out, overwrite=args.overwrite) as out:
-        results, ev = run_evaluate(request, scenes, out, data_folders=folders, plan=plan)
+        results, evaluations = run_evaluate(
+            request, scenes, out, data_folders=folders, plan=plan, on_row=done
+        )
     print(format_table(results))
+    seconds = sum(ev.seconds for ev in evaluations.values())
+    per_row = " per row" if several else ""
     print(
-        f"\n{ev.summary['n']} episodes in {ev.seconds:.1f} s; wrote {out / 'results.json'}, "
+        f"\n{n_episodes} episodes{per_row} in {seconds:.1f} s; wrote {out / 'results.json'}, "
         f"{out / 'results.md'} and {out / 'report.html'} (open it in a browser: the table, "
         "every episode played back, per-episode plots)"
     )
     return 0
+
+
+def load_data(data: list[str] | None, checkpoints: tuple[str, ...]) -> tuple[list, list]:
+    """The scenes and their folders: ``--data``; without it, with a checkpoint, the scenes of
+    the first checkpoint's split (said on stdout, with where they were found); else the
+    default data."""
+    from deepmotion.data.paths import resolve_data
+    from deepmotion.data.scene import load_scenes
+
+    if not data and checkpoints:
+        from deepmotion.pipeline.evaluate import checkpoint_scenes
+
+        found = checkpoint_scenes(checkpoints[0])
+        names = ", ".join(sorted(s.name for s in found.scenes))
+        print(
+            f"scenes of {checkpoints[0]}'s split: {names} (from {found.found_in}: "
+            f"{', '.join(map(str, found.folders))}; --data to choose others)"
+        )
+        return found.scenes, found.folders
+    folders = resolve_data(data)
+    return load_scenes(folders), folders

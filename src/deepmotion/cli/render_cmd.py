@@ -5,15 +5,23 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from deepmotion.cli.run_options import add_detour_option, add_route_option
-from deepmotion.data.paths import resolve_data
-from deepmotion.data.scene import Scene, load_scenes
+from deepmotion.cli.sim_options import (
+    BASELINE_LIST,
+    add_crowd_option,
+    add_detour_option,
+    add_lidar_range_option,
+    add_max_steps_option,
+    add_route_option,
+    sim_config,
+)
 from deepmotion.errors import DeepMotionError
-from deepmotion.evaluation.baselines import BASELINES
-from deepmotion.io import output_file
-from deepmotion.simulator.config import CROWD_MODES, SimConfig
-from deepmotion.simulator.policy import Policy
+from deepmotion.evaluation.row_keys import BASELINES
+
+if TYPE_CHECKING:  # loaded when the command runs, not for --help
+    from deepmotion.data.scene import Scene
+    from deepmotion.simulator.policy import Policy
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -29,7 +37,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     who.add_argument(
         "--method",
         metavar="BASELINE",
-        help=f"a non-learned method: {', '.join(BASELINES)} (a network: --checkpoint)",
+        help=f"a non-learned method: {BASELINE_LIST} (a network: --checkpoint)",
+    )
+    who.add_argument(
+        "--policy",
+        metavar="MODULE:CLASS",
+        help="your own planner: package.module:Class or path/to/file.py:Class (as for "
+        "evaluate --policy)",
     )
     p.add_argument(
         "--data",
@@ -46,26 +60,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--person", type=int, required=True, help="id of the person the robot replaces")
     p.add_argument("--out", required=True, help="the GIF to write (.gif)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
-    p.add_argument(
-        "--lidar-range-m",
-        type=float,
-        default=SimConfig.lidar_range_m,
-        help=f"LiDAR range in metres (default {SimConfig.lidar_range_m:g})",
-    )
-    p.add_argument(
-        "--max-steps",
-        type=int,
-        default=SimConfig.max_steps,
-        help=f"episode step limit (default {SimConfig.max_steps}, at most 1,000: every frame "
-        "is kept until the GIF is written)",
-    )
-    p.add_argument(
-        "--crowd",
-        choices=CROWD_MODES,
-        default=SimConfig.crowd,
-        help="the other people: replay (as recorded, default) or reactive (simulated, making "
-        "way; their recorded positions are drawn as rings beside them)",
-    )
+    add_lidar_range_option(p)
+    add_max_steps_option(p, ", at most 1,000: every frame is kept until the GIF is written")
+    add_crowd_option(p, "their recorded positions are drawn as rings beside them")
     add_route_option(p)
     add_detour_option(p)
     p.add_argument(
@@ -122,11 +119,15 @@ def make_policy(args: argparse.Namespace, scene: Scene) -> Policy:
         policy = load_policy(args.checkpoint, detour=not args.no_detour)
         policy.name = detour_key(policy.name, not args.no_detour)  # the title says which
         return policy
+    if args.policy:
+        from deepmotion.pipeline.policies import load_user_policy
+
+        return load_user_policy(args.policy)
     from deepmotion.evaluation.baselines import make_baseline
 
     if args.method not in BASELINES:
         raise DeepMotionError(
-            f"--method {args.method!r} is not a baseline ({', '.join(BASELINES)}); "
+            f"--method {args.method!r} is not a baseline ({BASELINE_LIST}); "
             "for a network pass its --checkpoint"
         )
     speed = args.speed_mps if args.speed_mps is not None else scene.mean_speed_mps()
@@ -134,18 +135,16 @@ def make_policy(args: argparse.Namespace, scene: Scene) -> Policy:
 
 
 def run(args: argparse.Namespace) -> int:
+    from deepmotion.data.paths import resolve_data
+    from deepmotion.data.scene import load_scenes
+    from deepmotion.io import output_file
     from deepmotion.report.render import check_fps, check_render_steps, render_episode
 
     check_fps(args.fps)
     check_render_steps(args.max_steps)
     scene = pick_scene(load_scenes(resolve_data(args.data)), args.scene, args.person)
     policy = make_policy(args, scene)
-    config = SimConfig(
-        lidar_range_m=args.lidar_range_m,
-        max_steps=args.max_steps,
-        crowd=args.crowd,
-        route=args.route,
-    )
+    config = sim_config(args)
     if Path(args.out).suffix.lower() != ".gif":
         raise DeepMotionError(
             "the animation is written as a GIF; give a path ending in .gif", file=args.out

@@ -11,12 +11,8 @@ import time
 from pathlib import Path
 
 from deepmotion.cli.main import Terminated
-from deepmotion.cli.run_options import (
-    add_route_option,
-    add_run_options,
-    executor_of,
-    report_saved,
-)
+from deepmotion.cli.run_options import add_run_options, executor_of, report_saved
+from deepmotion.cli.sim_options import add_route_option
 from deepmotion.data.paths import resolve_data
 from deepmotion.data.roles import DEFAULT_ROLES_FILE, SceneRoles
 from deepmotion.data.scene import load_scenes

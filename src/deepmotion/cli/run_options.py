@@ -1,6 +1,6 @@
 """Options shared by the long commands (``reproduce``, ``sweep``): where their tasks run
-(``--jobs``, ``--ray-address``), ``--resume``, and what an interruption tells the user; and
-``--route``, shared with ``evaluate`` and ``render``."""
+(``--jobs``, ``--ray-address``), ``--resume``, and what an interruption tells the user
+(``--route`` is in :mod:`deepmotion.cli.sim_options`, shared with ``evaluate`` and ``render``)."""
 
 from __future__ import annotations
 
@@ -34,27 +34,6 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="continue an interrupted run in --out: finished parts are kept, an interrupted "
         "training goes on from its last.pt",
-    )
-
-
-def add_route_option(p: argparse.ArgumentParser) -> None:
-    """``--route``: evaluate with the robot routed on the static map (``SimConfig.route``)."""
-    p.add_argument(
-        "--route",
-        action="store_true",
-        help="the robot knows the static map: wherever a wall lies on the straight line to "
-        "its goal, every method is shown the goal of the map's shortest path instead (scenes "
-        "without a map are unchanged; trainings are never routed)",
-    )
-
-
-def add_detour_option(p: argparse.ArgumentParser) -> None:
-    """``--no-detour``: drive ``deepmotion_plus``'s network alone (``deepmotion.models.detour``)."""
-    p.add_argument(
-        "--no-detour",
-        action="store_true",
-        help="drive deepmotion_plus's network alone, without the detour that goes round the "
-        "walls its scan shows (the row deepmotion_plus@nodetour); other methods never detour",
     )
 
 

@@ -1,11 +1,15 @@
-"""``evaluate``: closed-loop figures of one trained network (checkpoint or ONNX) or one
-non-learned method, on a split's test people or on everyone, written as a results folder
-(``results.json``, ``results.md``, ``episodes.json``, ``report.html``, ``figures/``)."""
+"""``evaluate``: closed-loop figures of one or several rows, each a trained network (a
+checkpoint or an ONNX file), a user's own policy (``package.module:Class`` or
+``path/to/file.py:Class``) or a non-learned method, all on the same people (a split's test
+people or everyone, or a seeded subset of them), in one table with the paired differences to
+``straight_line``, written as a results folder (``results.json``, ``results.md``,
+``episodes.json``, ``report.html``, ``figures/``)."""
 
 from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -18,8 +22,17 @@ from deepmotion.evaluation.comparison import REFERENCE, add_comparisons
 from deepmotion.evaluation.results import (
     build_results,
     episode_rows,
+    row_rank,
     write_episodes,
     write_results,
+)
+from deepmotion.evaluation.row_keys import (
+    BASELINES,
+    SPLIT_SIDES,
+    blind_key,
+    distinct_labels,
+    labelled_key,
+    range_key,
 )
 from deepmotion.evaluation.runner import (
     ClosedLoop,
@@ -29,28 +42,34 @@ from deepmotion.evaluation.runner import (
     run_method,
 )
 from deepmotion.models.detour import detour_key, detour_record, with_detour
-from deepmotion.pipeline.policies import network_policy, torch_threads
+from deepmotion.pipeline.policies import load_user_policy, network_policy, torch_threads
 from deepmotion.report.html import write_report
 from deepmotion.simulator.config import SimConfig
 from deepmotion.simulator.crowd import CrowdConfig
 
-SPLIT_SIDES = ("test", "all")
+# What a row is made from, in the order the rows are given on the command line.
+ROW_KINDS = ("checkpoint", "onnx", "policy", "method")
 
 
 @dataclass(frozen=True)
 class EvaluateRequest:
-    """What to evaluate: exactly one of ``checkpoint``, ``onnx`` and ``method`` (a baseline).
+    """What to evaluate: one row per checkpoint, ONNX file, policy spec (``--policy``) and
+    non-learned method (``methods``), at least one in all, every row on the same people.
 
-    ``split_side`` "test" uses the checkpoint's saved test people (an ONNX file or a baseline:
+    ``split_side`` "test" uses the first checkpoint's saved test people (without a checkpoint:
     the split ``split_people(scenes, seed=seed)``, the one ``train`` and ``reproduce`` make with
-    that seed); "all" every usable person of the scenes. ``seed`` also seeds the bootstrap.
+    that seed); "all" every usable person of the scenes. ``test_people`` keeps a seeded subset
+    of that many of them (:meth:`Split.test_subset`, as ``reproduce --test-people``: the same
+    seed picks the same people). ``seed`` also seeds the bootstrap.
     """
 
-    checkpoint: str | None = None
-    onnx: str | None = None
-    method: str | None = None
-    split_side: str = "test"
+    checkpoints: tuple[str, ...] = ()
+    onnx: tuple[str, ...] = ()
+    policies: tuple[str, ...] = ()
+    methods: tuple[str, ...] = ()
+    split_side: str = SPLIT_SIDES[0]
     seed: int = 0
+    test_people: int | None = None
     sim: SimConfig = field(default_factory=SimConfig)
     n_figure_people: int = 6
     figures: bool = True
@@ -58,57 +77,272 @@ class EvaluateRequest:
     detour: bool = True
 
     def __post_init__(self) -> None:
-        given = [x for x in (self.checkpoint, self.onnx, self.method) if x]
-        if len(given) != 1:
-            raise DeepMotionError("give exactly one of --checkpoint, --onnx and --method")
+        for kind in ("checkpoints", "onnx", "policies", "methods"):
+            object.__setattr__(self, kind, tuple(str(x) for x in getattr(self, kind) or ()))
+        if not self.sources():
+            raise DeepMotionError(
+                "nothing to evaluate: give one or more of --checkpoint, --onnx, --policy and "
+                "--method"
+            )
         if self.split_side not in SPLIT_SIDES:
             raise DeepMotionError(f"--split must be one of {', '.join(SPLIT_SIDES)}")
+        if self.test_people is not None and self.test_people < 1:
+            raise DeepMotionError(f"--test-people must be >= 1, got {self.test_people}")
+
+    def sources(self) -> list[tuple[str, str]]:
+        """Every row's ``(kind, source)``: the file, the policy spec or the method's key."""
+        given = (self.checkpoints, self.onnx, self.policies, self.methods)
+        return [(kind, s) for kind, items in zip(ROW_KINDS, given, strict=True) for s in items]
+
+
+@dataclass(frozen=True)
+class PlannedRow:
+    """One row of the table: its key, what it is made from and the method it runs."""
+
+    key: str
+    kind: str  # one of ROW_KINDS
+    source: str  # the checkpoint or ONNX file, the --policy spec or the baseline's key
+    method: EpisodeSource
+
+    @property
+    def learned(self) -> bool:
+        """Whether the row drives by its LiDAR (every row but the non-learned methods')."""
+        return self.kind != "method"
 
 
 @dataclass(frozen=True)
 class EvaluatePlan:
-    """What :func:`run_evaluate` runs: the row key, the method and the split (None for
-    ``--split all`` without a checkpoint)."""
+    """What :func:`run_evaluate` runs: the rows in table order, the split in use (None for
+    ``--split all`` without a checkpoint), the people every row runs on, and the
+    straight-line floor's speed (m/s) and whose mean speed it is."""
 
-    key: str
-    method: EpisodeSource
+    rows: tuple[PlannedRow, ...]
     split: Split | None
+    people: dict[str, list[int]]
+    speed_mps: float
+    speed_of: str
+
+    @property
+    def keys(self) -> list[str]:
+        return [row.key for row in self.rows]
 
 
 def plan_evaluate(request: EvaluateRequest, scenes: list[Scene]) -> EvaluatePlan:
-    """Load the checkpoint, ONNX file or baseline of ``request``: every input error is raised
-    here, before an output folder is made (the straight-line floor's speed too)."""
-    plan = EvaluatePlan(*_what_to_run(request, scenes))
-    straight_line_speed_mps(scenes, plan.split)
-    return plan
+    """Load every checkpoint, ONNX file, policy and baseline of ``request`` and choose the
+    people: every input error is raised here, before an output folder is made (the
+    straight-line floor's speed too)."""
+    from deepmotion.models.checkpoint import load_checkpoint
+
+    metas = {path: load_checkpoint(path)[1] for path in request.checkpoints}
+    split = _split_in_use(request, scenes, metas)
+    people = _people(request, scenes, split)
+    if request.split_side == "test":
+        _check_no_leak(metas, people)
+    speed, speed_of = straight_line_speed_mps(scenes, split)
+    named = []
+    for kind, source in request.sources():
+        key, method = _row_method(kind, source, request, speed, metas.get(source))
+        if kind != "method":
+            key = variant_key(key, request.sim)
+        named.append((key, kind, source, method))
+    rows = [PlannedRow(*row) for row in _distinct_keys(named)]
+    rows.sort(key=lambda row: row_rank(row.key))
+    return EvaluatePlan(tuple(rows), split, people, speed, speed_of)
 
 
-def _what_to_run(
-    request: EvaluateRequest, scenes: list[Scene]
-) -> tuple[str, EpisodeSource, Split | None]:
-    """The row key, the method and the split (None for ``--split all`` without a checkpoint)."""
-    seeded = split_people(scenes, seed=request.seed) if request.split_side == "test" else None
-    if request.checkpoint:
-        from deepmotion.models.checkpoint import load_checkpoint
+def variant_key(key: str, sim: SimConfig) -> str:
+    """The key of a learned row evaluated with ``sim``: ``@<range>m`` for a LiDAR range other
+    than the default one, ``@blind`` for a people-blind LiDAR (reproduce's row names)."""
+    if sim.lidar_range_m != SimConfig.lidar_range_m:
+        key = range_key(key, sim.lidar_range_m)
+    if not sim.lidar_sees_people:
+        key = blind_key(key)
+    return key
 
-        _, meta = load_checkpoint(request.checkpoint)
-        if request.split_side == "test" and meta.split is None:
-            raise DeepMotionError(
-                "the checkpoint holds no split; pass --split all", file=request.checkpoint
-            )
-        key = detour_key(meta.method, request.detour)
-        policy = network_policy(request.checkpoint, key, detour=request.detour)
-        return key, ClosedLoop(policy), meta.split
-    if request.onnx:
+
+def _row_method(
+    kind: str, source: str, request: EvaluateRequest, speed_mps: float, meta: object
+) -> tuple[str, EpisodeSource]:
+    """The row key (before any variant) and the method of one row."""
+    if kind == "checkpoint":
+        key = detour_key(meta.method, request.detour)  # type: ignore[attr-defined]
+        return key, ClosedLoop(network_policy(source, key, detour=request.detour))
+    if kind == "onnx":
         from deepmotion.models.onnx_policy import OnnxPolicy
 
-        onnx = OnnxPolicy(request.onnx)
+        onnx = OnnxPolicy(source)
         policy = with_detour(onnx, onnx.method, request.detour)
         key = onnx.name if request.detour else f"{detour_key(onnx.method, False)}@onnx"
-        return key, ClosedLoop(policy), seeded
-    key = str(request.method)
-    speed, _ = straight_line_speed_mps(scenes, seeded)
-    return key, baseline_method(key, train_speed_mps=speed), seeded
+        return key, ClosedLoop(policy)
+    if kind == "policy":
+        from deepmotion.models.onnx_export import METHOD_NAME
+
+        user = load_user_policy(source)
+        if not METHOD_NAME.fullmatch(user.name):
+            raise DeepMotionError(
+                f"--policy {source}: its name {user.name[:40]!r} heads a row of the table; "
+                "expected 1 to 64 letters, digits and _ @ . -"
+            )
+        return user.name, ClosedLoop(user)
+    if source not in BASELINES:
+        raise DeepMotionError(
+            f"--method takes non-learned methods ({', '.join(BASELINES)}), got {source!r}"
+        )
+    return source, baseline_method(source, train_speed_mps=speed_mps)
+
+
+def _source_parts(kind: str, source: str) -> tuple[str, ...]:
+    """What tells a row's source from another's: a file's folders and stem (a policy spec's
+    file or module, then its class)."""
+    if kind == "method":
+        return (source,)
+    target, attr = source.rpartition(":")[::2] if kind == "policy" else (source, "")
+    if kind == "policy" and not target.endswith(".py"):
+        return (*target.split("."), attr)
+    parts = Path(target).resolve().with_suffix("").parts
+    return (*parts, attr) if attr else parts
+
+
+def _distinct_keys(named: list[tuple]) -> list[tuple]:
+    """``named`` (key first) with the keys that several rows share told apart by the part of
+    their sources that differs (:func:`distinct_labels`); the same source twice is an error."""
+    out = list(named)
+    for key in dict.fromkeys(k for k, *_ in named):
+        at = [i for i, row in enumerate(named) if row[0] == key]
+        if len(at) < 2:
+            continue
+        parts = [_source_parts(named[i][1], named[i][2]) for i in at]
+        if len(set(parts)) < len(parts):
+            twice = next(named[i][2] for i, p in zip(at, parts, strict=True) if parts.count(p) > 1)
+            raise DeepMotionError(f"{twice} is given twice; expected each row once")
+        for i, label in zip(at, distinct_labels(parts), strict=True):
+            out[i] = (labelled_key(key, label), *named[i][1:])
+    keys = [row[0] for row in out]
+    if len(set(keys)) < len(keys):
+        raise DeepMotionError(f"two rows share a key ({', '.join(keys)}); expected distinct rows")
+    return out
+
+
+def _split_in_use(request: EvaluateRequest, scenes: list[Scene], metas: dict) -> Split | None:
+    """The first checkpoint's split; without a checkpoint the split ``--seed`` makes (None for
+    ``--split all``)."""
+    if metas:
+        path, meta = next(iter(metas.items()))
+        if request.split_side == "test" and meta.split is None:
+            raise DeepMotionError("the checkpoint holds no split; pass --split all", file=path)
+        return meta.split
+    return split_people(scenes, seed=request.seed) if request.split_side == "test" else None
+
+
+def _people(request: EvaluateRequest, scenes: list[Scene], split: Split | None) -> dict:
+    """The people every row runs on, ``{scene: [ids]}`` for every scene: the split's test side
+    (``--split all``: every usable person), or a seeded subset of ``request.test_people`` of
+    them drawn as ``reproduce --test-people`` draws it (:meth:`Split.test_subset`)."""
+    if request.split_side == "all":
+        everyone = tuple((s.name, p) for s in scenes for p in s.usable_people)
+        split = Split(seed=request.seed, train_fraction=0.0, train=(), test=everyone)
+    assert split is not None
+    chosen = split.test_subset(request.test_people, request.seed)
+    names = {s.name for s in scenes}
+    people = {s.name: chosen.get(s.name, []) for s in scenes}
+    if not any(people.values()):
+        raise DeepMotionError(
+            f"the split has no test people in the given scenes ({', '.join(sorted(names))}); "
+            "was it made for other data?"
+        )
+    return people
+
+
+def _check_no_leak(metas: dict, people: dict[str, list[int]]) -> None:
+    """Every checkpoint after the first, if it holds a split, was trained on none of the
+    test people evaluated (the first checkpoint's test people): a row that was trained on its test
+    people would be flattered."""
+    tested = {(name, p) for name, ids in people.items() for p in ids}
+    for path, meta in list(metas.items())[1:]:
+        if meta.split is None:
+            continue
+        seen = tested & set(meta.split.train + meta.split.validation)
+        if seen:
+            first = next(iter(metas))
+            raise DeepMotionError(
+                f"was trained or validated on {len(seen)} of the {len(tested)} people evaluated "
+                f"(the test people of {first}); expected checkpoints trained on the same split "
+                "(the same --seed and data)",
+                file=path,
+            )
+
+
+@dataclass(frozen=True)
+class CheckpointScenes:
+    """The scenes a checkpoint's split was made of, loaded, and where they were found."""
+
+    scenes: list[Scene]
+    folders: list[Path]
+    found_in: str
+
+
+def checkpoint_scenes(checkpoint: str | Path) -> CheckpointScenes:
+    """The scenes of the checkpoint's split (train, validation and test), for ``evaluate``
+    without ``--data``. Looked for, in this order: the folders the checkpoint records
+    (``extra.scene_folders``, written by ``train`` and ``reproduce``), the data of the run it
+    belongs to (``OUT/runs/METHOD/best.pt``: ``OUT/results.json``'s ``config.data``, as
+    ``reproduce`` and ``demo`` write it), the default data (``$DEEPMOTION_DATA``, the user
+    cache); the first that holds every scene of the split is used, only those scenes kept.
+    None holding them: one error saying what to pass."""
+    from deepmotion.data.paths import resolve_data
+    from deepmotion.data.scene import load_scenes
+    from deepmotion.models.checkpoint import SCENE_FOLDERS, load_checkpoint
+
+    _, meta = load_checkpoint(checkpoint)
+    if meta.split is None:
+        raise DeepMotionError(
+            "the checkpoint holds no split, so it names no scenes; pass --data with the scenes "
+            "to evaluate on (and --split all)",
+            file=checkpoint,
+        )
+    split = meta.split
+    wanted = sorted({name for name, _ in split.train + split.validation + split.test})
+    candidates: list[tuple[list[Path], str]] = []
+    recorded = meta.extra.get(SCENE_FOLDERS)
+    if isinstance(recorded, dict):
+        candidates.append(([Path(str(f)) for f in recorded.values()], "the checkpoint's record"))
+    run_out = Path(checkpoint).resolve().parent.parent
+    if run_out.name == "runs":
+        results = run_out.parent / "results.json"
+        candidates.append((_results_data(results), f"the run's {results}"))
+    try:
+        candidates.append((resolve_data(None), "the default data ($DEEPMOTION_DATA or the cache)"))
+    except DeepMotionError:
+        pass
+    for folders, found_in in candidates:
+        folders = [f for f in folders if f.exists()]
+        if not folders:
+            continue
+        scenes = [s for s in load_scenes(folders) if s.name in wanted]
+        if sorted(s.name for s in scenes) == wanted:
+            return CheckpointScenes(scenes, folders, found_in)
+    looked = "; ".join(f"{w}: {', '.join(map(str, f)) or 'none'}" for f, w in candidates)
+    raise DeepMotionError(
+        f"its split was made of the scene(s) {', '.join(wanted)}, found in none of the places "
+        f"looked at ({looked or 'none'}); pass --data with the folders or files holding them",
+        file=checkpoint,
+    )
+
+
+def _results_data(results_file: Path) -> list[Path]:
+    """The data folders a results.json's ``config.data`` records (a list, or a mapping of
+    lists for the cross-scene protocols); none if the file is missing or unreadable."""
+    try:
+        data = json.loads(results_file.read_text())["config"]["data"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return []
+    items = data.values() if isinstance(data, dict) else [data]
+    out: list[Path] = []
+    for item in items:
+        for f in item if isinstance(item, list) else [item]:
+            if isinstance(f, str):
+                out.append(Path(f))
+    return out
 
 
 def straight_line_speed_mps(scenes: list[Scene], split: Split | None) -> tuple[float, str]:
@@ -146,6 +380,43 @@ def route_note(route: bool) -> str:
     return " (routed on the static map)" if route else ""
 
 
+def _one_or_list(items: Sequence[str]) -> str | list[str] | None:
+    """results.json's record of the files of one kind: None, the one, or the list."""
+    return None if not items else items[0] if len(items) == 1 else list(items)
+
+
+def evaluate_config(request: EvaluateRequest, plan: EvaluatePlan, data: list[Path]) -> dict:
+    """results.json's ``config`` of an ``evaluate`` run. ``checkpoint``, ``onnx``, ``policy``
+    and ``method`` are as a single row has them (a file, the row key), lists with several;
+    ``rows`` says what each row is made from."""
+    keys = plan.keys
+    return {
+        "command": "evaluate",
+        "version": __version__,
+        "checkpoint": _one_or_list(request.checkpoints),
+        "onnx": _one_or_list(request.onnx),
+        "policy": _one_or_list(request.policies),
+        "method": keys[0] if len(keys) == 1 else keys,
+        "rows": {row.key: {"kind": row.kind, "source": row.source} for row in plan.rows},
+        "split_side": request.split_side,
+        "seed": request.seed,
+        "max_test_people": request.test_people,
+        "test_people": plan.people,
+        "sim": dataclasses.asdict(request.sim),
+        **crowd_record(request.sim),
+        **detour_record(keys),
+        "straight_line_speed_mps": plan.speed_mps,
+        "straight_line_speed_of": plan.speed_of,
+        "data": [str(f) for f in data],
+        "scenes": sorted(plan.people),
+    }
+
+
+def evaluate_title(keys: Sequence[str], sim: SimConfig) -> str:
+    """The title of results.md and report.html: the rows, in table order."""
+    return f"deepmotion evaluate: {', '.join(keys)}{route_note(sim.route)}"
+
+
 def run_evaluate(
     request: EvaluateRequest,
     scenes: list[Scene],
@@ -153,65 +424,59 @@ def run_evaluate(
     *,
     data_folders: list[Path] | None = None,
     plan: EvaluatePlan | None = None,
-) -> tuple[dict, Evaluation]:
-    """Evaluate, write ``results.json``, ``results.md``, ``episodes.json``, ``report.html`` and
-    the path figure into ``out`` (checked by the caller); return the results object and the evaluation.
-    ``plan`` defaults to :func:`plan_evaluate`'s."""
+    on_row: Callable[[Evaluation], None] | None = None,
+) -> tuple[dict, dict[str, Evaluation]]:
+    """Evaluate every row on the same people, write ``results.json``, ``results.md``,
+    ``episodes.json``, ``report.html`` and the path figure into ``out`` (checked by the
+    caller); return the results object and each row's evaluation. ``plan`` defaults to
+    :func:`plan_evaluate`'s; ``on_row`` is called with each row's evaluation once it is done."""
     plan = plan or plan_evaluate(request, scenes)
-    key, method, split = plan.key, plan.method, plan.split
-    if request.split_side == "all":
-        people: Split | dict[str, list[int]] = {s.name: s.usable_people for s in scenes}
-        split_json = {"side": "all", "people": people}
-    else:
-        assert split is not None
-        people, split_json = split, split.to_json()
+    people, sim = plan.people, request.sim
+    evaluations: dict[str, Evaluation] = {}
     with torch_threads(1):
-        ev = evaluate(method, scenes, people, request.sim, key=key, seed=request.seed)
+        for row in plan.rows:
+            ev = evaluate(row.method, scenes, people, sim, key=row.key, seed=request.seed)
+            evaluations[row.key] = ev
+            if on_row is not None:
+                on_row(ev)
+    records = {key: ev.records for key, ev in evaluations.items()}
+    summaries = {key: ev.summary for key, ev in evaluations.items()}
+    for row in plan.rows:  # what reproduce's rows of other LiDAR settings record
+        if row.learned and sim.lidar_range_m != SimConfig.lidar_range_m:
+            summaries[row.key]["lidar_range_m"] = sim.lidar_range_m
+        if row.learned and not sim.lidar_sees_people:
+            summaries[row.key]["lidar_sees_people"] = False
     # The straight-line floor on the same people, for the paired differences.
-    speed, speed_of = straight_line_speed_mps(scenes, split)
     reference = None
-    if key != REFERENCE:
-        floor = baseline_method(REFERENCE, train_speed_mps=speed)
-        reference = run_method(floor, scenes, people, request.sim)
+    if REFERENCE not in records:
+        floor = baseline_method(REFERENCE, train_speed_mps=plan.speed_mps)
+        reference = run_method(floor, scenes, people, sim)
     interaction = add_comparisons(
-        {key: ev.summary}, {key: ev.records}, scenes, reference_records=reference, seed=request.seed
+        summaries, records, scenes, reference_records=reference, seed=request.seed
+    )
+    split_json = (
+        plan.split.to_json()
+        if request.split_side == "test" and plan.split is not None
+        else {"side": "all", "people": people}
     )
     results = build_results(
-        {key: ev.summary},
-        config={
-            "command": "evaluate",
-            "version": __version__,
-            "checkpoint": request.checkpoint,
-            "onnx": request.onnx,
-            "method": key,
-            "split_side": request.split_side,
-            "seed": request.seed,
-            "sim": dataclasses.asdict(request.sim),
-            **crowd_record(request.sim),
-            **detour_record([key]),
-            "straight_line_speed_mps": speed,
-            "straight_line_speed_of": speed_of,
-            "data": [str(f) for f in data_folders or []],
-        },
-        split=split_json,
+        summaries, config=evaluate_config(request, plan, data_folders or []), split=split_json
     )
-    title = f"deepmotion evaluate: {key}{route_note(request.sim.route)}"
+    title = evaluate_title(list(results["methods"]), sim)
     write_results(out, results, title=title)
-    episodes_file = write_episodes(out, {key: ev.records}, interaction)
-    records = {key: ev.records}
+    episodes_file = write_episodes(out, records, interaction)
     rows = json.loads(episodes_file.read_text())
+    shown = dict(records)
     if reference is not None:  # shown in the page's viewer and plots, not a row of its table
-        records[REFERENCE] = reference
+        shown[REFERENCE] = reference
         rows[REFERENCE] = episode_rows(reference, interaction)
-    sims = dict.fromkeys(records, request.sim)
-    write_report(out, results, records, rows, scenes, sims, title=title)
+    write_report(out, results, shown, rows, scenes, dict.fromkeys(shown, sim), title=title)
     if request.figures:
         from deepmotion.report.figures import pick_figure_people, plot_paths
 
+        first = evaluations[plan.rows[0].key].records
         chosen = pick_figure_people(
-            ev.records, request.n_figure_people, request.seed, dt_s=min(s.dt_s for s in scenes)
+            first, request.n_figure_people, request.seed, dt_s=min(s.dt_s for s in scenes)
         )
-        plot_paths(
-            {s.name: s for s in scenes}, {key: ev.records}, chosen, out / "figures" / "paths.png"
-        )
-    return results, ev
+        plot_paths({s.name: s for s in scenes}, records, chosen, out / "figures" / "paths.png")
+    return results, evaluations

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from deepmotion.errors import DeepMotionError
-from deepmotion.simulator.lidar import LidarConfig
+
+if TYPE_CHECKING:  # numpy: loaded where a LiDAR is made, not for the defaults
+    from deepmotion.simulator.lidar import LidarConfig
 
 # How the other people move: as recorded ("replay"), or simulated by the social force model,
 # making way for the robot ("reactive": deepmotion.simulator.crowd).
@@ -66,6 +69,8 @@ class SimConfig:
 
     @property
     def lidar(self) -> LidarConfig:
+        from deepmotion.simulator.lidar import LidarConfig
+
         return LidarConfig(
             n_beams=self.n_beams, range_m=self.lidar_range_m, person_radius_m=self.person_radius_m
         )
