@@ -13,10 +13,13 @@
   const colour = (k) => PALETTE[KEYS.indexOf(k) % PALETTE.length];
   const dash = (k) => DASHES[KEYS.indexOf(k) % DASHES.length];
   const driven = (k) => k.split("@")[0] !== "human_replay";
+  // A variant (KEY@...) of a row that is in the table; a row of an evaluate run told apart by
+  // its file (grp@run_a, with no grp row) is a row of its own.
+  const variant = (k) => k.includes("@") && KEYS.includes(k.split("@")[0]);
   const $ = (id) => document.getElementById(id);
   const state = {
     ep: 0, t: 0, playing: false, timer: null,
-    shown: new Set(KEYS.filter((k) => !k.includes("@"))),
+    shown: new Set(KEYS.filter((k) => !variant(k))),
     rays: false, rayKey: D.rays.methods[0] || null,
   };
 
@@ -70,7 +73,7 @@
     D.rows.forEach((key, order) => {
       const e = D.results[key];
       const tr = el("tr", { "data-key": key, "data-order": order });
-      if (key.includes("@")) tr.className = "variant";
+      if (variant(key)) tr.className = "variant";
       const td = el("td", { "data-value": order });
       const a = el("a", { href: "#m-" + key }, key);
       td.appendChild(a);
@@ -137,7 +140,7 @@
       redrawAll();
     };
     $("show-all").addEventListener("click", () => setAll(() => true));
-    $("show-plain").addEventListener("click", () => setAll((k) => !k.includes("@")));
+    $("show-plain").addEventListener("click", () => setAll((k) => !variant(k)));
     $("show-none").addEventListener("click", () => setAll(() => false));
   }
 
