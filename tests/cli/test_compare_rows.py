@@ -258,3 +258,15 @@ def test_a_second_checkpoint_trained_on_the_test_people_is_refused(
     err = _one_error(capsys)
     assert "other.pt" in err and "trained or validated on" in err
     assert not out.exists()
+
+
+def test_render_animates_a_policy_of_ones_own(
+    planner: Path, synthetic_dir: Path, synthetic_scene: Scene, tmp_path: Path, capsys
+) -> None:
+    gif = tmp_path / "mine.gif"
+    person = synthetic_scene.usable_people[0]
+    argv = ["render", "--policy", f"{planner}:GoalSeeker", "--data", str(synthetic_dir)]
+    argv += ["--person", str(person), "--max-steps", "5", "--out", str(gif)]
+    assert main(argv) == 0
+    assert f"goal_seeker on synthetic person {person}" in capsys.readouterr().out
+    assert gif.stat().st_size > 0

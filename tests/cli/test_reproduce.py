@@ -193,6 +193,38 @@ def test_evaluate_a_checkpoint_uses_its_saved_split(
     assert results["methods"]["emp"]["n"] == len(split["test"])
 
 
+def test_evaluate_runs_reproduces_rows_again_on_the_same_people(
+    quick_run: Path, tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Two of the run's checkpoints and a baseline in one evaluate, without --data (the
+    checkpoints record their scenes) and with the run's --test-people and seed: the same
+    episodes and the same figures as the run's own rows."""
+    monkeypatch.delenv("DEEPMOTION_DATA", raising=False)
+    out = tmp_path / "again"
+    runs = quick_run / "runs"
+    argv = [
+        "evaluate",
+        "--checkpoint",
+        str(runs / "emp" / "best.pt"),
+        str(runs / "grp" / "best.pt"),
+    ]
+    argv += ["--method", "sfm", "--test-people", "4", "--max-steps", "20", "--no-figures"]
+    assert main([*argv, "--out", str(out)]) == 0
+    assert "split: synthetic" in capsys.readouterr().out
+    ours = load_results(out / "results.json")["methods"]
+    theirs = load_results(quick_run / "results.json")["methods"]
+    assert set(ours) == {"emp", "grp", "sfm"}
+    episodes = json.loads((out / "episodes.json").read_text())
+    reproduced = json.loads((quick_run / "episodes.json").read_text())
+    for key in ours:
+        assert [(e["scene"], e["person_id"], e["dtw"]) for e in episodes[key]] == [
+            (e["scene"], e["person_id"], e["dtw"]) for e in reproduced[key]
+        ], key
+        assert ours[key]["dtw"] == pytest.approx(theirs[key]["dtw"], rel=1e-12), key
+        paired = ours[key]["vs_straight_line"]["dtw"]
+        assert paired == pytest.approx(theirs[key]["vs_straight_line"]["dtw"], rel=1e-9), key
+
+
 def test_demo_runs(tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch) -> None:
     small = dataclasses.replace(
         ReproduceConfig.quick_config(0),

@@ -111,7 +111,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="output folder (new or empty)")
     p.add_argument("--overwrite", action="store_true", help="write into an existing --out folder")
     p.add_argument("--no-figures", action="store_true", help="skip the path figure")
-    p.set_defaults(func=run)
+    # No row at all is a usage error, as argparse's own (the rows are four options, any of them).
+    p.set_defaults(func=run, usage_error=p.error)
 
 
 def check_baselines(methods: list[str]) -> None:
@@ -137,6 +138,8 @@ def run(args: argparse.Namespace) -> int:
     from deepmotion.pipeline.evaluate import EvaluateRequest, plan_evaluate, run_evaluate
     from deepmotion.pipeline.outputs import open_out_dir
 
+    if not (args.checkpoint or args.onnx or args.policy or args.method):
+        args.usage_error("give one or more rows: --checkpoint, --onnx, --policy or --method")
     check_baselines(args.method)
     if args.max_steps < 1 or args.lidar_range_m <= 0:
         raise DeepMotionError("--max-steps must be >= 1 and --lidar-range > 0")
