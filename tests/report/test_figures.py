@@ -12,6 +12,7 @@ from deepmotion.data.scene import Scene
 from deepmotion.evaluation.baselines import make_baseline
 from deepmotion.evaluation.runner import run_episodes
 from deepmotion.report.figures import plot_paths, plot_scan, plot_training_curves
+from deepmotion.report.palette import MARKS
 
 
 def is_png(path: Path, min_side: int = 200) -> bool:
@@ -29,7 +30,8 @@ def test_paths_figure(synthetic_scene: Scene, tmp_path: Path) -> None:
     out = plot_paths({synthetic_scene.name: synthetic_scene}, records, people, tmp_path / "p.png")
     assert is_png(out)
     pixels = np.asarray(Image.open(out).convert("RGB")).reshape(-1, 3)
-    assert (np.abs(pixels.astype(int) - [44, 160, 44]).sum(axis=1) < 30).any()  # the green start
+    goal = [int(MARKS["goal"][i : i + 2], 16) for i in (1, 3, 5)]
+    assert (np.abs(pixels.astype(int) - goal).sum(axis=1) < 30).any()  # the yellow goal star
 
 
 def test_scan_figure(synthetic_scene: Scene, tmp_path: Path) -> None:

@@ -21,6 +21,7 @@ from deepmotion.report.figures import (
     plot_scan,
     plot_training_curves,
 )
+from deepmotion.report.palette import style
 from deepmotion.report.render import EpisodeCanvas, Snapshot
 from deepmotion.simulator.accounting import EpisodeRecord
 from deepmotion.simulator.config import SimConfig
@@ -28,7 +29,13 @@ from deepmotion.training.curve import plot_plus_curve, plot_training_curve
 
 UNIT = re.compile(r"\(.+\)")
 COUNTS = ("epoch", "round")  # axes of counts need no unit
-BLUE, ORANGE = (31, 119, 180), (255, 127, 14)
+BLUE = (31, 119, 180)  # training.curve's train-loss colour
+
+
+def rgb(key: str) -> tuple[int, int, int]:
+    """A method's colour (report.palette) as 0-255 RGB."""
+    hex_ = style(key).colour
+    return tuple(int(hex_[i : i + 2], 16) for i in (1, 3, 5))
 
 
 @pytest.fixture
@@ -90,7 +97,7 @@ def test_every_axis_has_a_label_with_a_unit(saved_figures, synthetic_scene, tmp_
 def test_a_path_on_top_of_another_leaves_it_visible(synthetic_scene, tmp_path) -> None:
     ids = synthetic_scene.people[:1]
     same = run_episodes(make_baseline("straight_line_oracle"), synthetic_scene, ids)
-    records = {"first": same, "second": same}  # identical paths: first blue, second orange
+    records = {"sfm": same, "dwa": same}  # identical paths, each in its own colour
     out = plot_paths(
         {synthetic_scene.name: synthetic_scene},
         records,
@@ -98,8 +105,8 @@ def test_a_path_on_top_of_another_leaves_it_visible(synthetic_scene, tmp_path) -
         tmp_path / "p.png",
     )
     # In the panel (the legend, below it, shows both colours anyway).
-    assert has_colour(out, ORANGE, at_least=50, top=0.85)
-    assert has_colour(out, BLUE, at_least=50, top=0.85)
+    assert has_colour(out, rgb("sfm"), at_least=50, top=0.85)
+    assert has_colour(out, rgb("dwa"), at_least=50, top=0.85)
 
 
 def test_one_epoch_curves_show_their_points(tmp_path) -> None:
@@ -108,7 +115,7 @@ def test_one_epoch_curves_show_their_points(tmp_path) -> None:
     metrics = tmp_path / "m.json"
     metrics.write_text(json.dumps({"epochs": HISTORY}))
     curves = plot_training_curves({"deepmotion_lstm": metrics}, tmp_path / "c.png")
-    assert curves is not None and has_colour(curves, BLUE)
+    assert curves is not None and has_colour(curves, rgb("deepmotion_lstm"))
 
 
 def _record(pid: int, steps: int) -> EpisodeRecord:

@@ -19,6 +19,7 @@ import numpy as np
 from deepmotion.data.scene import Scene
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import write_with
+from deepmotion.report.palette import HUMAN, MARKS, style
 from deepmotion.simulator.accounting import EpisodeRecord
 from deepmotion.simulator.config import SimConfig
 from deepmotion.simulator.lidar import beam_directions
@@ -86,11 +87,44 @@ def obstacle_raster(scene: Scene, lo_m: np.ndarray, hi_m: np.ndarray, cell_m: fl
     return scene.obstacle_map.is_occupied(grid)
 
 
+# The frame's layout (inches): the map's longer side, the margins for the axis labels and the
+# title, and the legend's column.
+MAP_SIDE_IN = 4.6
+LEFT_IN, BOTTOM_IN, TOP_IN, LEGEND_IN = 0.6, 0.5, 0.4, 1.7
+MIN_HEIGHT_IN = 2.8  # the legend's height
+
+
+def frame_layout(
+    extent_m: np.ndarray, size_in: tuple[float, float] | None = None
+) -> tuple[tuple[float, float], tuple[float, float, float, float]]:
+    """The figure size (inches) and the map's axes rectangle (figure fractions) for a map of
+    ``extent_m`` (width, height in m): the map at its shape (height / width within 1:3 and
+    3:1), the legend right of it. With ``size_in``, that size, the map in the same margins."""
+    aspect = float(np.clip(extent_m[1] / max(extent_m[0], 1e-9), 1 / 3, 3))
+    if size_in is None:
+        w, h = (
+            (MAP_SIDE_IN, MAP_SIDE_IN * aspect)
+            if aspect <= 1
+            else (MAP_SIDE_IN / aspect, MAP_SIDE_IN)
+        )
+        size_in = (LEFT_IN + w + LEGEND_IN, max(BOTTOM_IN + h + TOP_IN, MIN_HEIGHT_IN))
+    fw, fh = size_in
+    rect = (
+        LEFT_IN / fw,
+        BOTTOM_IN / fh,
+        max(fw - LEFT_IN - LEGEND_IN, 0.5) / fw,
+        max(fh - BOTTOM_IN - TOP_IN, 0.5) / fh,
+    )
+    return (float(fw), float(fh)), rect
+
+
 class EpisodeCanvas:
     """A reusable figure for one episode; :meth:`draw` returns an RGB frame (H, W, 3) uint8.
 
     ``ray_step`` draws every ``ray_step``-th beam (1 = all 360); beams that hit nothing (at
-    the range) are drawn fainter.
+    the range) are drawn fainter. The robot, its path and its rays are drawn in ``method``'s
+    colour (:mod:`deepmotion.report.palette`; a name it does not know gets a spare colour),
+    the real person, start and goal as on the page; the legend sits right of the map.
     """
 
     def __init__(
@@ -101,7 +135,8 @@ class EpisodeCanvas:
         human_xy_m: np.ndarray,
         config: SimConfig,
         title: str = "",
-        size_in: tuple[float, float] = (6.4, 4.8),
+        method: str = "robot",
+        size_in: tuple[float, float] | None = None,
         dpi: int = 80,
         ray_step: int = 2,
     ):
@@ -114,14 +149,17 @@ class EpisodeCanvas:
         self.dt_s = scene.dt_s
         self.ray_step = max(int(ray_step), 1)
         self.directions = beam_directions(config.n_beams)[:: self.ray_step]
-        self.figure = Figure(figsize=size_in, dpi=dpi)
-        self.canvas = FigureCanvasAgg(self.figure)
-        ax = self.figure.add_axes((0.06, 0.06, 0.92, 0.86))
-        self.ax = ax
         lo, hi = scene.world_bounds_m()  # the map's footprint, or the tracks' box without one
         pts = np.vstack([human_xy_m, goal_xy_m[None, :]])
         lo = np.minimum(lo, pts.min(axis=0) - 1.0)
         hi = np.maximum(hi, pts.max(axis=0) + 1.0)
+        # The map left at its own shape, its axis labels inside the figure, the legend in a
+        # column right of it (never over the map).
+        size_in, map_rect = frame_layout(hi - lo, size_in)
+        self.figure = Figure(figsize=size_in, dpi=dpi)
+        self.canvas = FigureCanvasAgg(self.figure)
+        ax = self.figure.add_axes(map_rect)
+        self.ax = ax
         cell_m = max(float(np.max(hi - lo)) / 400.0, 0.02)
         occ = obstacle_raster(scene, lo, hi, cell_m)
         ax.imshow(
@@ -140,23 +178,60 @@ class EpisodeCanvas:
         ax.tick_params(labelsize=7)
         ax.set_xlabel("x (m)", fontsize=7)
         ax.set_ylabel("y (m)", fontsize=7)
-        ax.plot(*human_xy_m.T, "--", color="tab:green", lw=1.2, label="real person")
-        ax.plot(*goal_xy_m, marker="*", color="tab:green", ms=14, ls="none", label="goal")
-        self.rays_hit = LineCollection([], colors="tab:orange", linewidths=0.5, alpha=0.6)
-        self.rays_free = LineCollection([], colors="tab:orange", linewidths=0.3, alpha=0.15)
+        person, robot = style(HUMAN), style(method)
+        ax.plot(
+            *human_xy_m.T, color=person.colour, ls=person.linestyle, lw=1.2, label="real person"
+        )
+        ax.plot(
+            *human_xy_m[0],
+            marker="s",
+            mfc=MARKS["start"],
+            mec=MARKS["edge"],
+            ms=7,
+            ls="none",
+            label="start",
+        )
+        ax.plot(
+            *goal_xy_m,
+            marker="*",
+            mfc=MARKS["goal"],
+            mec=MARKS["edge"],
+            ms=14,
+            ls="none",
+            label="goal",
+        )
+        self.rays_hit = LineCollection([], colors=robot.colour, linewidths=0.5, alpha=0.6)
+        self.rays_free = LineCollection([], colors=robot.colour, linewidths=0.3, alpha=0.15)
         ax.add_collection(self.rays_free)
         ax.add_collection(self.rays_hit)
         people = "people (simulated)" if config.crowd == "reactive" else "people"
-        (self.people,) = ax.plot([], [], "o", color="tab:blue", ms=6, ls="none", label=people)
+        (self.people,) = ax.plot(
+            [], [], "o", mfc=MARKS["crowd"], mec=MARKS["crowd_edge"], ms=6, ls="none", label=people
+        )
         (self.recorded,) = ax.plot(
-            [], [], "o", mfc="none", mec="tab:blue", alpha=0.45, ms=6, ls="none"
+            [], [], "o", mfc="none", mec=MARKS["crowd_edge"], alpha=0.6, ms=6, ls="none"
         )
         if config.crowd == "reactive":
             self.recorded.set_label("people (recorded)")
-        (self.path,) = ax.plot([], [], "-", color="tab:red", lw=1.5, label="robot")
-        (self.robot,) = ax.plot([], [], "o", color="tab:red", ms=8, ls="none")
-        self.text = ax.set_title("", fontsize=9)
-        ax.legend(loc="upper right", fontsize=6, framealpha=0.7)
+        (self.path,) = ax.plot(
+            [],
+            [],
+            color=robot.colour,
+            ls=robot.linestyle,
+            lw=1.5,
+            marker="o",
+            ms=8,
+            markevery=[-1],
+            label=method,
+        )
+        self.text = self.figure.suptitle("", fontsize=9, x=0.02, ha="left")
+        self.figure.legend(
+            *ax.get_legend_handles_labels(),
+            loc="upper left",
+            bbox_to_anchor=(1 - (LEGEND_IN - 0.1) / size_in[0], 1 - TOP_IN / size_in[1]),
+            fontsize=7,
+            frameon=False,
+        )
 
     def view_m(self, robot_xy_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The shown world box (lower, upper corners, m): the map's extent while the robot is in
@@ -179,7 +254,6 @@ class EpisodeCanvas:
         self.people.set_data(snap.people_xy_m[:, 0], snap.people_xy_m[:, 1])
         self.recorded.set_data(snap.recorded_xy_m[:, 0], snap.recorded_xy_m[:, 1])
         self.path.set_data(snap.path_xy_m[:, 0], snap.path_xy_m[:, 1])
-        self.robot.set_data([snap.robot_xy_m[0]], [snap.robot_xy_m[1]])
         lo, hi = self.view_m(snap.robot_xy_m)
         self.ax.set_xlim(lo[0], hi[0])
         self.ax.set_ylim(lo[1], hi[1])
@@ -288,6 +362,7 @@ def render_episode(
         human_xy_m=record.human_xy_m,
         config=config,
         title=f"{getattr(policy, 'name', 'policy')} | {scene.name} person {person_id}",
+        method=str(getattr(policy, "name", "robot")),
         ray_step=ray_step,
     )
     frames = [_palette(canvas.draw(s)) for s in snaps]  # a third of an RGB frame's memory
