@@ -202,11 +202,33 @@ def test_demo_runs(tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch) -> N
         plus_round_epochs=(1,),
     )
     monkeypatch.setattr(ReproduceConfig, "quick_config", classmethod(lambda cls, seed=0: small))
+    bars = []
+
+    class Bar:  # the progress bar, counted
+        def __init__(self, total, desc, **_):
+            self.total, self.desc, self.done = total, desc, 0
+            bars.append(self)
+
+        def update(self, steps=1):
+            self.done += steps
+
+        def set_postfix_str(self, _):
+            pass
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr("deepmotion.pipeline.reproduce.tqdm", Bar)
     out = tmp_path / "demo"
     assert main(["demo", "--out", str(out), "--no-progress"]) == 0
     text = capsys.readouterr().out
     assert "results.md" in text and "| `deepmotion_lstm` |" in text
-    assert load_results(out / "results.json")["methods"]["sfm"]["n"] > 0
+    results = load_results(out / "results.json")
+    assert results["methods"]["sfm"]["n"] > 0
+    # The demo names itself, and its bar's total is the tasks it did.
+    assert results["config"]["command"] == "demo"
+    assert "<title>deepmotion demo: " in (out / "report.html").read_text()
+    assert [(b.desc, b.done) for b in bars] == [("demo", bars[0].total)]
 
 
 def test_table_i_only_on_the_paper_data(synthetic_scene) -> None:

@@ -48,6 +48,7 @@ def run(args: argparse.Namespace) -> int:
             ReproduceConfig.quick_config(args.seed),
             data_folders=[scene_dir],
             progress=not args.no_progress,
+            command="demo",
         )
     print()
     print(format_table(results))
@@ -57,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
         f"                             back (robots, crowd, LiDAR rays), per-episode plots\n"
         f"  results.md, results.json   the table above, with 95 % intervals and the settings\n"
         f"  episodes.json              every row's figures per test episode\n"
-        f"  figures/paths.png          robot paths next to the people's (start green, goal red)\n"
+        f"  figures/paths.png          robot paths next to the people's (start square, goal star)\n"
         f"  figures/scan.png           one LiDAR scan around the robot\n"
         f"  runs/METHOD/               each network's checkpoint and training curve\n"
         f"These are networks of 1 epoch (deepmotion_plus: 2 short rounds) on a toy scene, not\n"

@@ -31,6 +31,7 @@ from deepmotion.pipeline.cross_scene import (
 from deepmotion.pipeline.outputs import open_out_dir
 from deepmotion.pipeline.reproduce import LEARNED, ReproduceConfig, plus_config, run_reproduce
 from deepmotion.pipeline.resume import saved_lines
+from deepmotion.report.html import REPORT_NAME
 from deepmotion.simulator.config import CROWD_MODES
 
 
@@ -380,9 +381,9 @@ def run(args: argparse.Namespace) -> int:
         f"\ndone in {time.perf_counter() - start:.0f} s; results in {out}/results.md, "
         f"{out}/results.json, "
         + (
-            f"each fold's run and figures in {out}/folds/SCENE/"
+            f"each fold's run, figures and report.html in {out}/folds/SCENE/"
             if protocol == "leave_one_out"
-            else f"figures in {out}/figures/"
+            else f"figures in {out}/figures/; open {out}/{REPORT_NAME} in a browser"
         )
     )
     return 0

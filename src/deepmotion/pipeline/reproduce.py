@@ -469,6 +469,21 @@ class RowSource:
         return baseline_method(str(self.baseline), train_speed_mps=self.train_speed_mps)
 
 
+def network_rows(
+    method: str, sim: SimConfig, short_sim: SimConfig, blind_sim: SimConfig
+) -> list[tuple[str, SimConfig, bool]]:
+    """A network's rows as ``(key, simulator settings, with its detour)``: itself, its
+    short-range row (:data:`SHORT_RANGE_METHODS`), its people-blind row and, for a method that
+    detours, its row without the detour (``@nodetour``)."""
+    rows = [(method, sim, True)]
+    if method in SHORT_RANGE_METHODS:
+        rows.append((range_key(method, short_sim.lidar_range_m), short_sim, True))
+    rows.append((blind_key(method), blind_sim, True))
+    if method in DETOUR_METHODS:
+        rows.append((detour_key(method, detour=False), sim, False))
+    return rows
+
+
 def table_rows(
     trained: dict[str, TrainedRun],
     train_speed_mps: float,
@@ -485,18 +500,11 @@ def table_rows(
     blind_sim = blind_sim or dataclasses.replace(sim, lidar_sees_people=False)
     rows: list[tuple[str, RowSource, SimConfig]] = []
     for m, run in trained.items():
-        variants = [(m, sim)]
-        if m in SHORT_RANGE_METHODS:
-            variants.append((range_key(m, short_sim.lidar_range_m), short_sim))
-        variants.append((blind_key(m), blind_sim))
         own = decision if m == PLUS else ()
         rows += [
-            (key, RowSource(key, checkpoint=run.checkpoint, decision=own), s) for key, s in variants
+            (key, RowSource(key, checkpoint=run.checkpoint, detour=detour, decision=own), s)
+            for key, s, detour in network_rows(m, sim, short_sim, blind_sim)
         ]
-        if m in DETOUR_METHODS:
-            key = detour_key(m, detour=False)
-            source = RowSource(key, checkpoint=run.checkpoint, detour=False, decision=own)
-            rows.append((key, source, sim))
     rows += [(k, RowSource(k, baseline=k, train_speed_mps=train_speed_mps), sim) for k in BASELINES]
     return sorted(rows, key=lambda row: row_rank(row[0]))
 
@@ -554,12 +562,15 @@ def is_eth(scenes: Sequence[Scene]) -> bool:
     return sorted(s.name for s in scenes) == sorted(ETH_SCENES)
 
 
-def reproduce_title(config: ReproduceConfig, scenes: Sequence[Scene]) -> str:
-    """The title of results.md and report.html: "Table I" only on the paper's data."""
+def reproduce_title(
+    config: ReproduceConfig, scenes: Sequence[Scene], command: str = "reproduce"
+) -> str:
+    """The title of results.md and report.html, naming the ``command`` that ran (``reproduce``
+    or ``demo``): "Table I" only on the paper's data."""
     names = ", ".join(sorted(s.name for s in scenes))
     what = "Table I on ETH BIWI" if is_eth(scenes) else f"every method on {names}"
     quick = " (quick: 1-epoch networks, few people)" if config.quick else ""
-    return f"deepmotion reproduce: {what}{quick}{route_note(config.route)}"
+    return f"deepmotion {command}: {what}{quick}{route_note(config.route)}"
 
 
 def write_figures(
@@ -671,9 +682,12 @@ def run_reproduce(
     progress: bool = True,
     executor: Executor | None = None,
     resume: bool = False,
+    command: str = "reproduce",
 ) -> dict:
     """Train, evaluate and report on a seeded 2/3 - 1/3 split of the people pooled over
     ``scenes`` (the default protocol; see the module docstring); returns the results object.
+    ``command`` (``reproduce`` or ``demo``) is the one the title, the progress bar and
+    results.json's config name.
 
     ``out_dir`` must have been opened with :func:`deepmotion.pipeline.outputs.open_out_dir`.
     """
@@ -690,6 +704,7 @@ def run_reproduce(
         progress=progress,
         executor=executor,
         resume=resume,
+        command=command,
     ).results
 
 
@@ -707,6 +722,7 @@ def run_split(
     executor: Executor | None = None,
     resume: bool = False,
     trained: dict[str, TrainedRun] | None = None,
+    command: str = "reproduce",
 ) -> Run:
     """Train every network on ``split``'s train side (unless ``trained`` gives them, trained
     on it already), evaluate every row on its test side
@@ -717,7 +733,7 @@ def run_split(
     comparison with the paper's Table I to results.md (default: on the ETH sequences only)."""
     out = Path(out_dir)
     scenes = list(scenes)
-    title = title if title is not None else reproduce_title(config, scenes)
+    title = title if title is not None else reproduce_title(config, scenes, command)
     paper = paper if paper is not None else is_eth(scenes)
     # The split, the test people and the two LiDAR settings.
     split.save(out / "split.json")
@@ -732,10 +748,11 @@ def run_split(
     blind_sim = dataclasses.replace(sim, lidar_sees_people=False)
     # One table per crowd mode: replay (the recorded people) and/or reactive (simulated).
     sims = {mode: dataclasses.replace(sim, crowd=mode) for mode in config.crowds}
-    n_short = len(set(SHORT_RANGE_METHODS) & set(config.networks))
-    n_rows = 2 * len(config.networks) + n_short + len(BASELINES)
+    n_rows = len(BASELINES) + sum(
+        len(network_rows(m, sim, short_sim, blind_sim)) for m in config.networks
+    )
     n_tasks = (0 if trained else len(config.networks)) + n_rows * len(sims) + 1
-    desc = "reproduce" if protocol["name"] == "pooled_split" else f"test on {'+'.join(test)}"
+    desc = command if protocol["name"] == "pooled_split" else f"test on {'+'.join(test)}"
     bar = tqdm(total=n_tasks, desc=desc, unit="task", disable=not progress)
 
     def advance(what: str, steps: int = 1) -> None:
@@ -805,7 +822,7 @@ def run_split(
     results = build_results(
         methods,
         config={
-            "command": "reproduce",
+            "command": command,
             "version": __version__,
             "reproduce": dataclasses.asdict(config),
             "protocol": protocol,
