@@ -152,18 +152,92 @@ def test_picking_another_person_changes_the_episode(page) -> None:
     assert page.evaluate("window.deepmotionReport.state.t") == 0
 
 
-def test_rays_show_on_demand(page) -> None:
+def rgb(hex_colour: str) -> np.ndarray:
+    return np.array([int(hex_colour[i : i + 2], 16) for i in (1, 3, 5)])
+
+
+def near(img: np.ndarray, colour: np.ndarray, tolerance: int) -> int:
+    """How many pixels of ``img`` are within ``tolerance`` (summed over RGB) of ``colour``."""
+    return int((np.abs(img.astype(int) - colour).sum(axis=2) < tolerance).sum())
+
+
+def test_rays_show_on_demand_in_their_robots_colour(page) -> None:
     page.evaluate("window.deepmotionReport.selectEpisode(0)")
     page.locator("#rays").uncheck()
     page.locator("#slider").fill("3")
     plain = canvas_png(page)
     page.locator("#rays").check()
     rays = canvas_png(page)
-    # Orange rays now cross the canvas.
-    orange = (np.abs(rays.astype(int) - [255, 127, 14]).sum(axis=2) < 120).sum()
-    orange_before = (np.abs(plain.astype(int) - [255, 127, 14]).sum(axis=2) < 120).sum()
-    assert orange > orange_before + 200
+    # Rays in the chosen robot's colour (0.75 opaque on white) now cross the canvas.
+    key = page.locator("#ray-method").input_value()
+    colour = rgb(page.evaluate("window.deepmotionReport.data.styles")[key]["colour"])
+    drawn = 0.75 * colour + 0.25 * 255
+    assert near(rays, drawn, 90) > near(plain, drawn, 90) + 200
     page.locator("#rays").uncheck()
+
+
+def test_rays_are_hidden_once_the_robots_episode_has_ended(page) -> None:
+    data = page.evaluate("window.deepmotionReport.data")
+    key = page.locator("#ray-method").input_value()
+    k = data["methods"].index(key)
+    # An episode in which the ray robot ends before another shown row: the slider goes on.
+    i = next(
+        i
+        for i, e in enumerate(data["episodes"])
+        if e["runs"][k] and e["runs"][k]["steps"] + 2 <= max(r["steps"] for r in e["runs"] if r)
+    )
+    page.evaluate(f"window.deepmotionReport.selectEpisode({i})")
+    page.locator("#show-all").click()
+    steps = data["episodes"][i]["runs"][k]["steps"]
+    page.locator("#rays").check()
+    page.locator("#slider").fill(str(steps - 1))
+    assert page.evaluate("window.deepmotionReport.raysShown()")
+    for t in (steps, steps + 1):  # it ended at ``steps``: hollow, and no rays
+        page.locator("#slider").fill(str(t))
+        assert not page.evaluate("window.deepmotionReport.raysShown()"), t
+        with_rays = canvas_png(page)
+        page.locator("#rays").uncheck()
+        assert np.array_equal(canvas_png(page), with_rays), t  # the box changes nothing
+        page.locator("#rays").check()
+    page.locator("#rays").uncheck()
+
+
+def test_the_legend_swatches_are_the_colours_drawn(page) -> None:
+    page.evaluate("window.deepmotionReport.selectEpisode(0)")
+    page.locator("#show-all").click()
+    page.locator("#slider").fill("8")
+    styles = page.evaluate("window.deepmotionReport.data.styles")
+    img = canvas_png(page)
+    pixels = page.evaluate("window.deepmotionReport.robotPixels()")
+    assert pixels
+    for key, xy in pixels.items():
+        swatch = page.locator(f'#legend svg.swatch[data-key="{key}"]')
+        line = swatch.locator("line").get_attribute("stroke")
+        disc = swatch.locator("circle").get_attribute("fill")
+        dashes = swatch.locator("line").get_attribute("stroke-dasharray")
+        assert line == disc == styles[key]["colour"], key
+        assert dashes == " ".join(f"{d:g}" for d in styles[key]["dash"]), key
+        # The robot drawn on the canvas (a disc of its colour, unless another covers it).
+        others = [o for k, o in pixels.items() if k != key]
+        if all(math.hypot(o["x"] - xy["x"], o["y"] - xy["y"]) > 12 for o in others):
+            centre = crop(img, xy, half=1).reshape(-1, 3)
+            assert (np.abs(centre - rgb(line)).sum(axis=1) < 30).all(), (key, centre, line)
+    # The plots' legend draws the same swatches.
+    for key in pixels:
+        plot_swatch = page.locator(f'#plot-legend svg.swatch[data-key="{key}"] line')
+        assert plot_swatch.get_attribute("stroke") == styles[key]["colour"]
+    # and the plots draw their points in it.
+    for key in pixels:
+        point = page.locator(f'#plot-steps circle.pt[data-key="{key}"]').first
+        assert point.get_attribute("stroke") == styles[key]["colour"]
+
+
+def test_the_page_and_the_pngs_share_one_palette(page) -> None:
+    from deepmotion.report.palette import style
+
+    styles = page.evaluate("window.deepmotionReport.data.styles")
+    for key, entry in styles.items():
+        assert entry == style(key).to_json(), key
 
 
 def test_the_plots_have_a_point_per_episode_and_method(page, run: SmallRun) -> None:
@@ -176,7 +250,69 @@ def test_the_plots_have_a_point_per_episode_and_method(page, run: SmallRun) -> N
     assert page.locator("#plot-gap path[data-key]").count() >= 1
     labels = page.locator("#plot-dtw text").all_text_contents()
     assert any("(m)" in t for t in labels)
-    # Clicking a point opens its episode.
-    points.nth(len(run.records)).dispatch_event("click")  # the first point of episode 1
-    assert page.evaluate("window.deepmotionReport.state.ep") == 1
+    # The in-plot captions have moved out of the data (into the figure captions).
+    texts = " ".join(page.locator(".plots svg text").all_text_contents())
+    assert "diagonal" not in texts and "hollow" not in texts
+    captions = " ".join(page.locator(".plots figcaption").all_text_contents())
+    assert "below it, closer to the person" in captions and "hollow" in captions
+    # The steps plot is linear and says it plots the steps until the episode ended.
+    steps_labels = page.locator("#plot-steps text").all_text_contents()
+    assert not any("(log)" in t for t in steps_labels)
+    assert any("until its episode ended" in t for t in steps_labels)
     assert page.problems == []
+
+
+def test_clicking_a_plot_point_scrolls_to_and_plays_its_episode(page, run: SmallRun) -> None:
+    page.locator("#show-all").click()
+    page.evaluate("window.deepmotionReport.selectEpisode(0)")
+    viewer_top = "document.getElementById('viewer').getBoundingClientRect().top"
+    page.evaluate("document.getElementById('plots').scrollIntoView({block: 'start'})")
+    assert not 0 <= page.evaluate(viewer_top) < 50  # the viewer's heading is not at the top
+    point = page.locator('#plot-steps circle.pt[data-ep="2"]').first
+    point.click()
+    assert page.evaluate("window.deepmotionReport.state.ep") == 2
+    assert page.evaluate("window.deepmotionReport.state.playing")
+    assert 0 <= page.evaluate(viewer_top) < 50  # now it is
+    page.wait_for_function("window.deepmotionReport.state.t >= 1", timeout=3000)
+    page.locator("#play").click()  # pause
+    assert not page.evaluate("window.deepmotionReport.state.playing")
+    assert page.problems == []
+
+
+def test_the_view_fits_the_episode_and_zooms(page) -> None:
+    page.evaluate("window.deepmotionReport.selectEpisode(0)")
+    ep = page.evaluate("window.deepmotionReport.episode()")
+    box = page.evaluate("window.deepmotionReport.view().box")
+    xs, ys = ep["human"][0::2], ep["human"][1::2]
+    assert box[0] <= min(xs) / 100 and max(xs) / 100 <= box[2]
+    assert box[1] <= min(ys) / 100 and max(ys) / 100 <= box[3]
+    width = box[2] - box[0]
+    page.locator("#zoom-in").click()
+    zoomed = page.evaluate("window.deepmotionReport.view().box")
+    assert math.isclose(zoomed[2] - zoomed[0], width / 1.5, rel_tol=1e-6)
+    page.locator("#zoom-map").click()
+    whole = page.evaluate("window.deepmotionReport.view().box")
+    m = page.evaluate("window.deepmotionReport.data.scenes")[ep["scene"]]["map"]
+    assert whole[0] <= m["x0"] and whole[2] >= m["x1"] and whole[1] <= m["y0"]
+    page.locator("#zoom-fit").click()
+    assert page.evaluate("window.deepmotionReport.view().box") == box
+
+
+def test_sorting_keeps_variants_under_their_method(page) -> None:
+    page.evaluate(
+        """() => {
+        // A variant of dwa in the table, sorted by a value far from dwa's.
+        const body = document.querySelector('#results tbody');
+        const row = body.querySelector('tr[data-key="dwa"]').cloneNode(true);
+        row.setAttribute('data-key', 'dwa@blind');
+        row.querySelector('td[data-col="dtw"]').setAttribute('data-value', '1e9');
+        body.appendChild(row);
+    }"""
+    )
+    rows = page.locator("#results tbody tr")
+    header = page.locator('#results th[data-col="dtw"]')
+    for _ in range(2):  # ascending, then descending
+        header.click()
+        keys = [rows.nth(i).get_attribute("data-key") for i in range(rows.count())]
+        assert keys.index("dwa@blind") == keys.index("dwa") + 1, keys
+    page.evaluate("document.querySelector('#results tr[data-key=\"dwa@blind\"]').remove()")

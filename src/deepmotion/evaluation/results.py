@@ -68,6 +68,42 @@ ROW_ORDER = (
 )
 
 
+# The name of each metric, the same in results.md, the terminal's table and report.html.
+METRIC_LABELS: dict[str, str] = {
+    "spd": "SPD (m²)",
+    "dtw": "DTW (m)",
+    "proximity": "Proximity (m)",
+    "collisions": "Collisions",
+    "collisions_close": "Collisions (0.2 m)",
+    "wall_collisions": "Wall collisions",
+    "target": "Target",  # a percentage: its cells say "%"
+    "pace": "Pace",
+    "n": "n",
+    "seconds": "eval time (s)",
+}
+# What each metric means, in the same words everywhere (results.md, report.html).
+METRIC_TEXT = (
+    "SPD: sum of squared distances to the person's path at the same steps (m²); DTW: dynamic "
+    "time warping with Euclidean costs (m); Proximity: the closest robot-person gap (centre "
+    "distance minus both radii), 0 after any collision, over the episodes in which somebody was "
+    "present; Collisions: people contact events per episode (centres within both radii, "
+    "0.4 m); Collisions (0.2 m): the same events with centres within 0.2 m (TrajNet++'s "
+    "threshold); Target: goal reached (centre within 0.5 m of the person's last position) "
+    "within the step limit; Pace: the robot's steps over its person's recorded steps, median "
+    "over the episodes (1: the person's own pace, below 1: faster) with the interval of the "
+    "median."
+)
+# Why a ratio to straight_line or a paired difference reads "–" (results.md, report.html).
+NO_FLOOR_TEXT = (
+    "A ratio to straight_line reads – when this table has no straight_line row: there is no "
+    "mean to divide by (deepmotion evaluate runs straight_line on the same people only for the "
+    "paired differences)."
+)
+NO_PAIRED_TEXT = (
+    "A difference to straight_line reads – when straight_line was not run on the same people."
+)
+
+
 def validate_results(obj: object, *, source: str = "results.json") -> dict:
     """Check ``obj`` against the results schema; return it, or raise a clear error."""
     if not isinstance(obj, dict) or not {"methods", "config", "split"} <= set(obj):
@@ -163,10 +199,21 @@ def _cell(entry: dict, metric: str, digits: int, *, percent: bool = False) -> st
 
 def format_table(results: dict) -> str:
     """Markdown table of our figures: mean [95 % CI] per metric, and n."""
+    columns = (
+        "spd",
+        "dtw",
+        "proximity",
+        "collisions",
+        "collisions_close",
+        "wall_collisions",
+        "target",
+        "pace",
+        "n",
+        "seconds",
+    )
     lines = [
-        "| method | SPD (m²) | DTW (m) | Proximity (m) | Collisions | Collisions (0.2 m) "
-        "| Wall collisions | Target | Pace | n | eval time (s) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| method | " + " | ".join(METRIC_LABELS[c] for c in columns) + " |",
+        "|---" * (len(columns) + 1) + "|",
     ]
     for key, e in results["methods"].items():
         lines.append(
@@ -310,14 +357,7 @@ def format_markdown(results: dict, *, title: str, paper: bool = False) -> str:
     parts = [
         f"# {title}",
         "",
-        "Means over the test people with 95 % bootstrap intervals. SPD: sum of squared distances "
-        "to the person's path at the same steps (m²); DTW: dynamic time warping with Euclidean "
-        "costs (m); proximity: closest robot-person gap, 0 after any collision, over the episodes "
-        "in which somebody was present; collisions: people contact events per episode (centres "
-        "within both radii, 0.4 m); collisions (0.2 m): the same events with centres within "
-        "0.2 m (TrajNet++'s threshold); target: goal reached within the step limit; pace: the "
-        "robot's steps over its person's recorded steps, median over the episodes (1: the "
-        "person's own pace, below 1: faster) with the interval of the median.",
+        "Means over the test people with 95 % bootstrap intervals. " + METRIC_TEXT,
         "",
         format_table(results),
         "",
@@ -334,6 +374,8 @@ def format_markdown(results: dict, *, title: str, paper: bool = False) -> str:
             floors,
             "",
         ]
+        if "| –" in floors:
+            parts += [f"{NO_FLOOR_TEXT} {NO_PAIRED_TEXT}", ""]
     interaction = format_interaction(results)
     if interaction:
         within = next(

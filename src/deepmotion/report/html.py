@@ -20,6 +20,7 @@ from importlib import resources
 from pathlib import Path
 
 from deepmotion.data.scene import Scene
+from deepmotion.evaluation.results import METRIC_LABELS, METRIC_TEXT, NO_PAIRED_TEXT
 from deepmotion.io import write_atomic
 from deepmotion.report.html_data import RAY_BUDGET_BYTES, report_data
 from deepmotion.simulator.accounting import EpisodeRecord
@@ -93,6 +94,8 @@ def render_page(data: dict) -> str:
     n_people = len(data["episodes"])
     scenes = ", ".join(sorted(data["scenes"])) or "–"
     rays = ", ".join(data["rays"]["methods"]) or "none"
+    dtw, spd, proximity = (html.escape(METRIC_LABELS[k]) for k in ("dtw", "spd", "proximity"))
+    proximity_name = html.escape(METRIC_LABELS["proximity"].split(" (")[0])
     return f"""<!DOCTYPE html>
 <html lang="en">
 <head>
@@ -114,14 +117,11 @@ plots</a><a href="#methods">Methods</a><a href="#run">Run</a></nav>
 
 <h2 id="table">Results</h2>
 <div class="scroll"><table id="results"><thead></thead><tbody></tbody></table></div>
-<p class="note">SPD: sum of squared distances to the person's recorded path at the same steps
-(m²); DTW: dynamic time warping with Euclidean costs (m); closest gap: the smallest robot-person
-gap (centre distance minus both radii), 0 after any contact, over the episodes in which somebody
-was present; collisions: people contact events per episode (centres within both radii, 0.4 m),
-collisions 0.2 m the same at TrajNet++'s threshold; goal reached: centre within 0.5 m of the
-person's last position within the step limit; DTW − straight_line: the paired difference to
+<p class="note">{html.escape(METRIC_TEXT)} DTW − straight_line: the paired difference to
 walking straight at the goal on the same people (an interval below 0: reliably closer to the
-person). Rows indented: a network's variants (short-range or people-blind LiDAR).</p>
+person). {html.escape(NO_PAIRED_TEXT)}
+Rows indented: a network's variants (short-range, people-blind LiDAR, no detour), kept under
+their network when the table is sorted.</p>
 
 <h2 id="viewer">Episode viewer</h2>
 <div class="controls">
@@ -140,6 +140,10 @@ person). Rows indented: a network's variants (short-range or people-blind LiDAR)
     <option value="2">2×</option><option value="4" selected>4×</option><option value="10">10×</option></select></label>
   <label><input type="checkbox" id="rays"> LiDAR rays of</label> <select id="ray-method"></select>
 </div>
+<div class="controls"><span>view:</span>
+  <button id="zoom-in" title="zoom in (or the mouse wheel over the map)">+ zoom in</button><button id="zoom-out">− zoom out</button>
+  <button id="zoom-fit" title="the person's and the robots' paths">fit the episode</button><button id="zoom-map">whole map</button>
+</div>
 <div class="controls"><span>methods:</span>
   <button id="show-plain">plain rows</button><button id="show-all">all</button><button id="show-none">none</button>
 </div>
@@ -148,15 +152,17 @@ person). Rows indented: a network's variants (short-range or people-blind LiDAR)
   <canvas id="view" width="820" height="520"></canvas>
   <div>
     <div id="episode-title"></div>
-    <table id="episode-table"><thead><tr><th>method</th><th>end</th><th>steps</th><th>DTW (m)</th>
-      <th>SPD (m²)</th><th>contacts</th><th>closest gap (m)</th></tr></thead><tbody></tbody></table>
-    <p class="note">Grey: the static map (its footprint dashed). Black dashed line and black disc: the
-    real person. Blue discs: the replayed crowd (they do not react to the robots). Coloured discs:
-    each method's robot at true size (hollow once its episode has ended), with its path so far;
-    a red ring: touching somebody now, a red × where a contact began. Green square and star:
-    start and goal (dashed circle: the 0.5 m goal tolerance). A triangle at the border: a robot
-    outside the view. LiDAR rays are stored for {html.escape(rays)} (every 5th degree, the scan that
-    robot saw, with its row's LiDAR).</p>
+    <table id="episode-table"><thead><tr><th>method</th><th>end</th><th>steps</th><th>{dtw}</th>
+      <th>{spd}</th><th>contacts</th><th>{proximity}</th></tr></thead><tbody></tbody></table>
+    <p class="note">Dark grey: the static map (its footprint dashed). Black dashed line and black
+    disc: the real person. Grey discs: the replayed crowd (they do not react to the robots).
+    Coloured discs: each method's robot at true size in its colour (hollow once its episode has
+    ended), with its path so far in its dash pattern; a red ring: touching somebody now, a red ×
+    where a contact began. White square and yellow star: start and goal (dashed circle: the
+    0.5 m goal tolerance). A triangle at the border: a robot outside the view. The view fits the
+    episode (zoom with the wheel or the buttons; "whole map" shows the map). LiDAR rays are stored
+    for {html.escape(rays)} (every 5th degree, the scan that robot saw, with its row's LiDAR), drawn
+    in its colour until its episode ends.</p>
   </div>
 </div>
 
@@ -165,13 +171,15 @@ person). Rows indented: a network's variants (short-range or people-blind LiDAR)
 <div id="plot-legend"></div>
 <div class="plots">
   <figure><svg id="plot-dtw"></svg><figcaption>DTW of each method against straight_line's on the same
-  person, one point per episode (click a point to play it); the dashed diagonal is "as far from the
-  person as walking straight at the goal".</figcaption></figure>
-  <figure><svg id="plot-gap"></svg><figcaption>Distribution of each episode's closest gap to a person
-  (0: a contact); a curve to the right keeps more room. Episodes in which nobody came are left
-  out.</figcaption></figure>
-  <figure><svg id="plot-steps"></svg><figcaption>Steps each robot took against the person's recorded
-  steps (hollow: goal not reached within the step limit).</figcaption></figure>
+  person, one point per episode (click a point to play it in the viewer). The dashed diagonal is
+  "as far from the person as walking straight at the goal": below it, closer to the person. Both
+  axes turn logarithmic (and say so) when the values span more than two decades.</figcaption></figure>
+  <figure><svg id="plot-gap"></svg><figcaption>Distribution of each episode's {proximity_name}: the
+  closest gap to a person (0: a contact); a curve to the right keeps more room. Episodes in which
+  nobody came are left out.</figcaption></figure>
+  <figure><svg id="plot-steps"></svg><figcaption>Steps each robot took until its episode ended, against
+  the person's recorded steps, on a linear scale (click a point to play it). Filled: the goal
+  reached; hollow: timed out at the step limit (those points sit at the limit).</figcaption></figure>
 </div>
 
 <h2 id="methods">Methods</h2>

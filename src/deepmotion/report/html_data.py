@@ -36,7 +36,9 @@ import numpy as np
 from deepmotion import __version__
 from deepmotion.data.scene import Scene
 from deepmotion.evaluation.baselines import BASELINES
+from deepmotion.evaluation.results import METRIC_LABELS, METRIC_TEXT, NO_PAIRED_TEXT
 from deepmotion.io import json_safe
+from deepmotion.report.palette import HUMAN, MARKS, styles_json
 from deepmotion.report.render import obstacle_raster
 from deepmotion.simulator.accounting import EpisodeRecord
 from deepmotion.simulator.config import SimConfig
@@ -353,6 +355,11 @@ def report_data(
             "results": results["methods"],
             "config": results.get("config", {}),
             "descriptions": {k: describe(k) for k in keys},
+            # Every drawing's colours: one style per method key (report.palette).
+            "styles": styles_json([*keys, HUMAN]),  # the real person always drawn
+            "marks": MARKS,
+            "labels": METRIC_LABELS,
+            "texts": {"metrics": METRIC_TEXT, "no_paired": NO_PAIRED_TEXT},
             "versions": versions(),
             "sim": {
                 "robot_radius_m": any_sim.robot_radius_m,

@@ -5,19 +5,24 @@
   const D = JSON.parse(document.getElementById("report-data").textContent);
   const KEYS = D.methods;
   const ROWS = new Set(D.rows);
-  const PALETTE = ["#1f77b4", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf",
-    "#bcbd22", "#7f7f7f", "#d62728", "#2ca02c", "#393b79", "#ad494a", "#637939",
-    "#843c39", "#7b4173", "#3182bd", "#e6550d", "#31a354", "#756bb1", "#636363"];
-  const DASHES = [[], [7, 4], [2, 3], [9, 3, 2, 3], [4, 2], [12, 4], [1, 4], [6, 2, 2, 2, 2, 2]];
+  // One colour and dash pattern per method, keyed by its name (deepmotion.report.palette,
+  // the same as the PNG figures' and the GIF's), and the markers' colours.
+  const HUMAN = "human_replay";
+  const STYLES = D.styles, MARKS = D.marks;
   const SVGNS = "http://www.w3.org/2000/svg";
-  const colour = (k) => PALETTE[KEYS.indexOf(k) % PALETTE.length];
-  const dash = (k) => DASHES[KEYS.indexOf(k) % DASHES.length];
-  const driven = (k) => k.split("@")[0] !== "human_replay";
+  const colour = (k) => STYLES[k].colour;
+  const dash = (k) => STYLES[k].dash;
+  const parent = (k) => k.split("@")[0];
+  const driven = (k) => parent(k) !== HUMAN;
+  function rgba(hex, alpha) {
+    const n = parseInt(hex.slice(1), 16);
+    return "rgba(" + (n >> 16) + "," + ((n >> 8) & 255) + "," + (n & 255) + "," + alpha + ")";
+  }
   const $ = (id) => document.getElementById(id);
   const state = {
     ep: 0, t: 0, playing: false, timer: null,
     shown: new Set(KEYS.filter((k) => !k.includes("@"))),
-    rays: false, rayKey: D.rays.methods[0] || null,
+    rays: false, rayKey: D.rays.methods[0] || null, whole: false,
   };
 
   // ------------------------------------------------------------------ formatting
@@ -41,17 +46,20 @@
   }
 
   // ------------------------------------------------------------------ results table
+  // Column names: results.md's (deepmotion.evaluation.results.METRIC_LABELS).
+  const L = D.labels;
   const COLUMNS = [
-    { id: "spd", label: "SPD (m²)", digits: 1, ci: true },
-    { id: "dtw", label: "DTW (m)", digits: 2, ci: true },
-    { id: "proximity", label: "closest gap (m)", digits: 2, ci: true },
-    { id: "collisions", label: "collisions / episode", digits: 2, ci: true },
-    { id: "collisions_close", label: "collisions 0.2 m", digits: 3, ci: true },
-    { id: "wall_collisions", label: "wall collisions", digits: 2, ci: false },
-    { id: "target", label: "goal reached (%)", digits: 1, ci: true, scale: 100 },
-    { id: "dtw_vs", label: "DTW − straight_line (m)", digits: 2, ci: true },
-    { id: "n", label: "n", digits: 0, ci: false },
-    { id: "seconds", label: "eval time (s)", digits: 1, ci: false },
+    { id: "spd", label: L.spd, digits: 1, ci: true },
+    { id: "dtw", label: L.dtw, digits: 2, ci: true },
+    { id: "proximity", label: L.proximity, digits: 2, ci: true },
+    { id: "collisions", label: L.collisions, digits: 2, ci: true },
+    { id: "collisions_close", label: L.collisions_close, digits: 3, ci: true },
+    { id: "wall_collisions", label: L.wall_collisions, digits: 2, ci: false },
+    { id: "target", label: L.target, digits: 1, ci: true, scale: 100, unit: " %" },
+    { id: "pace", label: L.pace, digits: 2, ci: true },
+    { id: "dtw_vs", label: "DTW − straight_line (m)", digits: 2, ci: true, empty: D.texts.no_paired },
+    { id: "n", label: L.n, digits: 0, ci: false },
+    { id: "seconds", label: L.seconds, digits: 1, ci: false },
   ];
   function cellValue(entry, col) {
     if (col.id === "dtw_vs") {
@@ -78,8 +86,10 @@
       for (const col of COLUMNS) {
         const v = cellValue(e, col);
         const s = col.scale || 1;
-        const c = el("td", { "data-col": col.id, "data-value": v.mean === null || v.mean === undefined ? "" : v.mean });
-        c.appendChild(document.createTextNode(fmt(v.mean === null || v.mean === undefined ? null : v.mean * s, col.digits)));
+        const missing = v.mean === null || v.mean === undefined;
+        const c = el("td", { "data-col": col.id, "data-value": missing ? "" : v.mean });
+        if (missing && col.empty) { c.setAttribute("title", col.empty); c.className = "explained"; }
+        c.appendChild(document.createTextNode(missing ? "–" : fmt(v.mean * s, col.digits) + (col.unit || "")));
         if (col.ci && v.ci && v.ci.length === 2 && v.mean !== null && v.mean !== undefined) {
           c.appendChild(el("span", { class: "ci" }, "[" + fmt(v.ci[0] === null ? null : v.ci[0] * s, col.digits) + ", " + fmt(v.ci[1] === null ? null : v.ci[1] * s, col.digits) + "]"));
         }
@@ -94,25 +104,40 @@
     const asc = th.getAttribute("aria-sort") !== "ascending";
     $("results").querySelectorAll("th").forEach((h) => h.removeAttribute("aria-sort"));
     th.setAttribute("aria-sort", asc ? "ascending" : "descending");
-    const rows = Array.from(body.rows);
     const val = (r) => {
       const v = r.cells[index].getAttribute("data-value");
       return v === "" || v === null ? NaN : parseFloat(v);
     };
-    rows.sort((a, b) => {
-      const x = val(a), y = val(b);
+    const cmp = (x, y) => {
       if (isNaN(x) && isNaN(y)) return 0;
       if (isNaN(x)) return 1;
       if (isNaN(y)) return -1;
       return asc ? x - y : y - x;
+    };
+    // A method's rows stay together: the groups sort by the plain row's value (a group whose
+    // plain row is not in the table, by its first row's), the plain row first, then its
+    // variants sorted among themselves.
+    const groups = new Map();
+    for (const r of Array.from(body.rows)) {
+      const p = parent(r.getAttribute("data-key"));
+      if (!groups.has(p)) groups.set(p, []);
+      groups.get(p).push(r);
+    }
+    const sorted = Array.from(groups.values()).map((rows) => {
+      const head = rows.find((r) => !r.getAttribute("data-key").includes("@"));
+      const rest = rows.filter((r) => r !== head).sort((a, b) => cmp(val(a), val(b)));
+      return head ? [head, ...rest] : rest;
     });
-    rows.forEach((r) => body.appendChild(r));
+    sorted.sort((a, b) => cmp(val(a[0]), val(b[0])));
+    sorted.flat().forEach((r) => body.appendChild(r));
   }
 
   // ------------------------------------------------------------------ legend and method toggles
   function dashSample(key) {
-    const s = svgEl("svg", { width: 30, height: 10 });
-    s.appendChild(svgEl("line", { x1: 1, y1: 5, x2: 29, y2: 5, stroke: colour(key), "stroke-width": 2.5, "stroke-dasharray": dash(key).join(" ") }));
+    // What the viewer draws: the path in its colour and dash, the robot (or person) a disc.
+    const s = svgEl("svg", { width: 40, height: 12, class: "swatch", "data-key": key });
+    s.appendChild(svgEl("line", { x1: 1, y1: 6, x2: 33, y2: 6, stroke: colour(key), "stroke-width": 2.5, "stroke-dasharray": dash(key).join(" ") }));
+    s.appendChild(svgEl("circle", { cx: 34, cy: 6, r: 4.5, fill: colour(key), stroke: colour(key) }));
     return s;
   }
   function buildLegend() {
@@ -131,6 +156,15 @@
       label.appendChild(document.createTextNode(key + note));
       box.appendChild(label);
     }
+    // The markers that are not a method, drawn as the viewer draws them.
+    const marks = el("span", { class: "marks" });
+    const mark = (svg, text) => { const sp = el("span"); sp.appendChild(svg); sp.appendChild(document.createTextNode(text)); marks.appendChild(sp); };
+    const sw = () => svgEl("svg", { width: 16, height: 14, class: "mark" });
+    let m = sw(); m.appendChild(svgEl("circle", { cx: 8, cy: 7, r: 5, fill: MARKS.crowd, stroke: MARKS.crowd_edge })); mark(m, "crowd");
+    m = sw(); m.appendChild(svgEl("rect", { x: 3, y: 2, width: 10, height: 10, fill: MARKS.start, stroke: MARKS.edge, "stroke-width": 1.5 })); mark(m, "start");
+    m = sw(); m.appendChild(svgEl("polygon", { points: "8,1 9.8,5.3 14.5,5.5 10.9,8.4 12.1,13 8,10.4 3.9,13 5.1,8.4 1.5,5.5 6.2,5.3", fill: MARKS.goal, stroke: MARKS.edge })); mark(m, "goal");
+    if (!KEYS.includes(HUMAN)) { const hs = dashSample(HUMAN); mark(hs, "the real person"); }
+    box.appendChild(marks);
     const setAll = (pred) => {
       state.shown = new Set(KEYS.filter(pred));
       box.querySelectorAll("input").forEach((cb) => { cb.checked = state.shown.has(cb.getAttribute("data-key")); });
@@ -209,24 +243,53 @@
     for (const [x, y] of points) { box[0] = Math.min(box[0], x); box[1] = Math.min(box[1], y); box[2] = Math.max(box[2], x); box[3] = Math.max(box[3], y); }
     return box;
   }
-  function computeView() {
-    const ep = D.episodes[state.ep];
-    const m = D.scenes[ep.scene].map;
-    let box = bbox(pts(ep.human), [m.x0, m.y0, m.x1, m.y1]);
-    const diag = Math.hypot(box[2] - box[0], box[3] - box[1]);
+  // The view fits the episode: the person's path, the goal and the robots' paths (a path
+  // that would more than double the box's diagonal, a robot lost far away, is left out: an
+  // arrow at the border shows where it is), with a margin of 2 m and 10 %; "whole map" shows
+  // the map. The wheel zooms about the cursor, the buttons by a factor of 1.5.
+  const MIN_VIEW_M = 6;
+  function episodeBox(ep) {
+    const inf = Infinity;
+    let box = bbox(pts(ep.human).concat(pts(ep.goal)), [inf, inf, -inf, -inf]);
+    const diag = Math.max(Math.hypot(box[2] - box[0], box[3] - box[1]), MIN_VIEW_M);
     ep.runs.forEach((r) => {
       if (!r) return;
       const b = bbox(pts(r.path), box.slice());
       if (Math.hypot(b[2] - b[0], b[3] - b[1]) <= 2.0 * diag) box = b;
     });
-    const pad = 0.03 * Math.max(box[2] - box[0], box[3] - box[1]);
-    box = [box[0] - pad, box[1] - pad, box[2] + pad, box[3] + pad];
-    const aspect = (box[3] - box[1]) / (box[2] - box[0]);
-    const height = Math.round(Math.min(Math.max(canvas.width * aspect, 320), 680));
-    if (canvas.height !== height) canvas.height = height;
+    return box;
+  }
+  function mapBox(ep) {
+    const m = D.scenes[ep.scene].map;
+    return bbox(pts(ep.human), [m.x0, m.y0, m.x1, m.y1]);
+  }
+  function padded(box, margin) {
+    const w = box[2] - box[0], h = box[3] - box[1];
+    const pad = margin + 0.1 * Math.max(w, h);
+    const cx = (box[0] + box[2]) / 2, cy = (box[1] + box[3]) / 2;
+    const hw = Math.max(w / 2 + pad, MIN_VIEW_M / 2), hh = Math.max(h / 2 + pad, MIN_VIEW_M / 2);
+    return [cx - hw, cy - hh, cx + hw, cy + hh];
+  }
+  function computeView() {
+    const ep = D.episodes[state.ep];
+    const whole = state.whole;
+    // The canvas keeps its size (the page does not jump); the box grows to its shape.
+    setBox(whole ? padded(mapBox(ep), 0) : padded(episodeBox(ep), 2.0));
+  }
+  function setBox(box) {
     const s = Math.min(canvas.width / (box[2] - box[0]), canvas.height / (box[3] - box[1]));
-    const ox = (canvas.width - s * (box[2] - box[0])) / 2, oy = (canvas.height - s * (box[3] - box[1])) / 2;
-    view = { box, s, ox, oy };
+    // The box grown to the canvas' shape, so that everything drawn is in it.
+    const cx = (box[0] + box[2]) / 2, cy = (box[1] + box[3]) / 2;
+    const hw = canvas.width / s / 2, hh = canvas.height / s / 2;
+    view = { box: [cx - hw, cy - hh, cx + hw, cy + hh], s, ox: 0, oy: 0 };
+  }
+  function zoom(factor, px, py) {
+    // px, py: the canvas pixel that stays put (default: the centre)
+    const b = view.box;
+    const wx = px === undefined ? (b[0] + b[2]) / 2 : b[0] + px / view.s;
+    const wy = py === undefined ? (b[1] + b[3]) / 2 : b[1] + (canvas.height - py) / view.s;
+    setBox([wx - (wx - b[0]) / factor, wy - (wy - b[1]) / factor, wx + (b[2] - wx) / factor, wy + (b[3] - wy) / factor]);
+    draw();
   }
   const X = (x) => view.ox + (x - view.box[0]) * view.s;
   const Y = (y) => canvas.height - view.oy - (y - view.box[1]) * view.s;
@@ -268,7 +331,12 @@
       const a = Math.PI / 2 + i * Math.PI / 5, rr = i % 2 ? r * 0.45 : r;
       ctx.lineTo(X(x) + rr * Math.cos(a), Y(y) - rr * Math.sin(a));
     }
-    ctx.closePath(); ctx.fillStyle = fill; ctx.fill(); ctx.strokeStyle = "#333"; ctx.lineWidth = 1; ctx.stroke();
+    ctx.closePath(); ctx.fillStyle = fill; ctx.fill(); ctx.strokeStyle = MARKS.edge; ctx.lineWidth = 1; ctx.stroke();
+  }
+  function raysShown() {
+    // The chosen robot's rays: while its episode runs (its last state is where it ended).
+    const run = D.episodes[state.ep].runs[KEYS.indexOf(state.rayKey)];
+    return !!(state.rays && state.rayKey && scans[state.rayKey] && run && state.t < run.steps);
   }
   function robotPixels() {
     const ep = D.episodes[state.ep];
@@ -305,13 +373,14 @@
     ctx.strokeRect(X(m.x0), Y(m.y1), (m.x1 - m.x0) * view.s, (m.y1 - m.y0) * view.s);
     ctx.setLineDash([]);
     const human = pts(ep.human);
-    polyline(human, "rgba(0,0,0,0.55)", 2.2, [5, 4]);
-    // LiDAR rays of the chosen method's robot.
+    const hs = STYLES[HUMAN];
+    polyline(human, hs.colour, 2.2, hs.dash);
+    // LiDAR rays of the chosen method's robot, in its colour, while its episode runs.
     const rk = state.rayKey;
     const rIdx = KEYS.indexOf(rk);
-    if (state.rays && rk && scans[rk] && ep.runs[rIdx]) {
+    if (raysShown()) {
       const run = ep.runs[rIdx];
-      const k = Math.min(t, run.steps);
+      const k = t;
       const beams = D.rays.beams, range = D.rays.range_m[rk];
       const [rx, ry] = at(run, t);
       for (let b = 0; b < beams; b++) {
@@ -320,9 +389,9 @@
         const d = hit ? q * range / 250 : range;
         const a = 2 * Math.PI * b / beams;
         ctx.beginPath(); ctx.moveTo(X(rx), Y(ry)); ctx.lineTo(X(rx + d * Math.cos(a)), Y(ry + d * Math.sin(a)));
-        ctx.strokeStyle = hit ? "rgba(255,127,14,0.75)" : "rgba(255,127,14,0.18)";
+        ctx.strokeStyle = rgba(colour(rk), hit ? 0.75 : 0.18);
         ctx.lineWidth = 1; ctx.stroke();
-        if (hit) { ctx.fillStyle = "#d62728"; ctx.fillRect(X(rx + d * Math.cos(a)) - 1.5, Y(ry + d * Math.sin(a)) - 1.5, 3, 3); }
+        if (hit) { ctx.fillStyle = "#000"; ctx.fillRect(X(rx + d * Math.cos(a)) - 1.5, Y(ry + d * Math.sin(a)) - 1.5, 3, 3); }
       }
     }
     // The replayed crowd at this state's frame.
@@ -330,16 +399,17 @@
     const crowd = sc.crowd[String(frame)] || [];
     for (let i = 0; i + 2 < crowd.length; i += 3) {
       if (crowd[i] === ep.person) continue;
-      disc(crowd[i + 1] / 100, crowd[i + 2] / 100, D.sim.person_radius_m, "rgba(70,110,200,0.55)", "#2a4a8a", 1);
+      disc(crowd[i + 1] / 100, crowd[i + 2] / 100, D.sim.person_radius_m, MARKS.crowd, MARKS.crowd_edge, 1);
     }
     // Start, goal (with its tolerance) and the real person.
     const [gx, gy] = [ep.goal[0] / 100, ep.goal[1] / 100];
     ctx.beginPath(); ctx.arc(X(gx), Y(gy), D.sim.goal_tolerance_m * view.s, 0, 2 * Math.PI);
-    ctx.strokeStyle = "#2ca02c"; ctx.setLineDash([2, 2]); ctx.stroke(); ctx.setLineDash([]);
-    star(gx, gy, 9, "#2ca02c");
-    ctx.fillStyle = "#2ca02c"; ctx.fillRect(X(human[0][0]) - 4, Y(human[0][1]) - 4, 8, 8);
+    ctx.strokeStyle = MARKS.edge; ctx.lineWidth = 1; ctx.setLineDash([2, 2]); ctx.stroke(); ctx.setLineDash([]);
+    star(gx, gy, 9, MARKS.goal);
+    ctx.fillStyle = MARKS.start; ctx.fillRect(X(human[0][0]) - 5, Y(human[0][1]) - 5, 10, 10);
+    ctx.strokeStyle = MARKS.edge; ctx.lineWidth = 1.5; ctx.strokeRect(X(human[0][0]) - 5, Y(human[0][1]) - 5, 10, 10);
     const [hx, hy] = humanAt(ep, t);
-    disc(hx, hy, D.sim.person_radius_m, "#222", "#000", 1);
+    disc(hx, hy, D.sim.person_radius_m, hs.colour, hs.colour, 1);
     // Every shown method's robot: its path so far, contact marks and its body.
     ep.runs.forEach((run, i) => {
       const key = KEYS[i];
@@ -349,7 +419,7 @@
       run.contacts.forEach((c, j) => {
         if (c > t || (j > 0 && run.contacts[j - 1] === c - 1)) return;  // where a contact began
         const [cx, cy] = at(run, c);
-        ctx.strokeStyle = "#d62728"; ctx.lineWidth = 2;
+        ctx.strokeStyle = MARKS.contact; ctx.lineWidth = 2;
         ctx.beginPath(); ctx.moveTo(X(cx) - 5, Y(cy) - 5); ctx.lineTo(X(cx) + 5, Y(cy) + 5);
         ctx.moveTo(X(cx) + 5, Y(cy) - 5); ctx.lineTo(X(cx) - 5, Y(cy) + 5); ctx.stroke();
       });
@@ -357,7 +427,7 @@
       const finished = t >= run.steps;
       if (inView(x, y)) {
         disc(x, y, D.sim.robot_radius_m, finished ? "#fff" : colour(key), colour(key), 2.5);
-        if (run.contacts.indexOf(Math.min(t, run.steps)) >= 0) disc(x, y, D.sim.robot_radius_m * 2.2, null, "#d62728", 2.5);
+        if (run.contacts.indexOf(Math.min(t, run.steps)) >= 0) disc(x, y, D.sim.robot_radius_m * 2.2, null, MARKS.contact, 2.5);
       } else {
         const cx = Math.min(Math.max(X(x), 6), canvas.width - 6), cy = Math.min(Math.max(Y(y), 6), canvas.height - 6);
         ctx.beginPath(); ctx.moveTo(cx, cy - 6); ctx.lineTo(cx + 6, cy + 5); ctx.lineTo(cx - 6, cy + 5); ctx.closePath();
@@ -479,7 +549,7 @@
     svg.setAttribute("width", PW); svg.setAttribute("height", PH);
     return svg;
   }
-  function scatter(id, xOf, yOf, xlabel, ylabel, note, skip) {
+  function scatter(id, xOf, yOf, xlabel, ylabel, scale, skip) {
     const svg = resetSvg(id);
     const points = [];
     D.episodes.forEach((ep, e) => {
@@ -495,23 +565,23 @@
     const vals = points.flatMap((p) => [p.x, p.y]);
     let lo = Math.min(...vals), hi = Math.max(...vals);
     const positive = vals.filter((v) => v > 0);
-    // A log scale when the values span more than two decades (e.g. a network lost for 400
-    // steps next to a few metres); values of 0 are then drawn at the axis' floor.
-    const log = positive.length > 0 && hi / Math.min(...positive) > 100;
+    // scale "auto": a log scale when the values span more than two decades (e.g. a network
+    // lost for 400 steps next to a few metres), values of 0 then drawn at the axis' floor;
+    // "linear": always linear.
+    const log = scale === "auto" && positive.length > 0 && hi / Math.min(...positive) > 100;
     if (log) {
       lo = Math.min(...positive) / 1.5; hi = hi * 1.5;
       for (const p of points) { p.x = Math.max(p.x, lo); p.y = Math.max(p.y, lo); }
     } else { lo = Math.min(0, lo); hi = hi + 0.05 * (hi - lo || 1); }
     const { sx, sy } = axes(svg, [lo, hi], [lo, hi], xlabel + (log ? " (log)" : ""), ylabel + (log ? " (log)" : ""), log);
     svg.appendChild(svgEl("line", { x1: sx(lo), y1: sy(lo), x2: sx(hi), y2: sy(hi), stroke: "#444", "stroke-dasharray": "4 3" }));
-    svg.appendChild(svgEl("text", { x: sx(hi) - 4, y: sy(hi) + 14, "text-anchor": "end" }, note));
     for (const p of points) {
       const c = svgEl("circle", {
         cx: sx(p.x), cy: sy(p.y), r: 3, fill: p.hollow ? "none" : colour(p.key), stroke: colour(p.key),
         "fill-opacity": 0.7, "data-ep": p.e, "data-key": p.key, class: "pt",
       });
       c.appendChild(svgEl("title", {}, p.key + ": " + D.episodes[p.e].scene + " person " + D.episodes[p.e].person + " (" + fmt(p.x, 2) + ", " + fmt(p.y, 2) + ")"));
-      c.addEventListener("click", () => selectEpisode(p.e));
+      c.addEventListener("click", () => playEpisode(p.e));
       svg.appendChild(c);
     }
   }
@@ -526,7 +596,7 @@
     });
     if (!series.length) { svg.appendChild(svgEl("text", { x: PW / 2, y: PH / 2, "text-anchor": "middle" }, "nothing to show")); return; }
     hi = Math.min(hi, 5) * 1.05 || 1;
-    const { sx, sy } = axes(svg, [0, hi], [0, 1], "closest gap to a person in the episode (m)", "fraction of episodes ≤ gap", false);
+    const { sx, sy } = axes(svg, [0, hi], [0, 1], L.proximity.replace(" (m)", "") + ": closest gap to a person (m)", "fraction of episodes ≤ gap (0-1)", false);
     for (const s of series) {
       let d = "M" + sx(0) + "," + sy(0);
       s.v.forEach((g, j) => { const x = sx(Math.min(g, hi)); d += " L" + x + "," + sy(j / s.v.length) + " L" + x + "," + sy((j + 1) / s.v.length); });
@@ -552,22 +622,42 @@
       box.appendChild(span);
     }
     if (!box.childNodes.length) box.textContent = "no method shown: tick some in the viewer's legend";
+    else box.appendChild(el("span", { class: "note" }, "points: filled, the goal reached; hollow, timed out at the step limit"));
   }
   function plots() {
     plotLegend();
     const ref = KEYS.indexOf("straight_line");
     if (ref >= 0) {
       scatter("plot-dtw", (ep) => ep.runs[ref] ? ep.runs[ref].dtw : null, (ep, r) => r.dtw,
-        "straight_line's DTW (m)", "method's DTW (m)", "below the diagonal: closer to the person",
-        (key) => !driven(key));
+        "straight_line's DTW (m)", "method's DTW (m)", "auto", (key) => !driven(key));
     } else {
       const svg = resetSvg("plot-dtw");
       svg.appendChild(svgEl("text", { x: PW / 2, y: PH / 2, "text-anchor": "middle" }, "no straight_line run in this report"));
     }
     ecdf("plot-gap");
+    // Steps on one linear scale in every report: an episode lasts at most the step limit.
     scatter("plot-steps", (ep) => ep.hk[ep.hk.length - 1], (ep, r) => r.steps,
-      "the person's recorded steps (0.4 s each)", "method's steps to goal (0.4 s each)", "hollow: goal not reached");
+      "the person's recorded steps (0.4 s each)", "robot's steps until its episode ended (0.4 s each)", "linear");
     markCurrent();
+  }
+
+  function playEpisode(i) {
+    // A plot point's episode: shown in the viewer, scrolled to, played from its start.
+    selectEpisode(i);
+    $("viewer").scrollIntoView({ block: "start" });
+    play();
+  }
+  function buildZoom() {
+    $("zoom-in").addEventListener("click", () => zoom(1.5));
+    $("zoom-out").addEventListener("click", () => zoom(1 / 1.5));
+    $("zoom-fit").addEventListener("click", () => { state.whole = false; computeView(); draw(); });
+    $("zoom-map").addEventListener("click", () => { state.whole = true; computeView(); draw(); });
+    canvas.addEventListener("wheel", (ev) => {
+      ev.preventDefault();
+      const r = canvas.getBoundingClientRect();
+      const px = (ev.clientX - r.left) * canvas.width / r.width, py = (ev.clientY - r.top) * canvas.height / r.height;
+      zoom(ev.deltaY < 0 ? 1.25 : 1 / 1.25, px, py);
+    }, { passive: false });
   }
 
   function redrawAll() {
@@ -580,6 +670,7 @@
   buildLegend();
   buildSelectors();
   buildPlayback();
+  buildZoom();
   // Open on an episode worth watching: the first recorded for at least 3 s in which the person
   // met somebody (the interaction subset), else the first of at least 3 s, else the first.
   const secs = (e) => e.hk[e.hk.length - 1] * D.scenes[e.scene].dt_s;
@@ -587,7 +678,8 @@
     .map((ok) => D.episodes.findIndex(ok)).find((i) => i >= 0);
   selectEpisode(first);
   window.deepmotionReport = {
-    data: D, state, robotPixels, setStep, selectEpisode,
+    data: D, state, robotPixels, setStep, selectEpisode, raysShown, zoom,
+    view: () => view,
     episode: () => D.episodes[state.ep],
   };
 })();
