@@ -2,12 +2,15 @@
 
 The page holds its CSS, its JavaScript (``assets/report.css``, ``assets/report.js``, inlined)
 and its data (:func:`deepmotion.report.html_data.report_data`, a JSON block), and fetches
-nothing: it opens offline from disk. It shows the results table (sortable, each row linked to
-its method's description), an episode viewer (pick a scene and a test person: the static map,
-the replayed crowd, the real person and every method's robot moving together, with play,
-pause, step and a time slider, contacts and the goal marked, the LiDAR rays of one method on
-demand), per-episode plots (DTW against ``straight_line``'s, the closest gaps, the steps to the
-goal) and the run's configuration, seed, versions and timings.
+nothing: it opens offline from disk. It shows the results table (sortable, a method's ``@``
+rows kept under it, each row linked to its method's description), an episode viewer (pick a
+scene and a test person: the static map, the replayed crowd, the real person and every method's
+robot moving together, with play, pause, step, a time slider and zoom, contacts and the goal
+marked, the LiDAR rays of one method on demand), per-episode plots (DTW against
+``straight_line``'s, the Proximity distribution, the steps until each episode ended) and the
+run's configuration, seed, versions and timings. Every colour is the method's
+(:mod:`deepmotion.report.palette`), every column name results.md's
+(:data:`deepmotion.evaluation.results.METRIC_LABELS`).
 """
 
 from __future__ import annotations
