@@ -109,8 +109,11 @@ def test_a_path_on_top_of_another_leaves_it_visible(synthetic_scene, tmp_path) -
     assert has_colour(out, rgb("dwa"), at_least=50, top=0.85)
 
 
-def test_one_epoch_curves_show_their_points(tmp_path) -> None:
+def test_one_epoch_curves_show_their_points(saved_figures, tmp_path) -> None:
     out = plot_training_curve(HISTORY, tmp_path / "one.png")
+    ax = saved_figures[0].axes[0]
+    lo, hi = ax.get_xlim()
+    assert [t for t in ax.get_xticks() if lo <= t <= hi] == [1.0]  # whole epochs only
     assert has_colour(out, BLUE)  # the train-loss marker; a bare line of one point draws nothing
     metrics = tmp_path / "m.json"
     metrics.write_text(json.dumps({"epochs": HISTORY}))

@@ -42,7 +42,9 @@ def plot_training_curve(
     ax.plot(epochs, [r["test_loss"] for r in history], "^:", label="test loss")
     ax.set_xlabel("epoch")
     ax.set_ylabel(LOSS_LABEL)
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))
+    if epochs:  # whole epochs only, also for a single one (no 0.945-1.050 ticks)
+        ax.set_xlim(min(epochs) - 0.5, max(epochs) + 0.5)
     acc = ax.twinx()
     acc.plot(
         epochs,
