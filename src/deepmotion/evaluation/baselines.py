@@ -18,6 +18,7 @@ from scipy.spatial import cKDTree
 from deepmotion.data.scene import Scene
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.dwa import DWAPolicy
+from deepmotion.evaluation.names import BASELINES
 from deepmotion.evaluation.person_speed import PersonSpeeds
 from deepmotion.evaluation.runner import ClosedLoop, EpisodeSource, StepCallback
 from deepmotion.simulator.accounting import EpisodeRecord
@@ -27,8 +28,6 @@ from deepmotion.simulator.lidar import scene_walls
 from deepmotion.simulator.policy import Action, Observation, Policy
 from deepmotion.simulator.recorded import recorded_episodes
 from deepmotion.simulator.social_force import SocialForceConfig, anisotropy, social_force
-
-BASELINES = ("dwa", "sfm", "straight_line", "straight_line_oracle", "human_replay")
 
 
 def _toward_goal(obs: Observation, speed_mps: np.ndarray) -> Action:

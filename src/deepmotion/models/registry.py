@@ -13,11 +13,8 @@ from deepmotion.models.base import StateNetwork
 from deepmotion.models.deepmotion_net import DeepMotionConfig, DeepMotionNet
 from deepmotion.models.emp import EMPConfig, EMPNet
 from deepmotion.models.grp import GRPConfig, GRPNet
+from deepmotion.models.names import METHODS, PAPER_METHODS  # noqa: F401 (re-exported)
 from deepmotion.models.plus import PlusConfig, PlusNet
-
-# The paper's four networks (the reproduction) and our own planner.
-PAPER_METHODS = ("deepmotion_lstm", "deepmotion_conv", "grp", "emp")
-METHODS = (*PAPER_METHODS, "deepmotion_plus")
 
 ModelConfig = DeepMotionConfig | GRPConfig | EMPConfig | PlusConfig
 

@@ -47,8 +47,10 @@ from deepmotion.evaluation.comparison import add_comparisons
 from deepmotion.evaluation.results import build_results, row_rank, write_episodes, write_results
 from deepmotion.evaluation.runner import ClosedLoop, EpisodeSource, Evaluation, evaluate
 from deepmotion.models.detour import DETOUR_METHODS, detour_key, detour_record
+from deepmotion.models.names import PLUS
 from deepmotion.pipeline.evaluate import crowd_record, route_note
 from deepmotion.pipeline.executor import Executor, LocalExecutor, Task, start_order
+from deepmotion.pipeline.names import DEFAULT_SEED, LEARNED
 from deepmotion.pipeline.policies import network_policy, torch_threads
 from deepmotion.pipeline.resume import clear_run, resume_mode, running_runs
 from deepmotion.report.html import write_report
@@ -58,10 +60,8 @@ if TYPE_CHECKING:
     from deepmotion.models.plus import PlusConfig
     from deepmotion.training.plus_train import PlusTrainConfig
 
-PAPER_LEARNED = ("deepmotion_lstm", "deepmotion_conv", "grp", "emp")
-PLUS = "deepmotion_plus"
-# Trained in this order (the paper's four first, as before); every one gets an @blind row.
-LEARNED = (*PAPER_LEARNED, PLUS)
+# LEARNED (pipeline.names) are trained in this order (the paper's four first, as before);
+# every one gets an @blind row.
 # Share of the optional training time budget each network gets: deepmotion_plus a quarter, the
 # paper's networks the other three quarters in their former proportions (the LSTM half of
 # those, the others a sixth each).
@@ -106,7 +106,7 @@ class ReproduceConfig:
     some of them (several folds of the cross-scene protocols, smoke tests).
     """
 
-    seed: int = 0
+    seed: int = DEFAULT_SEED
     epochs: int | None = None
     plus_round_epochs: tuple[int, ...] | None = None
     max_people: int | None = None

@@ -46,12 +46,12 @@ from deepmotion import __version__
 from deepmotion.data.scene import Scene, pooled_mean_speed_mps
 from deepmotion.data.split import Split, cross_scene_split, split_people
 from deepmotion.errors import DeepMotionError
-from deepmotion.evaluation.baselines import BASELINES
 from deepmotion.evaluation.metrics import bootstrap_ci, per_episode
 from deepmotion.io import json_safe, write_atomic, write_json
 from deepmotion.models.detour import detour_record
 from deepmotion.pipeline.cross_scene import check_leave_one_out, fold_split
 from deepmotion.pipeline.executor import Executor, LocalExecutor, Task
+from deepmotion.pipeline.names import CELLS_DIR, SWEEP_METHODS
 from deepmotion.pipeline.reproduce import (
     LEARNED,
     PLUS,
@@ -65,10 +65,9 @@ from deepmotion.pipeline.reproduce import (
 from deepmotion.pipeline.resume import resume_mode, running_runs, saved_lines
 from deepmotion.simulator.config import SimConfig
 
-METHODS = (*LEARNED, *BASELINES)
+METHODS = SWEEP_METHODS
 CELL_FORMAT = "deepmotion-sweep-cell"
 CELL_VERSION = 1
-CELLS_DIR = "cells"
 # The metrics of the table and of the paired differences (proximity is left out of the
 # differences: it is undefined in episodes with nobody around).
 TABLE_METRICS = ("dtw", "spd", "proximity", "collisions", "target")

@@ -6,11 +6,8 @@ import math
 from dataclasses import dataclass
 
 from deepmotion.errors import DeepMotionError
+from deepmotion.simulator.constants import CROWD_MODES, MAX_STEPS
 from deepmotion.simulator.lidar import LidarConfig
-
-# How the other people move: as recorded ("replay"), or simulated by the social force model,
-# making way for the robot ("reactive": deepmotion.simulator.crowd).
-CROWD_MODES = ("replay", "reactive")
 
 
 @dataclass(frozen=True)
@@ -22,7 +19,7 @@ class SimConfig:
     robot_radius_m: float = 0.2
     person_radius_m: float = 0.2
     goal_tolerance_m: float = 0.5
-    max_steps: int = 400
+    max_steps: int = MAX_STEPS
     max_speed_mps: float = 2.5
     # Extra clearance the wall stop keeps between the robot's centre and an obstacle pixel.
     # 0 (default): the map marks where a person's centre cannot be, as the ETH annotations

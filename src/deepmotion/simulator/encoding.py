@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-N_BINS = 360  # direction bins of 1 degree, world frame, counter-clockwise from +x
-TARGET_SIZE = N_BINS + 1  # one-hot direction to the goal + distance in metres
-STATE_WIDTH = N_BINS + TARGET_SIZE  # 721: a scan followed by the target
+from deepmotion.simulator.constants import N_BINS, STATE_WIDTH, TARGET_SIZE  # noqa: F401 (re-exported)
 
 
 def direction_deg(vector: np.ndarray) -> np.ndarray:

@@ -21,10 +21,8 @@ for the weight initialisation, the validation slice, the epoch order and rotatio
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -43,7 +41,7 @@ from deepmotion.models.checkpoint import (
     read_payload,
     save_checkpoint,
 )
-from deepmotion.models.registry import PAPER_METHODS, ModelConfig, build_model, default_config
+from deepmotion.models.registry import ModelConfig, build_model, default_config
 from deepmotion.simulator.encoding import N_BINS
 from deepmotion.simulator.samples import Samples
 from deepmotion.training.batches import shuffled_batches
@@ -54,6 +52,7 @@ from deepmotion.training.loss import imitation_loss
 from deepmotion.training.metrics import evaluate_samples
 from deepmotion.training.run_folder import check_new_run_folder, split_removed_on_failure
 from deepmotion.training.state import TrainState, save_state
+from deepmotion.training.train_config import TrainConfig
 
 # Fields that may differ between an interrupted run and its resumption.
 RESUMABLE_CHANGES = ("threads", "epochs")
@@ -61,55 +60,6 @@ RESUMABLE_CHANGES = ("threads", "epochs")
 # Called after each epoch's files are written with (epoch, that epoch's metrics row); returning
 # False stops the run there (it stays resumable), anything else lets it go on.
 EpochCallback = Callable[[int, dict[str, Any]], "bool | None"]
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """How to train one method. Learning rate and weight decay as in the paper (Adadelta)."""
-
-    method: str = "deepmotion_lstm"
-    epochs: int = 12
-    seed: int = 0
-    sigma_bins: float = 5.0
-    batch_steps: int = 64  # non-recurrent networks: states per batch
-    batch_tracks: int = 4  # recurrent networks: whole tracks per batch
-    lr: float = 1.0
-    rho: float = 0.95  # Adadelta decay: Keras's default (the paper's lr 1.0 is Keras's default too)
-    weight_decay: float = 0.001
-    patience: int = 4  # epochs without a better validation loss before stopping
-    validation_fraction: float = 0.1  # of the TRAINING people, for early stopping
-    max_people: int | None = None  # cap on training people (test: half as many), quick runs
-    rotate: bool = True
-    lidar_range_m: float = 30.0
-    threads: int = 1
-
-    def __post_init__(self) -> None:
-        if self.method not in PAPER_METHODS:
-            raise DeepMotionError(
-                f"unknown method {self.method!r}; expected one of {', '.join(PAPER_METHODS)}"
-            )
-        if self.epochs < 1 or self.patience < 1 or self.batch_steps < 1 or self.batch_tracks < 1:
-            raise DeepMotionError(f"epochs, patience and batch sizes must be >= 1: {self}")
-        if not (math.isfinite(self.sigma_bins) and self.sigma_bins > 0):
-            raise DeepMotionError(f"sigma_bins must be finite and > 0, got {self.sigma_bins}")
-        if not all(math.isfinite(v) for v in (self.lr, self.rho, self.weight_decay)):
-            raise DeepMotionError(f"lr, rho and weight_decay must be finite: {self}")
-        if not 0.0 <= self.validation_fraction < 1.0:
-            raise DeepMotionError(
-                f"validation_fraction must be in [0, 1), got {self.validation_fraction}"
-            )
-        if self.max_people is not None and self.max_people < 2:
-            raise DeepMotionError(f"max_people must be >= 2, got {self.max_people}")
-        if self.threads < 1:
-            raise DeepMotionError(f"threads must be >= 1, got {self.threads}")
-
-    def to_json(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_json(cls, obj: dict[str, Any]) -> TrainConfig:
-        names = {f.name for f in dataclasses.fields(cls)}
-        return cls(**{k: v for k, v in obj.items() if k in names})
 
 
 def _rotate(samples: Samples, rng: np.random.Generator) -> Samples:

@@ -1,0 +1,9 @@
+"""The learned methods' keys (light: no torch, so the command line offers them as choices
+without importing the networks; :mod:`deepmotion.models.registry` builds them)."""
+
+from __future__ import annotations
+
+# The paper's four networks (the reproduction) and our own planner, in training order.
+PAPER_METHODS = ("deepmotion_lstm", "deepmotion_conv", "grp", "emp")
+PLUS = "deepmotion_plus"
+METHODS = (*PAPER_METHODS, PLUS)
