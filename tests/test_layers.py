@@ -21,7 +21,7 @@ LAYERS = (
 )
 # Modules outside the layered folders that any layer may use (they import nothing of ours
 # above ``errors``), and their own rank: below every folder.
-SHARED = {"errors", "io", "locking", "__init__"}
+SHARED = {"errors", "io", "locking", "lazy", "__init__"}
 ROOT = Path(deepmotion.__file__).parent
 
 

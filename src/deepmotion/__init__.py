@@ -5,11 +5,19 @@ The pipeline follows the folders: ``data`` (EWAP scenes) -> ``simulator`` (repla
 ``report``; ``cli`` ties them into the ``deepmotion`` command.
 """
 
-from deepmotion.data.scene import Scene, Track, load_scene, load_scenes
 from deepmotion.errors import DeepMotionError, DeepMotionWarning
-from deepmotion.simulator.lidar import simulate_scan
+from deepmotion.lazy import lazy_attributes
 
 __version__ = "0.1.0"
+
+# Imported on first use: ``deepmotion --help`` imports this package and needs none of them.
+__getattr__, __dir__ = lazy_attributes(
+    __name__,
+    {
+        **dict.fromkeys(("Scene", "Track", "load_scene", "load_scenes"), "deepmotion.data.scene"),
+        "simulate_scan": "deepmotion.simulator.lidar",
+    },
+)
 
 __all__ = [
     "DeepMotionError",

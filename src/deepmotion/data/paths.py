@@ -7,10 +7,14 @@ from pathlib import Path
 
 from platformdirs import user_cache_dir
 
-from deepmotion.data.parsing import NOT_REGULAR
 from deepmotion.errors import DeepMotionError
 
 ENV_VAR = "DEEPMOTION_DATA"
+# The help of every command's --data (light: the command line imports this module to show it).
+DATA_HELP = (
+    "scenes: EWAP folders, four-column files or folders of them (default: "
+    f"${ENV_VAR}, else the user cache that 'deepmotion data download' fills)"
+)
 
 
 def default_data_dir() -> Path:
@@ -21,6 +25,8 @@ def default_data_dir() -> Path:
 def resolve_data(folders: list[str] | None) -> list[Path]:
     """The scene folders to use, or a clear error saying what was looked for."""
     if folders:
+        from deepmotion.data.parsing import NOT_REGULAR  # numpy: not at --help time
+
         for folder in map(Path, folders):
             if folder.exists() and not (folder.is_dir() or folder.is_file()):
                 raise DeepMotionError(
