@@ -3,20 +3,26 @@
 from __future__ import annotations
 
 import argparse
+import textwrap
 from pathlib import Path
 
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import output_file
+from deepmotion.models.onnx_interface import interface_text
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "export",
         help="export a trained network to ONNX",
-        description="Write a checkpoint's network as ONNX: input 'state' (B, 2, 721) float32 "
-        "metres; outputs 'direction_logits' (B, 360) and 'speed_mps' (B,); the LSTM network "
-        "also takes 'hidden' and returns 'hidden_out' (feed it back each step, zeros at the "
-        "start). Needs the onnx extra: pip install 'deepmotion[onnx]'.",
+        description=textwrap.fill(
+            "Write a checkpoint's network as ONNX (needs the onnx extra: pip install "
+            "'deepmotion[onnx]'; docs/using.md, section 3).",
+            79,
+        )
+        + "\n\n"
+        + interface_text(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--checkpoint", required=True, help="a deepmotion checkpoint (.pt)")
     p.add_argument("--onnx", required=True, help="the ONNX file to write (.onnx)")

@@ -1,17 +1,12 @@
 """Export a trained network to ONNX, for running it without PyTorch (e.g. with ONNX Runtime).
 
-The ONNX graph of every network has
-
-* input ``state``: (B, 2, 721) float32, the simulator state in raw metres (rows ``[z_{t-1}, tau_t]``, ``[z_t, tau_t]``);
-* output ``direction_logits``: (B, 360) float32, unnormalised log-probabilities of the
-  1-degree direction bins (world frame; bin ``k`` covers ``[k, k + 1)`` degrees, so head for
-  ``argmax + 0.5`` degrees, as :class:`deepmotion.models.policy.NetworkPolicy` does);
-* output ``speed_mps``: (B,) float32 in m/s (clip at 0 before use);
-
-and, for recurrent networks (``deepmotion_lstm``), the recurrent state made explicit:
-
-* input ``hidden``: (B, *hidden_shape) float32, zeros at the start of an episode;
-* output ``hidden_out``: the same shape; feed it back as ``hidden`` at the next step.
+The graph's inputs and outputs (names, shapes, dtypes) are those of
+:mod:`deepmotion.models.onnx_interface`: every network takes ``state`` (B, 2, 721) float32 in
+raw metres and returns ``direction_logits`` (B, 360) (bin ``k`` covers ``[k, k + 1)`` degrees,
+so head for ``argmax + 0.5`` degrees, as :class:`deepmotion.models.policy.NetworkPolicy`
+does) and ``speed_mps`` (B,); the recurrent networks (``deepmotion_lstm`` and
+``deepmotion_plus``) also take ``hidden`` (B, *hidden_shape), zeros at the start of an
+episode, and return ``hidden_out``, fed back as ``hidden`` at the next step.
 
 The batch axis is dynamic. The model's metadata (``metadata_props``) records ``method``,
 ``recurrent``, ``hidden_shape`` (JSON) and the heading convention. Exporting uses PyTorch's
@@ -31,6 +26,7 @@ from typing import TYPE_CHECKING
 from deepmotion.data.parsing import NOT_REGULAR, shown
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import write_atomic
+from deepmotion.models.onnx_interface import BATCH, HIDDEN_INPUT, graph_tensors
 
 if TYPE_CHECKING:  # pragma: no cover
     from deepmotion.models.base import StateNetwork
@@ -39,8 +35,6 @@ OPSET = 17
 # The first opset at which a network exports, where it is later than the exporter's first
 # (deepmotion_plus's aten::unflatten is exported from opset 13 on).
 MIN_OPSET_OF = {"deepmotion_plus": 13}
-STATE_INPUT, HIDDEN_INPUT = "state", "hidden"
-LOGITS_OUTPUT, SPEED_OUTPUT, HIDDEN_OUTPUT = "direction_logits", "speed_mps", "hidden_out"
 HEADING_CONVENTION = "heading_deg = argmax(direction_logits) + 0.5; speed_mps clipped at 0"
 
 
@@ -113,17 +107,21 @@ def onnx_bytes(model: StateNetwork, *, method: str, opset: int = OPSET) -> bytes
     recurrent_cls, feedforward_cls = _wrappers()
     model = model.eval()
     example_state = torch.zeros((2, 2, STATE_WIDTH), dtype=torch.float32)
-    batch = {0: "batch"}
+    batch = {0: BATCH}
+    in_tensors, out_tensors = graph_tensors(method, model.hidden_shape())
+    inputs = [t.name for t in in_tensors]
+    outputs = [t.name for t in out_tensors]
+    if bool(model.recurrent) != (HIDDEN_INPUT in inputs):
+        raise DeepMotionError(
+            f"a {'' if model.recurrent else 'non-'}recurrent network cannot be exported as "
+            f"{method}, whose graph {'has no' if model.recurrent else 'has a'} recurrent state"
+        )
     if model.recurrent:
         wrapper = recurrent_cls(model).eval()
         args = (example_state, model.initial_hidden(2))
-        inputs = [STATE_INPUT, HIDDEN_INPUT]
-        outputs = [LOGITS_OUTPUT, SPEED_OUTPUT, HIDDEN_OUTPUT]
     else:
         wrapper = feedforward_cls(model).eval()
         args = (example_state,)
-        inputs = [STATE_INPUT]
-        outputs = [LOGITS_OUTPUT, SPEED_OUTPUT]
     buffer = io.BytesIO()
     with warnings.catch_warnings(), torch.no_grad():
         # The TorchScript exporter is deprecated in favour of dynamo (which needs onnxscript).

@@ -12,13 +12,13 @@ from pathlib import Path
 import numpy as np
 
 from deepmotion.errors import DeepMotionError
-from deepmotion.models.onnx_export import (
+from deepmotion.models.onnx_export import read_metadata
+from deepmotion.models.onnx_interface import (
+    DIRECTION_LOGITS,
     HIDDEN_INPUT,
     HIDDEN_OUTPUT,
-    LOGITS_OUTPUT,
-    SPEED_OUTPUT,
-    STATE_INPUT,
-    read_metadata,
+    SPEED,
+    STATE,
 )
 from deepmotion.simulator.encoding import N_BINS, STATE_WIDTH
 from deepmotion.simulator.policy import Action, Observation
@@ -37,8 +37,8 @@ def check_graph(
     graph of :mod:`deepmotion.models.onnx_export`); the output names in the order
     :class:`OnnxPolicy` reads them. A DeepMotionError naming ``path`` on any disagreement."""
     recurrent = hidden_shape is not None
-    want_in = {STATE_INPUT: (2, STATE_WIDTH)}
-    want_out = {LOGITS_OUTPUT: (N_BINS,), SPEED_OUTPUT: ()}
+    want_in = {STATE.name: (2, STATE_WIDTH)}
+    want_out = {DIRECTION_LOGITS.name: (N_BINS,), SPEED.name: ()}
     if recurrent:
         want_in[HIDDEN_INPUT] = tuple(hidden_shape)
         want_out[HIDDEN_OUTPUT] = tuple(hidden_shape)
