@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 
-from deepmotion.benchmarks.lidar import bench_lidar
-from deepmotion.data.paths import resolve_data
-from deepmotion.data.scene import load_scenes, pooled_mean_speed_mps
+from deepmotion.data.paths import DATA_HELP, resolve_data
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import output_file, write_json
-from deepmotion.models.registry import METHODS, PAPER_METHODS
+from deepmotion.models.names import METHODS, PAPER_METHODS
+
+# The run functions import the benchmarks and the scene loaders (numpy, torch) themselves:
+# --help imports only this.
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -133,11 +134,7 @@ MAX_BENCH_BATCH = 65_536
 
 
 def _add_data(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--data",
-        nargs="*",
-        help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA)",
-    )
+    p.add_argument("--data", nargs="*", help=DATA_HELP)
 
 
 def _add_out(p: argparse.ArgumentParser) -> None:
@@ -200,6 +197,7 @@ def run_detour(args: argparse.Namespace) -> int:
     if args.out:
         _check_out(args)
     from deepmotion.benchmarks.detour import bench_detour
+    from deepmotion.data.scene import load_scenes
 
     results = [
         bench_detour(scene, n_states=args.states, seed=args.seed, checkpoint=args.checkpoint)
@@ -227,6 +225,7 @@ def run_crowd(args: argparse.Namespace) -> int:
     if args.out:
         _check_out(args)
     from deepmotion.benchmarks.crowd import bench_crowd
+    from deepmotion.data.scene import load_scenes, pooled_mean_speed_mps
     from deepmotion.data.split import split_people
 
     scenes = load_scenes(resolve_data(args.data))
@@ -261,6 +260,9 @@ def run_lidar(args: argparse.Namespace) -> int:
         )
     if args.out:
         _check_out(args)
+    from deepmotion.benchmarks.lidar import bench_lidar
+    from deepmotion.data.scene import load_scenes
+
     results = []
     for scene in load_scenes(resolve_data(args.data)):
         r = bench_lidar(scene, batch=args.batch, range_m=args.range_m, repeats=args.repeats)
@@ -282,6 +284,7 @@ def run_training(args: argparse.Namespace) -> int:
     if args.out:
         _check_out(args)
     from deepmotion.benchmarks.training import bench_training
+    from deepmotion.data.scene import load_scenes
 
     scenes = load_scenes(resolve_data(args.data))
     results = []

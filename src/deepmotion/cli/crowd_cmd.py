@@ -7,13 +7,14 @@ import argparse
 import dataclasses
 import json
 import math
+from typing import TYPE_CHECKING
 
-from deepmotion.data.paths import resolve_data
-from deepmotion.data.scene import load_scenes
+from deepmotion.data.paths import DATA_HELP, resolve_data
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import output_file, write_json
-from deepmotion.simulator.calibrate import TUNING_GRID, Calibration, Trial, calibrate, tune
-from deepmotion.simulator.crowd import CrowdConfig
+
+if TYPE_CHECKING:  # the run functions import the simulator (numpy, scipy) themselves
+    from deepmotion.simulator.calibrate import Calibration, Trial
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -28,12 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "recorded time, contacts between simulated people per person (and the recording's), "
         "and the error of walkers who ignore each other.",
     )
-    cal.add_argument(
-        "folders",
-        nargs="*",
-        help="scenes: EWAP folders, four-column files or folders of them (default: "
-        "$DEEPMOTION_DATA)",
-    )
+    cal.add_argument("folders", nargs="*", help=DATA_HELP)
     cal.add_argument("--json", action="store_true", help="print JSON instead of a table")
     cal.set_defaults(func=run_calibrate)
     tn = crowd_sub.add_parser(
@@ -72,6 +68,9 @@ def format_calibration(rows: list[Calibration]) -> str:
 
 
 def run_calibrate(args: argparse.Namespace) -> int:
+    from deepmotion.data.scene import load_scenes
+    from deepmotion.simulator.calibrate import calibrate
+
     scenes = load_scenes(resolve_data(args.folders))
     rows = [calibrate(s) for s in scenes]
     if args.json:
@@ -82,6 +81,8 @@ def run_calibrate(args: argparse.Namespace) -> int:
 
 
 def _crowd_json() -> dict:
+    from deepmotion.simulator.crowd import CrowdConfig
+
     return dataclasses.asdict(CrowdConfig())
 
 
@@ -102,6 +103,9 @@ def run_tune(args: argparse.Namespace) -> int:
     if args.out:
         with output_file(args.out, overwrite=args.overwrite, what="--out"):
             pass
+    from deepmotion.data.scene import load_scenes
+    from deepmotion.simulator.calibrate import TUNING_GRID, tune
+
     scenes = load_scenes(resolve_data(args.folders))
     trials = tune(scenes, on_trial=lambda t: print(_trial_line(t), flush=True))
     print(f"\nbest of {len(trials)} (ok: no more contacts than the recording on every scene):")

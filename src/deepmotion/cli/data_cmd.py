@@ -6,12 +6,11 @@ import argparse
 import json
 import math
 
-from deepmotion.data.check import format_table, summarize
 from deepmotion.data.download import DEFAULT_MAX_DOWNLOAD_BYTES, DEFAULT_URL, MIB, download_ewap
-from deepmotion.data.paths import resolve_data
-from deepmotion.data.scene import load_scenes
-from deepmotion.data.synthetic import write_synthetic_scene
+from deepmotion.data.paths import DATA_HELP, resolve_data
 from deepmotion.errors import DeepMotionError
+
+# The run functions import the scene loaders (numpy) themselves: --help imports only this.
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,11 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     data_sub = data.add_subparsers(dest="data_command", metavar="ACTION", required=True)
 
     check = data_sub.add_parser("check", help="load scenes and print their statistics")
-    check.add_argument(
-        "folders",
-        nargs="*",
-        help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA)",
-    )
+    check.add_argument("folders", nargs="*", help=DATA_HELP)
     check.add_argument("--json", action="store_true", help="print JSON instead of a table")
     check.set_defaults(func=run_check)
 
@@ -66,6 +61,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_check(args: argparse.Namespace) -> int:
+    from deepmotion.data.check import format_table, summarize
+    from deepmotion.data.scene import load_scenes
+
     scenes = load_scenes(resolve_data(args.folders))
     rows = [summarize(s) for s in scenes]
     if args.json:
@@ -76,6 +74,8 @@ def run_check(args: argparse.Namespace) -> int:
 
 
 def run_synthetic(args: argparse.Namespace) -> int:
+    from deepmotion.data.synthetic import write_synthetic_scene
+
     folder = write_synthetic_scene(args.out, seed=args.seed)
     print(f"wrote a synthetic scene to {folder}")
     return 0

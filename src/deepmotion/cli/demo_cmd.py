@@ -6,11 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from deepmotion.data.scene import load_scene
-from deepmotion.data.synthetic import write_synthetic_scene
-from deepmotion.evaluation.results import format_table
-from deepmotion.pipeline.outputs import open_out_dir
-from deepmotion.pipeline.reproduce import ReproduceConfig, run_reproduce
+from deepmotion.pipeline.names import DEFAULT_SEED
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -24,15 +20,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--out", default="deepmotion-demo", help="output folder (default: ./deepmotion-demo)"
     )
-    p.add_argument(
-        "--seed", type=int, default=ReproduceConfig.seed, help="scene, split and training seed"
-    )
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="scene, split and training seed")
     p.add_argument("--overwrite", action="store_true", help="write into an existing --out folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from deepmotion.data.scene import load_scene
+    from deepmotion.data.synthetic import write_synthetic_scene
+    from deepmotion.evaluation.results import format_table
+    from deepmotion.pipeline.outputs import open_out_dir
+    from deepmotion.pipeline.reproduce import ReproduceConfig, run_reproduce
+
     with open_out_dir(args.out, overwrite=args.overwrite) as out:
         scene_dir = Path(out) / "data" / "synthetic"
         if not (scene_dir / "obsmat.txt").exists():

@@ -1,7 +1,10 @@
 """Entry point of the ``deepmotion`` command: one subcommand per pipeline stage.
 
 Each subcommand lives in its own module with ``register(subparsers)``, which adds its parser and
-sets ``func`` to a callable taking the parsed arguments and returning an exit code.
+sets ``func`` to a callable taking the parsed arguments and returning an exit code. A module
+imports at its top only what its parser needs (argparse, the light modules of names and
+defaults); its ``run`` functions import numpy, torch and the pipeline, so that ``--help``
+starts at once. A command line naming a subcommand imports only that subcommand's module.
 """
 
 from __future__ import annotations
@@ -19,30 +22,44 @@ from typing import TextIO
 from deepmotion import __version__
 from deepmotion.errors import DeepMotionError, DeepMotionWarning
 
-# Modules of deepmotion.cli that register subcommands, in the order --help lists them.
-COMMAND_MODULES = (
-    "deepmotion.cli.data_cmd",
-    "deepmotion.cli.crowd_cmd",
-    "deepmotion.cli.bench_cmd",
-    "deepmotion.cli.train_cmd",
-    "deepmotion.cli.evaluate_cmd",
-    "deepmotion.cli.reproduce_cmd",
-    "deepmotion.cli.sweep_cmd",
-    "deepmotion.cli.demo_cmd",
-    "deepmotion.cli.render_cmd",
-    "deepmotion.cli.export_cmd",
-)
+# Each subcommand and the module of deepmotion.cli that registers it, in the order --help
+# lists them.
+COMMAND_MODULES = {
+    "data": "deepmotion.cli.data_cmd",
+    "crowd": "deepmotion.cli.crowd_cmd",
+    "bench": "deepmotion.cli.bench_cmd",
+    "train": "deepmotion.cli.train_cmd",
+    "evaluate": "deepmotion.cli.evaluate_cmd",
+    "reproduce": "deepmotion.cli.reproduce_cmd",
+    "sweep": "deepmotion.cli.sweep_cmd",
+    "demo": "deepmotion.cli.demo_cmd",
+    "render": "deepmotion.cli.render_cmd",
+    "export": "deepmotion.cli.export_cmd",
+}
+
+# The Gymnasium environment (deepmotion.envs.ENV_ID; a test checks they agree: importing
+# deepmotion.envs here would import gymnasium and numpy, and fail without the gym extra).
+GYM_EPILOG = """\
+Gymnasium: the replay simulator is the environment 'deepmotion/CrowdReplay-v0' (pip install
+'deepmotion[gym]'): import deepmotion.envs, then gymnasium.make("deepmotion/CrowdReplay-v0",
+scene="path/to/seq_eth"); docs/using.md, section 2."""
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser of every subcommand; given ``argv`` whose first word is a subcommand, of
+    that one alone (its module alone is imported; it parses ``argv`` as the whole would)."""
     parser = argparse.ArgumentParser(
         prog="deepmotion",
         description="Learn to navigate through crowds like people do (DeepMoTIon and baselines).",
+        epilog=GYM_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"deepmotion {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+    first = argv[0] if argv else None
+    names = [first] if first in COMMAND_MODULES else list(COMMAND_MODULES)
+    for name in names:
+        importlib.import_module(COMMAND_MODULES[name]).register(sub)
     return parser
 
 
@@ -88,9 +105,10 @@ def show_warning(
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
-    args.argv = list(sys.argv[1:] if argv is None else argv)  # for "continue with: ..."
+    args.argv = argv  # for "continue with: ..."
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

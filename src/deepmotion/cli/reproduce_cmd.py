@@ -9,6 +9,7 @@ import argparse
 import dataclasses
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from deepmotion.cli.main import Terminated
 from deepmotion.cli.run_options import (
@@ -17,21 +18,14 @@ from deepmotion.cli.run_options import (
     executor_of,
     report_saved,
 )
-from deepmotion.data.paths import resolve_data
+from deepmotion.data.paths import DATA_HELP, resolve_data
 from deepmotion.data.roles import DEFAULT_ROLES_FILE, SceneRoles
-from deepmotion.data.scene import load_scenes
-from deepmotion.data.split import cross_scene_split
 from deepmotion.errors import DeepMotionError
-from deepmotion.evaluation.results import format_table, load_results
-from deepmotion.pipeline.cross_scene import (
-    check_leave_one_out,
-    run_cross_scene,
-    run_leave_one_out,
-)
-from deepmotion.pipeline.outputs import open_out_dir
-from deepmotion.pipeline.reproduce import LEARNED, ReproduceConfig, plus_config, run_reproduce
-from deepmotion.pipeline.resume import saved_lines
-from deepmotion.simulator.config import CROWD_MODES
+from deepmotion.pipeline.names import DEFAULT_SEED, LEARNED
+from deepmotion.simulator.constants import CROWD_MODES, MAX_STEPS
+
+if TYPE_CHECKING:  # the run functions import the pipeline (numpy, torch) themselves
+    from deepmotion.pipeline.reproduce import ReproduceConfig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -48,12 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "evaluated on all people of the test scenes; with --leave-one-out each scene in turn "
         "is the test scene of a fold trained on the others (a table per fold, and the mean).",
     )
-    p.add_argument(
-        "--data",
-        nargs="*",
-        help="scenes: EWAP folders, four-column files or folders of them (default: "
-        "$DEEPMOTION_DATA, else the cache filled by 'deepmotion data download')",
-    )
+    p.add_argument("--data", nargs="*", help=DATA_HELP)
     p.add_argument(
         "--train-data",
         nargs="+",
@@ -83,7 +72,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "subset of people: a smoke run of the whole pipeline",
     )
     p.add_argument(
-        "--seed", type=int, default=ReproduceConfig.seed, help="split, training and bootstrap seed"
+        "--seed", type=int, default=DEFAULT_SEED, help="split, training and bootstrap seed"
     )
     p.add_argument(
         "--epochs",
@@ -130,7 +119,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--max-steps",
         type=int,
-        help=f"episode step limit (default {ReproduceConfig.max_steps})",
+        help=f"episode step limit (default {MAX_STEPS})",
     )
     p.add_argument("--overwrite", action="store_true", help="write into an existing --out folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -261,6 +250,8 @@ def training_config(args: argparse.Namespace, *, seed: int) -> ReproduceConfig:
     """The reproduce settings of ``--quick``, ``--epochs``, ``--test-people``, ``--max-steps``,
     ``--plus-round-epochs`` and the other ``--plus-*`` options (shared by ``reproduce`` and
     ``sweep``), each checked."""
+    from deepmotion.pipeline.reproduce import ReproduceConfig, plus_config
+
     config = ReproduceConfig.quick_config(seed) if args.quick else ReproduceConfig(seed=seed)
     for flag, field, value in (
         ("--epochs", "epochs", args.epochs),
@@ -293,6 +284,18 @@ def training_config(args: argparse.Namespace, *, seed: int) -> ReproduceConfig:
 
 
 def run(args: argparse.Namespace) -> int:
+    from deepmotion.data.scene import load_scenes
+    from deepmotion.data.split import cross_scene_split
+    from deepmotion.evaluation.results import format_table, load_results
+    from deepmotion.pipeline.cross_scene import (
+        check_leave_one_out,
+        run_cross_scene,
+        run_leave_one_out,
+    )
+    from deepmotion.pipeline.outputs import open_out_dir
+    from deepmotion.pipeline.reproduce import run_reproduce
+    from deepmotion.pipeline.resume import saved_lines
+
     protocol = _protocol_args(args)
     folders = [] if protocol == "cross_scene" else resolve_data(args.data)
     config = training_config(args, seed=args.seed)

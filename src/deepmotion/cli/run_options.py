@@ -10,7 +10,6 @@ import sys
 from pathlib import Path
 
 from deepmotion.pipeline.executor import Executor, available_cores, default_jobs, make_executor
-from deepmotion.pipeline.resume import saved_lines
 
 
 def add_run_options(p: argparse.ArgumentParser) -> None:
@@ -90,6 +89,8 @@ def report_saved(
     what: str, runs: dict[str, Path], args: argparse.Namespace, extra: list[str] = ()
 ) -> None:
     """Print (stderr) what an interrupted command saved and how to continue it."""
+    from deepmotion.pipeline.resume import saved_lines  # torch: not at --help time
+
     lines = [*extra, *saved_lines(runs)]
     print(f"deepmotion: {what} interrupted; saved so far:", file=sys.stderr)
     for line in lines or ["nothing yet"]:

@@ -15,20 +15,13 @@ from deepmotion.cli.reproduce_cmd import (
     training_config,
 )
 from deepmotion.cli.run_options import add_run_options, executor_of, report_saved
-from deepmotion.data.paths import resolve_data
+from deepmotion.data.paths import DATA_HELP, resolve_data
 from deepmotion.data.roles import SceneRoles
-from deepmotion.data.scene import load_scenes
 from deepmotion.errors import DeepMotionError
-from deepmotion.pipeline.outputs import open_out_dir
-from deepmotion.pipeline.sweep import (
-    CELLS_DIR,
-    METHODS,
-    SweepPlan,
-    cross_scene_fold,
-    leave_one_out_folds,
-    pooled_fold,
-    run_sweep,
-)
+from deepmotion.pipeline.names import CELLS_DIR
+from deepmotion.pipeline.names import SWEEP_METHODS as METHODS
+
+# run imports the sweep and the scene loaders (numpy, torch) itself: --help imports only this.
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -60,7 +53,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="K",
         help="seeds (split, training and bootstrap), e.g. 0 1 2",
     )
-    p.add_argument("--data", nargs="*", help="scenes (default: $DEEPMOTION_DATA, else the cache)")
+    p.add_argument("--data", nargs="*", help=DATA_HELP)
     p.add_argument(
         "--train-data",
         nargs="+",
@@ -113,6 +106,16 @@ def cell_folders(out: Path) -> dict[str, Path]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from deepmotion.data.scene import load_scenes
+    from deepmotion.pipeline.outputs import open_out_dir
+    from deepmotion.pipeline.sweep import (
+        SweepPlan,
+        cross_scene_fold,
+        leave_one_out_folds,
+        pooled_fold,
+        run_sweep,
+    )
+
     protocol = _protocol_args(args)
     config = training_config(args, seed=0)
     if protocol == "cross_scene":

@@ -10,16 +10,17 @@ from __future__ import annotations
 
 import argparse
 import math
+import shlex
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from deepmotion.data.paths import resolve_data
-from deepmotion.data.scene import load_scenes
-from deepmotion.data.split import Split
+from deepmotion.data.paths import DATA_HELP, resolve_data
 from deepmotion.errors import DeepMotionError
-from deepmotion.models.registry import METHODS, is_recurrent
-from deepmotion.training.train import TrainConfig, train_run
+from deepmotion.models.names import METHODS, PLUS
+from deepmotion.training.train_config import TrainConfig
 
-PLUS = "deepmotion_plus"
+if TYPE_CHECKING:  # the run functions import the trainers (torch) themselves
+    from deepmotion.data.split import Split
 # Flags of the epoch trainer that deepmotion_plus's round trainer has no use for.
 EPOCH_ONLY = (("epochs", "--epochs"), ("patience", "--patience"))
 
@@ -35,11 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--epochs, --patience and --no-rotate are for the paper networks only.",
     )
     p.add_argument("--method", required=True, choices=METHODS, help="the network to train")
-    p.add_argument(
-        "--data",
-        nargs="+",
-        help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA or the cache)",
-    )
+    p.add_argument("--data", nargs="+", help=DATA_HELP)
     p.add_argument(
         "--out", required=True, help="run folder (must not hold another run unless --resume)"
     )
@@ -97,6 +94,10 @@ def run(args: argparse.Namespace) -> int:
         raise DeepMotionError(
             f"--round-epochs is for deepmotion_plus; {args.method} trains by --epochs"
         )
+    from deepmotion.data.scene import load_scenes
+    from deepmotion.models.registry import is_recurrent
+    from deepmotion.training.train import train_run
+
     defaults = TrainConfig()
     batch = {}
     if args.batch is not None:
@@ -118,6 +119,7 @@ def run(args: argparse.Namespace) -> int:
         config, scenes, Path(args.out), split=split, progress=not args.quiet, resume=args.resume
     )
     print(best)
+    print_next_commands(args, best)
     return 0
 
 
@@ -125,6 +127,7 @@ def run_plus(args: argparse.Namespace) -> int:
     """``train --method deepmotion_plus``: the round trainer, with the flags that apply to it
     (--round-epochs, --seed, --sigma, --batch, --max-people, --split, --threads, --resume,
     --quiet)."""
+    from deepmotion.data.scene import load_scenes
     from deepmotion.pipeline.plus import plus_train_config, train_plus_run
 
     given = [flag for name, flag in EPOCH_ONLY if getattr(args, name) not in (None, False)]
@@ -156,11 +159,29 @@ def run_plus(args: argparse.Namespace) -> int:
         config, scenes, Path(args.out), split=split, progress=not args.quiet, resume=args.resume
     )
     print(best)
+    print_next_commands(args, best)
     return 0
+
+
+def next_commands(args: argparse.Namespace, best: Path) -> list[str]:
+    """What to run on the trained network: score it in closed loop on its test people (the
+    run's saved split), and export it to ONNX; both write into the run folder."""
+    out = Path(args.out)
+    data = ["--data", *args.data] if args.data else []
+    evaluate = ["evaluate", "--checkpoint", str(best), *data, "--out", str(out / "eval")]
+    export = ["export", "--checkpoint", str(best), "--onnx", str(out / f"{args.method}.onnx")]
+    return ["deepmotion " + shlex.join(argv) for argv in (evaluate, export)]
+
+
+def print_next_commands(args: argparse.Namespace, best: Path) -> None:
+    evaluate, export = next_commands(args, best)
+    print(f"next, score it in closed loop:\n  {evaluate}\nor export it to ONNX:\n  {export}")
 
 
 def load_split(path: str, scenes: list) -> Split:
     """``--split``: the split file, checked against the loaded scenes before any output."""
+    from deepmotion.data.split import Split
+
     split = Split.load(path)
     names = {s.name for s in scenes}
     missing = sorted({name for name, _ in split.train + split.test} - names)
