@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 
 from deepmotion.data.paths import DATA_HELP, resolve_data
 from deepmotion.errors import DeepMotionError
@@ -126,6 +127,30 @@ def register(sub: argparse._SubParsersAction) -> None:
     training.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     _add_out(training)
     training.set_defaults(func=run_training)
+    startup = bench_sub.add_parser(
+        "startup",
+        help="seconds from a fresh process to the end of 'deepmotion --help' and other commands",
+        description="Runs each command line --runs times in fresh Python processes (as the "
+        "console script does, the command lines taking turns) and prints each one's median "
+        "wall time.",
+    )
+    startup.add_argument(
+        "--command",
+        action="append",
+        metavar="ARGS",
+        help="a command line to time, without 'deepmotion' (e.g. 'export --help'); repeat for "
+        "several (default: '--help', 'export --help', 'train --help', 'data --help')",
+    )
+    startup.add_argument(
+        "--runs", type=int, default=10, help="fresh processes per command (default 10)"
+    )
+    startup.add_argument(
+        "--src",
+        metavar="FOLDER",
+        help="time the package of this src folder (another checkout's) instead of this one",
+    )
+    _add_out(startup)
+    startup.set_defaults(func=run_startup)
 
 
 # The most robots ``bench lidar`` scans at once (256 by default; about 3 KB each, and more
@@ -310,4 +335,25 @@ def run_training(args: argparse.Namespace) -> int:
     if args.out:
         write_json(args.out, {"training": results})
     print(json.dumps({"epoch_s": {r["method"]: round(r["epoch_s"], 3) for r in results}}))
+    return 0
+
+
+def run_startup(args: argparse.Namespace) -> int:
+    _at_least_one(args, "runs")
+    if args.out:
+        _check_out(args)
+    from deepmotion.benchmarks.startup import DEFAULT_COMMANDS, bench_startup
+
+    commands = [shlex.split(c) for c in args.command] if args.command else DEFAULT_COMMANDS
+    results = bench_startup(commands, runs=args.runs, src=args.src)
+    for r in results:
+        print(
+            f"{r['command']:<28} median {r['median_s']:6.3f} s  (min {r['min_s']:.3f}, max "
+            f"{r['max_s']:.3f}; {r['runs']} fresh processes)"
+        )
+    if args.out:
+        write_json(args.out, {"startup": results})
+    print(
+        json.dumps({"startup_median_s": {r["command"]: round(r["median_s"], 3) for r in results}})
+    )
     return 0
