@@ -204,7 +204,7 @@ def test_bench_out_that_cannot_be_written_is_one_error_before_the_benchmark(
 ) -> None:
     (tmp_path / "a_file").write_text("mine\n")
     ran = []
-    monkeypatch.setattr("deepmotion.cli.bench_cmd.bench_lidar", lambda *a, **k: ran.append(1))
+    monkeypatch.setattr("deepmotion.benchmarks.lidar.bench_lidar", lambda *a, **k: ran.append(1))
     out = tmp_path / "a_file" / "bench.json"
     assert main(["bench", "lidar", "--data", str(synthetic_dir), "--out", str(out)]) == 1
     one_line_error(capsys, str(out.parent))
@@ -237,8 +237,8 @@ def test_bench_and_tune_never_overwrite_a_file_without_overwrite(
     synthetic_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture, monkeypatch, argv
 ) -> None:
     ran = []
-    monkeypatch.setattr("deepmotion.cli.bench_cmd.bench_lidar", lambda *a, **k: ran.append(1))
-    monkeypatch.setattr("deepmotion.cli.crowd_cmd.tune", lambda *a, **k: ran.append(1) or [])
+    monkeypatch.setattr("deepmotion.benchmarks.lidar.bench_lidar", lambda *a, **k: ran.append(1))
+    monkeypatch.setattr("deepmotion.simulator.calibrate.tune", lambda *a, **k: ran.append(1) or [])
     for target in (
         "deepmotion.benchmarks.crowd.bench_crowd",
         "deepmotion.benchmarks.detour.bench_detour",
