@@ -161,6 +161,8 @@ def test_train_command(synthetic_dir: Path, tmp_path: Path, capsys: pytest.Captu
     assert code == 0
     printed = capsys.readouterr().out
     assert "epoch   1/1" in printed and str(out / "best.pt") in printed
+    assert f"deepmotion evaluate --checkpoint {out / 'best.pt'}" in printed  # what to run next
+    assert f"deepmotion export --checkpoint {out / 'best.pt'}" in printed
     _model, meta = load_checkpoint(out / "best.pt")
     assert meta.method == "emp" and meta.run_config["max_people"] == 10
     assert main(["train", "--method", "emp", "--data", str(synthetic_dir), "--out", str(out)]) == 1
