@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 
 from deepmotion.errors import DeepMotionError
-from deepmotion.simulator.constants import CROWD_MODES, MAX_STEPS
+from deepmotion.simulator.constants import CROWD_MODES, LIDAR_RANGE_M, MAX_STEPS
 from deepmotion.simulator.lidar import LidarConfig
 
 
@@ -14,7 +14,7 @@ from deepmotion.simulator.lidar import LidarConfig
 class SimConfig:
     """Simulator settings (README, Conventions: Simulator and LiDAR). Times in seconds, lengths in metres."""
 
-    lidar_range_m: float = 30.0
+    lidar_range_m: float = LIDAR_RANGE_M
     n_beams: int = 360
     robot_radius_m: float = 0.2
     person_radius_m: float = 0.2

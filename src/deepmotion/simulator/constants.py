@@ -14,3 +14,5 @@ STATE_WIDTH = N_BINS + TARGET_SIZE  # 721: a scan followed by the target
 CROWD_MODES = ("replay", "reactive")
 # The episode step limit by default (SimConfig.max_steps).
 MAX_STEPS = 400
+# The LiDAR range by default (SimConfig.lidar_range_m), the paper's.
+LIDAR_RANGE_M = 30.0
