@@ -25,6 +25,7 @@ NO_TORCH = (
 
 
 @pytest.mark.parametrize("method", ["deepmotion_lstm", "grp", "deepmotion_plus"])
+@pytest.mark.slow
 def test_robot_control_loop_runs_without_torch(method, tmp_path):
     onnx_path = export_model(small_model(method), tmp_path / "policy.onnx", method=method)
     script = EXAMPLES / "robot_control_loop.py"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import deepmotion
 from deepmotion.evaluation.metrics import summarize
@@ -27,6 +28,7 @@ class WalkAtGoal:
         return Action(heading, np.full(len(heading), self.speed_mps))
 
 
+@pytest.mark.slow
 def test_readme_simulator_example(synthetic_dir) -> None:
     scene = deepmotion.load_scene(synthetic_dir)
     track = scene.track(scene.people[0])
@@ -48,6 +50,7 @@ def test_readme_simulator_example(synthetic_dir) -> None:
     assert samples.rotated(37).scan_m.shape == samples.scan_m.shape
 
 
+@pytest.mark.slow
 def test_readme_custom_policy_is_scored_like_ours(synthetic_scene) -> None:
     planner = WalkAtGoal(1.2)
     assert isinstance(planner, Policy)

@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from deepmotion.benchmarks.detour import recorded_states
 from deepmotion.cli.main import main
@@ -17,6 +18,7 @@ from tests.export.test_onnx import small_model
 from tests.models.tiny import TINY
 
 
+@pytest.mark.slow
 def test_the_states_are_people_at_recorded_positions_heading_for_their_last(synthetic_scene):
     states = recorded_states(synthetic_scene, 50, range_m=30.0, seed=0)
     assert states.shape == (50, 2, 2 * N_BINS + 1)
@@ -27,6 +29,7 @@ def test_the_states_are_people_at_recorded_positions_heading_for_their_last(synt
     np.testing.assert_array_equal(states, again)  # seeded
 
 
+@pytest.mark.slow
 def test_bench_detour_command(synthetic_dir: Path, tmp_path: Path, capsys) -> None:
     ckpt = save_checkpoint(
         tmp_path / "plus.pt", small_model("deepmotion_plus"), TINY["deepmotion_plus"]

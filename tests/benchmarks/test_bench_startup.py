@@ -16,6 +16,7 @@ from deepmotion.errors import DeepMotionError
 SRC = Path(deepmotion.__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_bench_startup_times_each_command_in_fresh_processes() -> None:
     results = bench_startup([["data", "--help"], ["export", "--help"]], runs=2, src=SRC)
     assert [r["command"] for r in results] == ["deepmotion data --help", "deepmotion export --help"]
@@ -24,6 +25,7 @@ def test_bench_startup_times_each_command_in_fresh_processes() -> None:
         assert r["min_s"] <= r["median_s"] <= r["max_s"] and r["min_s"] > 0
 
 
+@pytest.mark.slow
 def test_a_failing_command_or_a_wrong_src_is_one_error(tmp_path: Path) -> None:
     with pytest.raises(DeepMotionError, match="exited with 2"):
         bench_startup([["data", "--no-such-option"]], runs=1, src=SRC)
@@ -31,6 +33,7 @@ def test_a_failing_command_or_a_wrong_src_is_one_error(tmp_path: Path) -> None:
         bench_startup(runs=1, src=tmp_path)
 
 
+@pytest.mark.slow
 def test_bench_startup_command_writes_json(tmp_path: Path, capsys) -> None:
     out = tmp_path / "startup.json"
     argv = ["bench", "startup", "--runs", "1", "--command", "data --help", "--out", str(out)]

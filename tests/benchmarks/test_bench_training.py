@@ -14,6 +14,7 @@ from deepmotion.training.train import TrainConfig, train_run
 
 
 @pytest.mark.parametrize("method", ["deepmotion_lstm", "emp"])
+@pytest.mark.slow
 def test_the_timed_epoch_is_the_trainers_first_epoch(
     synthetic_scene, tmp_path: Path, method: str
 ) -> None:
@@ -29,6 +30,7 @@ def test_the_timed_epoch_is_the_trainers_first_epoch(
     assert sum(result["parts_s"].values()) > 0 and result["epoch_cpu_s"] > 0
 
 
+@pytest.mark.slow
 def test_bench_training_command(synthetic_dir: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "bench.json"
     argv = ["bench", "training", "--data", str(synthetic_dir), "--methods", "deepmotion_conv"]

@@ -44,6 +44,7 @@ def _keys(path: Path) -> list[list]:
     return [[scene.name, p] for p in scene.usable_people]
 
 
+@pytest.mark.slow
 def test_train_on_one_scene_and_test_on_another(
     two_scenes: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:
@@ -80,6 +81,7 @@ def test_train_on_one_scene_and_test_on_another(
     assert "trained on a, tested on b" in md and "Table I (ETH" not in md
 
 
+@pytest.mark.slow
 def test_leave_one_scene_out_writes_each_fold_and_the_mean(
     two_scenes: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:

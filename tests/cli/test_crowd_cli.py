@@ -20,6 +20,7 @@ from deepmotion.simulator.crowd import CrowdConfig
 from tests.helpers import write_scene
 
 
+@pytest.mark.slow
 def test_evaluate_in_a_reactive_crowd_reports_the_disturbance(
     synthetic_dir: Path, tmp_path: Path, capsys
 ) -> None:
@@ -48,6 +49,7 @@ def test_evaluate_in_a_reactive_crowd_reports_the_disturbance(
             assert entry["vs_straight_line"]["n"] == entry["n"]
 
 
+@pytest.mark.slow
 def test_evaluate_with_a_people_blind_lidar_records_it(
     synthetic_dir: Path, tmp_path: Path, capsys
 ) -> None:
@@ -129,6 +131,7 @@ def test_crowd_calibrate_and_tune_commands(tmp_path: Path, capsys, monkeypatch) 
     assert [t.params for t in ranked] == [t["params"] for t in trials]
 
 
+@pytest.mark.slow
 def test_bench_crowd_measures_both_worlds_back_to_back(
     synthetic_dir: Path, tmp_path: Path, capsys
 ) -> None:
@@ -144,6 +147,7 @@ def test_bench_crowd_measures_both_worlds_back_to_back(
     assert "x slower than replay" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_render_in_a_reactive_crowd_draws_the_simulated_and_the_recorded_people(
     synthetic_dir: Path, synthetic_scene: Scene, tmp_path: Path, capsys
 ) -> None:

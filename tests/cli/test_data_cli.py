@@ -17,6 +17,7 @@ def test_data_check_prints_statistics(synthetic_dir: Path, capsys) -> None:
     assert 0.8 < rows[0]["mean_speed_mps"] < 1.8
 
 
+@pytest.mark.slow
 def test_data_check_invalid_scene_exits_nonzero_without_traceback(tmp_path: Path) -> None:
     bad = tmp_path / "bad"
     bad.mkdir()

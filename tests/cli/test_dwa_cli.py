@@ -5,11 +5,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from deepmotion.cli.main import main
 from deepmotion.data.scene import Scene
 from deepmotion.evaluation.results import load_results
 
 
+@pytest.mark.slow
 def test_evaluate_and_render_dwa(
     synthetic_dir: Path, synthetic_scene: Scene, tmp_path: Path, capsys
 ) -> None:

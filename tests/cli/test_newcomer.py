@@ -42,6 +42,7 @@ def two_scenes(synthetic_dir: Path, tmp_path_factory: pytest.TempPathFactory) ->
     return root
 
 
+@pytest.mark.slow
 def test_render_picks_the_scene_holding_the_person(
     two_scenes: Path, tmp_path: Path, capsys
 ) -> None:

@@ -136,6 +136,7 @@ def test_export_never_overwrites_without_overwrite(
     assert out.read_bytes() != b"my own model"
 
 
+@pytest.mark.slow
 def test_render_never_overwrites_without_overwrite(
     synthetic_dir: Path, synthetic_scene, tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:

@@ -25,6 +25,7 @@ def _one_error_line(capsys: pytest.CaptureFixture) -> str:
     return lines[0]
 
 
+@pytest.mark.slow
 def test_train_deepmotion_plus_runs_its_round_trainer(
     synthetic_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:
@@ -88,6 +89,7 @@ def plus_checkpoint(synthetic_scene: Scene, tmp_path: Path) -> Path:
     return save_checkpoint(tmp_path / "plus.pt", model, TINY["deepmotion_plus"], {}, split)
 
 
+@pytest.mark.slow
 def test_evaluate_and_render_take_a_plus_checkpoint(
     plus_checkpoint: Path,
     synthetic_dir: Path,

@@ -42,6 +42,7 @@ def _without_disturbance(entry: dict) -> dict:
 
 @pytest.mark.parametrize("method", sorted(GOLDEN["methods"]))
 @pytest.mark.parametrize("crowd", [None, "replay"])
+@pytest.mark.slow
 def test_replay_results_json_is_the_same_as_before(
     synthetic_dir: Path, tmp_path: Path, method: str, crowd: str | None, capsys
 ) -> None:

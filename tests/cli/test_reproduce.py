@@ -38,6 +38,7 @@ ROW_ORDER = [
 ROWS = set(ROW_ORDER)
 
 
+@pytest.mark.slow
 def test_reproduce_without_data_exits_nonzero_with_the_download_hint(tmp_path: Path) -> None:
     env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), "XDG_CACHE_HOME": str(tmp_path / "c")}
     proc = subprocess.run(
@@ -52,6 +53,7 @@ def test_reproduce_without_data_exits_nonzero_with_the_download_hint(tmp_path: P
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_evaluate_a_baseline_writes_results(synthetic_dir: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "eval"
     args = ["evaluate", "--method", "human_replay", "--data", str(synthetic_dir), "--out", str(out)]
@@ -91,6 +93,7 @@ def quick_run(synthetic_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> 
     return out
 
 
+@pytest.mark.slow
 def test_reproduce_quick_writes_results_and_figures(quick_run: Path) -> None:
     results = load_results(quick_run / "results.json")
     assert list(results["methods"]) == ROW_ORDER
@@ -140,6 +143,7 @@ def test_reproduce_quick_writes_results_and_figures(quick_run: Path) -> None:
     assert len({tuple(f) for f in flags.values()}) == 1  # the same subset for every row
 
 
+@pytest.mark.slow
 def test_reproduce_in_both_worlds_keeps_replay_in_methods_and_adds_reactive(
     quick_run: Path,
 ) -> None:
@@ -165,6 +169,7 @@ def test_reproduce_in_both_worlds_keeps_replay_in_methods_and_adds_reactive(
     assert "## In a reactive crowd" in md and "costs the people near it" in md
 
 
+@pytest.mark.slow
 def test_evaluate_a_checkpoint_uses_its_saved_split(
     quick_run: Path, synthetic_dir: Path, tmp_path: Path
 ) -> None:
@@ -193,6 +198,7 @@ def test_evaluate_a_checkpoint_uses_its_saved_split(
     assert results["methods"]["emp"]["n"] == len(split["test"])
 
 
+@pytest.mark.slow
 def test_demo_runs(tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch) -> None:
     small = dataclasses.replace(
         ReproduceConfig.quick_config(0),

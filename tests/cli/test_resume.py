@@ -12,6 +12,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 import deepmotion
 from deepmotion.cli.main import main
 from tests.helpers import without_timings
@@ -27,6 +29,7 @@ def _args(data: Path, out: Path, jobs: int) -> list[str]:
     ]  # fmt: skip
 
 
+@pytest.mark.slow
 def test_an_interrupted_reproduce_resumes_to_the_uninterrupted_results(
     synthetic_dir: Path, tmp_path: Path, capsys
 ) -> None:

@@ -34,6 +34,7 @@ def _keys(path: Path) -> list[list]:
     return [[scene.name, p] for p in scene.usable_people]
 
 
+@pytest.mark.slow
 def test_leave_one_out_with_roles_trains_on_train_scenes_and_validates_on_validation_ones(
     data: Path, tmp_path: Path
 ) -> None:
@@ -65,6 +66,7 @@ def test_leave_one_out_with_roles_trains_on_train_scenes_and_validates_on_valida
         assert {e["scene"] for rows in episodes.values() for e in rows} == {name}
 
 
+@pytest.mark.slow
 def test_roles_alone_train_validate_and_test_on_their_scenes(data: Path, tmp_path: Path) -> None:
     out = tmp_path / "roles"
     argv = ["reproduce", "--data", str(data / "data"), "--scenes", str(data / "scenes.toml")]
@@ -92,6 +94,7 @@ def test_a_scene_the_roles_do_not_name_is_refused_before_anything_runs(
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_sweep_leave_one_out_with_roles_folds_over_the_test_scenes(
     data: Path, tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:

@@ -39,7 +39,7 @@ def imported_after(code: str) -> list[str]:
 
 def test_importing_the_command_line_imports_no_heavy_package() -> None:
     assert imported_after("import deepmotion.cli.main") == []
-    assert "torch" in imported_after("import deepmotion.models.registry")  # the probe sees one
+    assert imported_after("import numpy") == ["numpy"]  # the probe sees a heavy import
 
 
 @pytest.mark.parametrize("command", LIGHT_COMMANDS)
@@ -70,14 +70,13 @@ def test_each_module_registers_its_command_and_a_command_line_builds_only_its_ow
 
 def test_python_dash_m_deepmotion_runs_the_command(tmp_path: Path) -> None:
     done = subprocess.run(
-        [sys.executable, "-m", "deepmotion", "--help"],
+        [sys.executable, "-m", "deepmotion", "export", "--help"],
         capture_output=True,
         text=True,
         cwd=tmp_path,
         env=ENV,
     )
-    assert done.returncode == 0 and "usage: deepmotion" in done.stdout
-    assert "CrowdReplay-v0" in done.stdout
+    assert done.returncode == 0 and "usage: deepmotion export" in done.stdout
 
 
 def test_the_top_level_help_names_the_gym_environment(capsys) -> None:

@@ -42,6 +42,7 @@ def _run_capped(code: str, limit_gb: float) -> subprocess.CompletedProcess:
     )
 
 
+@pytest.mark.slow
 def test_a_frame_table_too_big_is_refused_up_front_in_one_line(tmp_path: Path) -> None:
     # The reporter's shape: one person over 400,000 frames, 5,000 people at two frames (a
     # padded table of 2e9 cells, 80 GB); refused before anything of that size is allocated.
@@ -103,6 +104,7 @@ def test_the_spatial_index_finds_the_people_every_pair_finds(seed: int) -> None:
         assert people_near_others(scene, within) == _near_by_pairs(scene, within)
 
 
+@pytest.mark.slow
 def test_many_people_in_one_frame_need_no_square_memory() -> None:
     # 20,000 people at two frames: pairwise distances would take 3.2 GB per frame
     run = _run_capped(
@@ -199,6 +201,7 @@ def _both(path: Path) -> tuple[object, object]:
 
 @pytest.mark.parametrize("block_chars", [1, 7, 1 << 20])
 @pytest.mark.parametrize("text", VALID + INVALID)
+@pytest.mark.slow
 def test_the_vectorised_reading_gives_what_reading_line_by_line_gives(
     tmp_path: Path, monkeypatch, text: str, block_chars: int
 ) -> None:

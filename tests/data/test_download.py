@@ -69,6 +69,7 @@ def _listing(folder: Path) -> set[str]:
 
 
 @pytest.mark.parametrize("prefix", ["ewap_dataset/", ""])
+@pytest.mark.slow
 def test_good_archive_lands_and_verifies(server, tmp_path, prefix):
     url, root = server
     make_tgz(root / "ewap.tgz", prefix=prefix)
@@ -113,6 +114,7 @@ def test_tampered_file_is_refused_unless_overridden(server, tmp_path):
         (("ewap_dataset/fifo", b"", {"type": tarfile.FIFOTYPE}), "fifo"),
     ],
 )
+@pytest.mark.slow
 def test_unsafe_members_refuse_the_archive(server, tmp_path, member, reason):
     url, root = server
     make_tgz(root / "evil.tgz", extra=[member])

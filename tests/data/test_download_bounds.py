@@ -190,6 +190,7 @@ def _wait_for_partial_archive(dest: Path, proc: subprocess.Popen) -> Path:
     raise AssertionError("the download never started writing")
 
 
+@pytest.mark.slow
 def test_a_terminated_download_removes_its_work_folder(serve, tmp_path: Path) -> None:
     server = serve(_endless(1 << 30, announce=100 << 20, pause_s=0.02))
     dest = tmp_path / "cache" / "ewap"
@@ -205,6 +206,7 @@ def test_a_terminated_download_removes_its_work_folder(serve, tmp_path: Path) ->
     assert not (tmp_path / "cache").exists()  # no work folder, no lock, no dest, no parent
 
 
+@pytest.mark.slow
 def test_a_later_download_removes_the_work_folders_of_killed_ones(serve, tmp_path: Path) -> None:
     slow = serve(_endless(1 << 30, announce=100 << 20, pause_s=0.02))
     dest = tmp_path / "cache" / "ewap"
@@ -275,6 +277,7 @@ def test_one_download_at_a_time_writes_a_destination(serve, tmp_path: Path) -> N
     [b"not an archive", b"\x1f\x8b\x08\x00" + b"\0" * 40],
     ids=["junk", "truncated-gzip"],
 )
+@pytest.mark.slow
 def test_archive_errors_name_the_url_not_a_temporary_file(serve, tmp_path: Path, data) -> None:
     server = serve(_bytes_of(data))
     with pytest.raises(DeepMotionError, match="archive") as err:
@@ -299,6 +302,7 @@ def test_a_failed_download_leaves_no_folder_it_created(serve, tmp_path: Path) ->
 
 
 @pytest.mark.parametrize("kind", ["under_a_file", "read_only"])
+@pytest.mark.slow
 def test_a_dest_that_cannot_be_written_is_one_error_before_downloading(
     serve, tmp_path: Path, capsys: pytest.CaptureFixture, kind: str
 ) -> None:

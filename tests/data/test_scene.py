@@ -139,6 +139,7 @@ def test_load_scenes_expands_a_parent_folder(tmp_path: Path) -> None:
     assert [s.name for s in scenes] == ["a", "b"]
 
 
+@pytest.mark.slow
 def test_synthetic_scene_is_plausible(synthetic_scene) -> None:
     assert len(synthetic_scene.people) >= 30
     assert synthetic_scene.positions_on_obstacles() == 0.0
@@ -149,6 +150,7 @@ def test_synthetic_scene_is_plausible(synthetic_scene) -> None:
     assert sum(d > 5 for d in dx) >= 10 and sum(d < -5 for d in dx) >= 10
 
 
+@pytest.mark.slow
 def test_synthetic_scene_is_seeded(tmp_path: Path) -> None:
     from deepmotion.data.synthetic import write_synthetic_scene
 

@@ -78,6 +78,7 @@ def test_an_ordinary_scene_does_not_warn(tmp_path: Path) -> None:
         load_scene(_tiny(tmp_path / "s"))
 
 
+@pytest.mark.slow
 def test_the_cli_prints_a_warning_as_one_line(tmp_path: Path) -> None:
     folder = _tiny(tmp_path / "s")
     Image.fromarray(np.full((40, 60), 255, np.uint8)).save(folder / "map.png")

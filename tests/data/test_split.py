@@ -65,6 +65,7 @@ def test_a_good_split_file_loads_and_round_trips(tmp_path: Path) -> None:
     assert Split.load(tmp_path / "again.json") == split
 
 
+@pytest.mark.slow
 def test_train_refuses_a_split_that_leaks_test_people_into_training(
     synthetic_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:

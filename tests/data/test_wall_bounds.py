@@ -42,6 +42,7 @@ def test_an_obstacle_map_made_in_python_is_bounded_too() -> None:
         _ = board.boundary_discs
 
 
+@pytest.mark.slow
 def test_solid_obstacles_of_a_big_map_are_few_discs(tmp_path: Path) -> None:
     # a 4000 x 4000 map with a solid block: only its outline becomes discs
     occ = np.zeros((4000, 4000), bool)

@@ -36,6 +36,7 @@ def _toward_goal(info, speed_mps):
     return np.array([np.degrees(np.arctan2(offset[1], offset[0])) % 360.0, speed_mps], np.float32)
 
 
+@pytest.mark.slow
 def test_check_env_passes_for_both_observation_modes(synthetic_scene):
     for mode in ("dict", "state"):
         env = CrowdReplayEnv(synthetic_scene, observation=mode, render_mode="rgb_array")
@@ -76,6 +77,7 @@ def _rollout(seed, scene, n_steps=30):
     return out
 
 
+@pytest.mark.slow
 def test_same_seed_same_rollout(synthetic_scene):
     a, b = _rollout(7, synthetic_scene), _rollout(7, synthetic_scene)
     assert len(a) == len(b)
@@ -142,6 +144,7 @@ def test_bad_inputs_are_clear_errors(corridor):
         CrowdReplayEnv(corridor, people=[2, 3])
 
 
+@pytest.mark.slow
 def test_render_rgb_array(corridor):
     env = CrowdReplayEnv(corridor, render_mode="rgb_array")
     _, info = env.reset(options={"person_id": 1})

@@ -42,6 +42,7 @@ def independent_contacts(scene: Scene, pid: int, radius_sum_m: float = 0.4) -> i
     return events
 
 
+@pytest.mark.slow
 def test_human_replay_is_exact_and_has_the_recorded_contacts(synthetic_scene: Scene) -> None:
     ids = people(synthetic_scene)
     records = HumanReplay().episodes(synthetic_scene, ids, SimConfig())
@@ -54,6 +55,7 @@ def test_human_replay_is_exact_and_has_the_recorded_contacts(synthetic_scene: Sc
     assert sum(r.contacts for r in records) > 0  # the streams do touch: the check has teeth
 
 
+@pytest.mark.slow
 def test_human_replay_agrees_with_the_simulator_driven_by_the_track(synthetic_scene: Scene) -> None:
     """Stepping ReplayBatch towards each next recorded point reproduces the same contacts."""
     ids = people(synthetic_scene)
@@ -91,6 +93,7 @@ def head_on_scene(tmp_path) -> Scene:
     return load_scene(folder)
 
 
+@pytest.mark.slow
 def test_head_on_pass_is_one_collision_not_one_per_step(tmp_path) -> None:
     scene = head_on_scene(tmp_path)
     (r,) = recorded_episodes(scene, [1])
@@ -103,6 +106,7 @@ def test_head_on_pass_is_one_collision_not_one_per_step(tmp_path) -> None:
     assert sim.contacts == 1
 
 
+@pytest.mark.slow
 def test_straight_line_reaches_goal_on_a_straight_track(tmp_path) -> None:
     scene = head_on_scene(tmp_path)
     (r,) = run_episodes(make_baseline("straight_line_oracle"), scene, [1])
@@ -112,6 +116,7 @@ def test_straight_line_reaches_goal_on_a_straight_track(tmp_path) -> None:
     assert np.allclose(r.path_xy_m, scene.track(1).xy_m[: len(r.path_xy_m)])
 
 
+@pytest.mark.slow
 def test_sfm_swerves_around_an_oncoming_person(tmp_path) -> None:
     scene = head_on_scene(tmp_path)
     (sfm,) = run_episodes(SocialForcePolicy(), scene, [1])
@@ -142,6 +147,7 @@ def test_sfm_force_closed_form() -> None:
     assert f_none[0] == pytest.approx([0.0, 0.0])
 
 
+@pytest.mark.slow
 def test_evaluate_policy_on_a_split(synthetic_scene: Scene) -> None:
     split = split_people([synthetic_scene], seed=0)
     ev = evaluate_policy(make_baseline("sfm"), [synthetic_scene], split, seed=1)

@@ -35,6 +35,7 @@ def results(synthetic_scene: Scene) -> dict:
     return build_results(methods, config={"seed": 0}, split=split.to_json())
 
 
+@pytest.mark.slow
 def test_results_json_has_the_spec_schema(results: dict, tmp_path: Path) -> None:
     js, md = write_results(tmp_path / "out", results, paper=True)
     assert "| `human_replay` | 0.0 [0.0, 0.0] | 0.0 [0.0, 0.0] |" in md.read_text()

@@ -39,6 +39,7 @@ def random_states(rng: np.random.Generator, batch: int) -> np.ndarray:
 
 
 @pytest.mark.parametrize("method", METHODS)
+@pytest.mark.slow
 def test_onnx_runtime_matches_pytorch(method, tmp_path, capsys):
     assert set(TINY) == set(METHODS)
     model = small_model(method)
@@ -100,6 +101,7 @@ def test_export_errors(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["g.pt", "junk.pt"]
 
 
+@pytest.mark.slow
 def test_a_plus_network_with_pace_features_exports(tmp_path, capsys):
     import dataclasses
 

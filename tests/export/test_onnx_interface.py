@@ -74,6 +74,7 @@ def exported() -> dict[str, tuple[Tensors, Tensors]]:
     return {method: exported_graph(method) for method in METHODS}
 
 
+@pytest.mark.slow
 def test_the_docs_table_is_every_methods_exported_graph(exported) -> None:
     table = docs_table()
     assert list(table) == list(METHODS)
@@ -81,6 +82,7 @@ def test_the_docs_table_is_every_methods_exported_graph(exported) -> None:
         assert table[method] == exported[method], method
 
 
+@pytest.mark.slow
 def test_the_interface_definition_is_the_exported_graph(exported) -> None:
     for method in METHODS:
         assert defined(method) == exported[method], method

@@ -89,6 +89,7 @@ BROKEN = {
 
 
 @pytest.mark.parametrize("case", list(BROKEN))
+@pytest.mark.slow
 def test_metadata_that_disagrees_with_the_graph_is_refused_at_load(
     tmp_path: Path, case: str
 ) -> None:
@@ -103,6 +104,7 @@ def test_metadata_that_disagrees_with_the_graph_is_refused_at_load(
     assert "metadata" in str(err.value)
 
 
+@pytest.mark.slow
 def test_evaluate_with_a_broken_onnx_file_is_one_error_and_no_folder(
     synthetic_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:
@@ -116,6 +118,7 @@ def test_evaluate_with_a_broken_onnx_file_is_one_error_and_no_folder(
 
 
 @pytest.mark.parametrize("method", ["deepmotion_lstm", "grp"])
+@pytest.mark.slow
 def test_a_sound_export_passes_the_check(tmp_path: Path, method: str) -> None:
     policy = OnnxPolicy(_export(method, tmp_path / "ok.onnx"))
     policy.reset(3)

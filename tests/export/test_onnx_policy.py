@@ -19,6 +19,7 @@ from tests.models.tiny import TINY
 
 
 @pytest.mark.parametrize("method", ["deepmotion_lstm", "grp"])
+@pytest.mark.slow
 def test_onnx_policy_matches_the_torch_policy_in_closed_loop(method, synthetic_scene, tmp_path):
     ckpt = save_checkpoint(tmp_path / f"{method}.pt", small_model(method), TINY[method])
     onnx_path = tmp_path / f"{method}.onnx"
@@ -32,6 +33,7 @@ def test_onnx_policy_matches_the_torch_policy_in_closed_loop(method, synthetic_s
         np.testing.assert_allclose(a.path_xy_m, b.path_xy_m, atol=1e-5)
 
 
+@pytest.mark.slow
 def test_evaluate_an_onnx_file(synthetic_dir, tmp_path, capsys):
     ckpt = save_checkpoint(tmp_path / "g.pt", small_model("grp"), TINY["grp"])
     onnx_path = tmp_path / "g.onnx"

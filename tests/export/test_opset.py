@@ -38,6 +38,7 @@ def test_an_opset_the_exporter_does_not_support_is_one_error(
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_a_network_that_needs_a_later_opset_says_so(
     tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:

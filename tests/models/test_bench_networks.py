@@ -5,9 +5,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from deepmotion.cli.main import main
 
 
+@pytest.mark.slow
 def test_bench_networks_command(tmp_path: Path, capsys) -> None:
     out = tmp_path / "bench.json"
     assert (
@@ -34,6 +37,7 @@ def test_bench_networks_command(tmp_path: Path, capsys) -> None:
     assert "emp" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_bench_networks_times_a_trained_checkpoint(tmp_path: Path, capsys) -> None:
     import torch
 

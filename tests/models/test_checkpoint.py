@@ -27,6 +27,7 @@ def _trained_like(method: str) -> torch.nn.Module:
 
 
 @pytest.mark.parametrize("method", METHODS)
+@pytest.mark.slow
 def test_save_then_load_gives_identical_outputs(method: str, tmp_path: Path) -> None:
     model = _trained_like(method)
     path = save_checkpoint(

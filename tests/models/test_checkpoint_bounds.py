@@ -44,6 +44,7 @@ print(json.dumps({"message": message, "grew_kib": after - before}))
 """
 
 
+@pytest.mark.slow
 def test_a_tiny_checkpoint_claiming_a_huge_lstm_is_refused_before_it_is_built(
     tmp_path: Path,
 ) -> None:

@@ -40,6 +40,7 @@ def _export(checkpoint: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> 
     ],
     ids=["numpy", "class", "counter"],
 )
+@pytest.mark.slow
 def test_a_file_of_python_objects_is_refused_without_pytorchs_advice(
     tmp_path: Path, capsys: pytest.CaptureFixture, content: object
 ) -> None:

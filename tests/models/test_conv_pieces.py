@@ -27,6 +27,7 @@ def _raw(steps: int, seed: int) -> torch.Tensor:
 
 @pytest.mark.parametrize("method", ["deepmotion_lstm", "deepmotion_conv", "grp"])
 @pytest.mark.parametrize("steps", [1, 31, 32, 33, 63, 100, 257])
+@pytest.mark.slow
 def test_pieces_equal_the_whole_batch(method: str, steps: int) -> None:
     torch.manual_seed(0)
     model = build_model(method)

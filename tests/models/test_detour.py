@@ -132,6 +132,7 @@ def _drive(policy, scene) -> object:
     return batch.records()[0]
 
 
+@pytest.mark.slow
 def test_in_closed_loop_the_detour_goes_round_a_wall_that_holds_the_policy_alone(
     tmp_path: Path,
 ) -> None:
@@ -163,6 +164,7 @@ def test_only_deepmotion_plus_detours_and_bad_settings_are_one_clear_error() -> 
         detour_state(np.zeros((3, 721), np.float32), RANGE_M)
 
 
+@pytest.mark.slow
 def test_evaluate_drives_deepmotion_plus_round_walls_unless_told_not_to(tmp_path: Path) -> None:
     from deepmotion.cli.main import main
     from deepmotion.evaluation.results import load_results

@@ -230,6 +230,7 @@ def _random_perception(
         {"beam_pool": 60, "speed_levels_mps": (0.0, 1.0)},  # tiny products: another kernel
     ],
 )
+@pytest.mark.slow
 def test_the_clearance_is_the_plain_computation_bit_for_bit(changes: dict) -> None:
     """The clearance precomputes the robot's positions and does every step's distances in one
     product; the result is the plain computation's, exactly, at any batch size."""
@@ -346,6 +347,7 @@ def test_a_bad_view_range_is_a_clear_error() -> None:
             PlusConfig(view_range_m=bad)
 
 
+@pytest.mark.slow
 def test_with_a_6m_view_a_30m_and_a_6m_lidar_drive_the_same_paths(synthetic_scene) -> None:
     """The default view (6 m) reads a 30 m LiDAR's scan as a 6 m LiDAR's: in closed loop the
     same robot walks the same paths with either (so ``reproduce``'s ``deepmotion_plus@6m``

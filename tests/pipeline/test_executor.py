@@ -20,6 +20,7 @@ from deepmotion.pipeline.executor import (
 )
 
 
+@pytest.mark.slow
 def test_local_processes_give_the_in_process_results_in_task_order() -> None:
     tasks = [Task(f"f{n}", math.factorial, (n,)) for n in (12, 3, 7, 1)]
     tasks.append(Task("threads", torch.get_num_threads))
@@ -32,6 +33,7 @@ def test_local_processes_give_the_in_process_results_in_task_order() -> None:
     assert sorted(seen) == sorted(t.name for t in tasks)
 
 
+@pytest.mark.slow
 def test_a_task_error_reaches_the_caller() -> None:
     bad = [Task("ok", math.factorial, (3,)), Task("bad", LocalExecutor, (0,))]
     with LocalExecutor(2) as pool, pytest.raises(DeepMotionError, match="--jobs must be >= 1"):
@@ -97,6 +99,7 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.slow
 def test_workers_die_with_their_parent_when_it_is_killed(tmp_path) -> None:
     import os
     import signal
@@ -160,6 +163,7 @@ def _is_worker(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.slow
 def test_kill_9_of_a_reproduce_with_two_jobs_leaves_no_worker(synthetic_dir, tmp_path) -> None:
     """The issue's own case: ``deepmotion reproduce --jobs 2`` killed with SIGKILL while its
     two workers train; no worker is alive 5 s later."""

@@ -79,6 +79,7 @@ def test_sweep_writes_the_table_and_resumes_only_what_is_missing(
     assert "other settings" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_sweep_on_ray_gives_the_numbers_of_the_local_executor(
     synthetic_scene: Scene, tmp_path: Path
 ) -> None:
@@ -153,6 +154,7 @@ TAMPERED = {
 }
 
 
+@pytest.mark.slow
 def test_resume_runs_again_a_cell_whose_values_are_not_valid_figures(
     synthetic_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:

@@ -34,6 +34,7 @@ class Recording(LocalExecutor):
         return super().run(tasks, on_done, poll)
 
 
+@pytest.mark.slow
 def test_the_costliest_training_starts_first_and_results_keep_the_table_order(
     tmp_path: Path,
 ) -> None:

@@ -31,6 +31,7 @@ def test_the_map_of_people_on_one_line_is_a_real_image(tmp_path: Path, rows: str
 
 @pytest.mark.parametrize("figures", [True, False])
 @pytest.mark.parametrize("rows", [ALONG_X, ALONG_Y])
+@pytest.mark.slow
 def test_evaluate_writes_the_report_of_people_on_one_line(
     tmp_path: Path, capsys, rows: str, figures: bool
 ) -> None:

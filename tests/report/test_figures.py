@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from deepmotion.data.scene import Scene
@@ -19,6 +20,7 @@ def is_png(path: Path, min_side: int = 200) -> bool:
         return img.format == "PNG" and min(img.size) >= min_side
 
 
+@pytest.mark.slow
 def test_paths_figure(synthetic_scene: Scene, tmp_path: Path) -> None:
     ids = synthetic_scene.people[:3]
     records = {

@@ -65,6 +65,7 @@ HISTORY = [
 ]
 
 
+@pytest.mark.slow
 def test_every_axis_has_a_label_with_a_unit(saved_figures, synthetic_scene, tmp_path) -> None:
     ids = synthetic_scene.people[:2]
     records = {"sfm": run_episodes(make_baseline("sfm"), synthetic_scene, ids)}
@@ -102,6 +103,7 @@ def test_a_path_on_top_of_another_leaves_it_visible(synthetic_scene, tmp_path) -
     assert has_colour(out, BLUE, at_least=50, top=0.85)
 
 
+@pytest.mark.slow
 def test_one_epoch_curves_show_their_points(tmp_path) -> None:
     out = plot_training_curve(HISTORY, tmp_path / "one.png")
     assert has_colour(out, BLUE)  # the train-loss marker; a bare line of one point draws nothing

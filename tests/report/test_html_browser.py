@@ -15,6 +15,9 @@ from PIL import Image
 from tests.report.browser import browser_page
 from tests.report.small_run import SmallRun, small_run
 
+# Every test drives a browser over the report of a small run made once for the module.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def run(synthetic_scene, tmp_path_factory: pytest.TempPathFactory) -> SmallRun:

@@ -39,6 +39,7 @@ def embedded(path: Path) -> dict:
     return json.loads(block.group(1))
 
 
+@pytest.mark.slow
 def test_every_method_and_episode_is_embedded_in_cm(run: SmallRun, synthetic_scene) -> None:
     data = embedded(run.out / "report.html")
     assert data["methods"] == list(run.records) and data["rows"] == list(run.results["methods"])
@@ -154,6 +155,7 @@ def test_a_title_cannot_break_out_of_the_page(run: SmallRun, synthetic_scene, tm
     assert render_page(data).count("<script") == 2
 
 
+@pytest.mark.slow
 def test_evaluate_writes_report_html(synthetic_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "ev"
     args = ["evaluate", "--method", "sfm", "--data", str(synthetic_dir), "--out", str(out)]

@@ -30,6 +30,7 @@ def _frames(path):
         return [np.asarray(f.convert("RGB")) for f in ImageSequence.Iterator(gif)]
 
 
+@pytest.mark.slow
 def test_cli_render_baseline_writes_steps_plus_one_frames(
     synthetic_dir, synthetic_scene, tmp_path, capsys
 ):
@@ -46,6 +47,7 @@ def test_cli_render_baseline_writes_steps_plus_one_frames(
     assert sorted(p.name for p in out.parent.iterdir()) == ["episode.gif"]  # no temp left
 
 
+@pytest.mark.slow
 def test_render_episode_timeout_frame_count(synthetic_scene, tmp_path):
     config = SimConfig(max_steps=6)
     record, n_frames = render_episode(
@@ -74,6 +76,7 @@ def test_render_errors(synthetic_dir, tmp_path, capsys):
     assert not (tmp_path / "a.gif").exists()
 
 
+@pytest.mark.slow
 def test_cli_render_checkpoint(synthetic_dir, synthetic_scene, tmp_path, capsys):
     pytest.importorskip("torch")
     from deepmotion.models.checkpoint import save_checkpoint
@@ -116,6 +119,7 @@ def test_render_episode_refuses_an_fps_outside_its_range(synthetic_scene, tmp_pa
     assert not (tmp_path / "a.gif").exists()
 
 
+@pytest.mark.slow
 def test_render_at_the_ends_of_the_fps_range(synthetic_dir, synthetic_scene, tmp_path):
     argv = ["render", "--method", "straight_line", "--data", str(synthetic_dir), "--person"]
     argv += [str(synthetic_scene.people[0]), "--max-steps", "2"]

@@ -4,6 +4,7 @@ the scans hold the static map only, and the people are still there to bump into.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from deepmotion.data.scene import Scene
 from deepmotion.evaluation.baselines import make_baseline
@@ -22,6 +23,7 @@ def static_scans(scene: Scene, xy_m: np.ndarray, config: SimConfig) -> np.ndarra
     )
 
 
+@pytest.mark.slow
 def test_blind_scans_hold_no_person_and_people_still_count(synthetic_scene: Scene) -> None:
     ids = synthetic_scene.usable_people[:16]
     blind_config = SimConfig(lidar_sees_people=False, max_steps=40)

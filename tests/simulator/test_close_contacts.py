@@ -50,6 +50,7 @@ def test_people_nearby_thresholds_on_centre_distance(tmp_path: Path) -> None:
     assert np.isinf(near.centre_m[0, absent]).all()
 
 
+@pytest.mark.slow
 def test_two_thresholds_count_events_once_per_person(tmp_path: Path) -> None:
     # Person 2 stands 0.05 m beside the line: body contact for 7 steps, close contact for 3.
     # Person 3 stands 0.3 m beside it: a body contact, never a close one.

@@ -86,6 +86,7 @@ class _StandStill:
         return Action(np.zeros(n), np.zeros(n))
 
 
+@pytest.mark.slow
 def test_a_robot_standing_in_a_corridor_is_walked_around_not_through(tmp_path: Path) -> None:
     scene = _corridor(tmp_path)
     config = SimConfig(max_steps=60)
@@ -137,6 +138,7 @@ def test_the_disturbance_of_a_robot_replaying_its_persons_track_is_near_zero(
     assert line.disturbance.delay_s > max(0.1, 10 * abs(cost.delay_s))
 
 
+@pytest.mark.slow
 def test_each_episode_has_its_own_crowd(tmp_path: Path) -> None:
     # Persons 1 and 2 walk at each other; episode 0 replaces 1, episode 1 replaces 2.
     rows = _walk(1, (0.0, 5.0), (0.5, 0.0), 21) + _walk(2, (10.0, 5.2), (-0.5, 0.0), 21)
@@ -193,6 +195,7 @@ def test_a_standing_person_stays_until_their_recorded_end(tmp_path: Path) -> Non
     np.testing.assert_allclose(xy[:11, q], np.tile([5.0, 6.0], (11, 1)), atol=0.01)
 
 
+@pytest.mark.slow
 def test_reactive_mode_has_a_disturbance_and_replay_does_not(synthetic_scene: Scene) -> None:
     people = synthetic_scene.usable_people[:8]
     policy = make_baseline("sfm")

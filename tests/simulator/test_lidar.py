@@ -139,6 +139,7 @@ def _rotated_copy(scene, folder: Path, deg: float):
 
 
 @pytest.mark.parametrize("k", [1, 17, 90, 233])
+@pytest.mark.slow
 def test_rotating_the_scene_rolls_the_scan(synthetic_scene, tmp_path: Path, k: int) -> None:
     rotated = _rotated_copy(synthetic_scene, tmp_path / f"rot{k}", float(k))
     rot = rotation_about_origin(k)[:2, :2]

@@ -83,6 +83,7 @@ def test_baselines_run_on_a_map_less_scene(tmp_path: Path) -> None:
         assert result.summary["n"] == 1, key
 
 
+@pytest.mark.slow
 def test_the_env_and_the_render_work_without_a_map(tmp_path: Path) -> None:
     pytest.importorskip("gymnasium")
     from deepmotion.envs import CrowdReplayEnv

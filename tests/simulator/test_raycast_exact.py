@@ -38,6 +38,7 @@ def _random_case(rng: np.random.Generator, n: int, k: int, shared: bool):
 
 @pytest.mark.parametrize("block_pairs", [7, 1000, raycast.BLOCK_PAIRS])
 @pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.slow
 def test_shared_discs_match_the_reference(monkeypatch, block_pairs: int, seed: int) -> None:
     monkeypatch.setattr(raycast, "BLOCK_PAIRS", block_pairs)
     rng = np.random.default_rng(seed)
@@ -107,6 +108,7 @@ def _recorded_positions(scene, n: int, seed: int = 0):
 
 
 @pytest.mark.parametrize("range_m", [30.0, 6.0])
+@pytest.mark.slow
 def test_synthetic_scene_scans_match_the_reference(synthetic_scene, range_m: float) -> None:
     xy, people_xy, present = _recorded_positions(synthetic_scene, 300)
     config = LidarConfig(range_m=range_m)

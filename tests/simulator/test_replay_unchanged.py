@@ -28,6 +28,7 @@ CONFIG = SimConfig(max_steps=150)
 
 
 @pytest.mark.parametrize("key", sorted(GOLDEN["rows"]))
+@pytest.mark.slow
 def test_every_baseline_gives_the_same_episodes_as_before(synthetic_scene: Scene, key: str) -> None:
     assert synthetic_scene.usable_people == GOLDEN["people"]
     speed = synthetic_scene.mean_speed_mps()
@@ -43,6 +44,7 @@ def test_every_baseline_gives_the_same_episodes_as_before(synthetic_scene: Scene
 
 
 @pytest.mark.parametrize("key", sorted(GOLDEN["trace"]))
+@pytest.mark.slow
 def test_the_observations_are_the_same_as_before(synthetic_scene: Scene, key: str) -> None:
     policy = make_baseline(key, train_speed_mps=synthetic_scene.mean_speed_mps())
     batch = ReplayBatch(synthetic_scene, GOLDEN["people"], CONFIG)

@@ -69,6 +69,7 @@ def _drive(scene: Scene, person: int, route: bool) -> tuple[object, np.ndarray]:
     return batch.records()[0], np.array(shown)
 
 
+@pytest.mark.slow
 def test_a_routed_straight_line_goes_round_the_wall_that_holds_it_without(tmp_path: Path) -> None:
     scene = walled_scene(tmp_path)
     held, _ = _drive(scene, 1, route=False)
@@ -88,6 +89,7 @@ def test_a_routed_straight_line_goes_round_the_wall_that_holds_it_without(tmp_pa
     np.testing.assert_array_equal(shown[-2], GOAL)
 
 
+@pytest.mark.slow
 def test_nothing_changes_where_the_goal_is_in_sight_or_there_is_no_map(tmp_path: Path) -> None:
     walled = walled_scene(tmp_path)
     no_map = _scene(tmp_path, "no_map", None)
@@ -125,6 +127,7 @@ def test_route_config_refuses_bad_lengths() -> None:
         RouteConfig(clearance_m=float("nan"))
 
 
+@pytest.mark.slow
 def test_evaluate_and_render_take_route_and_record_it(tmp_path: Path, capsys) -> None:
     from deepmotion.cli.main import main
     from deepmotion.evaluation.results import load_results

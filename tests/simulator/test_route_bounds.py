@@ -27,6 +27,7 @@ def _scene_at(tmp_path: Path, pixel_m: float) -> Path:
     return write_scene(tmp_path / "scene", occupied, metric_homography(pixel_m, 60), rows)
 
 
+@pytest.mark.slow
 def test_a_route_grid_past_the_cap_is_refused_in_one_line(tmp_path: Path) -> None:
     folder = _scene_at(tmp_path, 100.0)  # 6 km x 6 km: 900 million cells of 0.2 m
     prelude = textwrap.dedent(

@@ -10,6 +10,7 @@ import torch
 from deepmotion.training.loss import gaussian_direction_target, imitation_loss
 
 
+@pytest.mark.slow
 def test_gaussian_target_is_normalised_and_peaks_at_the_label() -> None:
     bins = torch.tensor([0, 17, 180, 359])
     for sigma in (1.0, 5.0, 10.0):

@@ -30,6 +30,7 @@ def four_column_file(synthetic_scene: Scene, tmp_path_factory: pytest.TempPathFa
 
 
 @pytest.mark.parametrize("method", ["deepmotion_lstm", "deepmotion_conv", "grp", "emp"])
+@pytest.mark.slow
 def test_a_paper_network_trains_without_a_map_on_a_cross_scene_split(
     four_column_file: Path, synthetic_scene: Scene, tmp_path: Path, method: str
 ) -> None:
@@ -56,6 +57,7 @@ def test_a_paper_network_trains_without_a_map_on_a_cross_scene_split(
     assert 0 <= metrics["epochs"][0]["test_direction_acc_10deg"] <= 1
 
 
+@pytest.mark.slow
 def test_deepmotion_plus_trains_and_runs_without_a_map(
     four_column_file: Path,
     synthetic_scene: Scene,

@@ -135,6 +135,7 @@ def _tiny_plus_run(
     return json.loads((out / "metrics.json").read_text())
 
 
+@pytest.mark.slow
 def test_training_is_seeded_writes_its_files_and_selects_a_round(
     synthetic_scene: Scene, tmp_path: Path
 ) -> None:

@@ -75,6 +75,7 @@ def _stop_at(monkeypatch: pytest.MonkeyPatch, name: str, call: int, after: bool)
         ("validation_figures", 3, False),  # during round 2's validation
     ],
 )
+@pytest.mark.slow
 def test_a_resumed_run_ends_as_an_uninterrupted_one(
     synthetic_scene: Scene,
     uninterrupted: Path,
@@ -102,6 +103,7 @@ def test_a_resumed_run_ends_as_an_uninterrupted_one(
     assert not list(out.glob("rollouts_*.npz"))
 
 
+@pytest.mark.slow
 def test_resume_needs_a_state_and_the_same_settings(
     synthetic_scene: Scene, uninterrupted: Path, tmp_path: Path
 ) -> None:

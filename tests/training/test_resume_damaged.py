@@ -84,6 +84,7 @@ DAMAGES: dict[str, Callable[[Path, dict[str, Path]], None]] = {
 
 
 @pytest.mark.parametrize("damage", list(DAMAGES))
+@pytest.mark.slow
 def test_resume_from_a_damaged_or_foreign_last_pt_is_one_error_naming_it(
     runs: dict[str, Path],
     synthetic_dir: Path,
@@ -106,6 +107,7 @@ def test_resume_from_a_damaged_or_foreign_last_pt_is_one_error_naming_it(
     assert not trained and last.read_bytes() == before
 
 
+@pytest.mark.slow
 def test_an_undamaged_last_pt_resumes(
     runs: dict[str, Path], synthetic_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:

@@ -43,6 +43,7 @@ def _empty_scene_samples(n_tracks: int, steps: int, seed: int) -> Samples:
 
 
 @pytest.mark.parametrize("method", ["deepmotion_conv"])
+@pytest.mark.slow
 def test_tiny_network_learns_to_walk_at_the_goal(method: str) -> None:
     torch.manual_seed(0)
     model = build_model(method, TINY[method])
@@ -73,6 +74,7 @@ def _weights(path: Path) -> dict[str, torch.Tensor]:
     return load_checkpoint(path)[0].state_dict()
 
 
+@pytest.mark.slow
 def test_run_writes_its_files_and_same_seed_same_metrics(
     synthetic_scene: Scene, tmp_path: Path
 ) -> None:
@@ -102,6 +104,7 @@ def test_run_writes_its_files_and_same_seed_same_metrics(
     assert c["epochs"][0]["train_loss"] != a["epochs"][0]["train_loss"]
 
 
+@pytest.mark.slow
 def test_interrupted_then_resumed_equals_uninterrupted(
     synthetic_scene: Scene, tmp_path: Path
 ) -> None:
@@ -141,6 +144,7 @@ def test_interrupted_then_resumed_equals_uninterrupted(
         train_run(config, [synthetic_scene], tmp_path / "cut", resume=True, progress=False)
 
 
+@pytest.mark.slow
 def test_train_command(synthetic_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     out = tmp_path / "run"
     code = main(
