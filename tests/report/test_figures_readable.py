@@ -72,6 +72,7 @@ HISTORY = [
 ]
 
 
+@pytest.mark.slow
 def test_every_axis_has_a_label_with_a_unit(saved_figures, synthetic_scene, tmp_path) -> None:
     ids = synthetic_scene.people[:2]
     records = {"sfm": run_episodes(make_baseline("sfm"), synthetic_scene, ids)}
@@ -109,6 +110,7 @@ def test_a_path_on_top_of_another_leaves_it_visible(synthetic_scene, tmp_path) -
     assert has_colour(out, rgb("dwa"), at_least=50, top=0.85)
 
 
+@pytest.mark.slow
 def test_one_epoch_curves_show_their_points(saved_figures, tmp_path) -> None:
     out = plot_training_curve(HISTORY, tmp_path / "one.png")
     ax = saved_figures[0].axes[0]

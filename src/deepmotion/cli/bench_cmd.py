@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 
-from deepmotion.benchmarks.lidar import bench_lidar
-from deepmotion.data.paths import resolve_data
-from deepmotion.data.scene import load_scenes, pooled_mean_speed_mps
+from deepmotion.data.paths import DATA_HELP, resolve_data
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import output_file, write_json
-from deepmotion.models.registry import METHODS, PAPER_METHODS
+from deepmotion.models.names import METHODS, PAPER_METHODS
+
+# The run functions import the benchmarks and the scene loaders (numpy, torch) themselves:
+# --help imports only this.
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -125,6 +127,30 @@ def register(sub: argparse._SubParsersAction) -> None:
     training.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     _add_out(training)
     training.set_defaults(func=run_training)
+    startup = bench_sub.add_parser(
+        "startup",
+        help="seconds from a fresh process to the end of 'deepmotion --help' and other commands",
+        description="Runs each command line --runs times in fresh Python processes (as the "
+        "console script does, the command lines taking turns) and prints each one's median "
+        "wall time.",
+    )
+    startup.add_argument(
+        "--command",
+        action="append",
+        metavar="ARGS",
+        help="a command line to time, without 'deepmotion' (e.g. 'export --help'); repeat for "
+        "several (default: '--help', 'export --help', 'train --help', 'data --help')",
+    )
+    startup.add_argument(
+        "--runs", type=int, default=10, help="fresh processes per command (default 10)"
+    )
+    startup.add_argument(
+        "--src",
+        metavar="FOLDER",
+        help="time the package of this src folder (another checkout's) instead of this one",
+    )
+    _add_out(startup)
+    startup.set_defaults(func=run_startup)
 
 
 # The most robots ``bench lidar`` scans at once (256 by default; about 3 KB each, and more
@@ -133,11 +159,7 @@ MAX_BENCH_BATCH = 65_536
 
 
 def _add_data(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--data",
-        nargs="*",
-        help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA)",
-    )
+    p.add_argument("--data", nargs="*", help=DATA_HELP)
 
 
 def _add_out(p: argparse.ArgumentParser) -> None:
@@ -200,6 +222,7 @@ def run_detour(args: argparse.Namespace) -> int:
     if args.out:
         _check_out(args)
     from deepmotion.benchmarks.detour import bench_detour
+    from deepmotion.data.scene import load_scenes
 
     results = [
         bench_detour(scene, n_states=args.states, seed=args.seed, checkpoint=args.checkpoint)
@@ -227,6 +250,7 @@ def run_crowd(args: argparse.Namespace) -> int:
     if args.out:
         _check_out(args)
     from deepmotion.benchmarks.crowd import bench_crowd
+    from deepmotion.data.scene import load_scenes, pooled_mean_speed_mps
     from deepmotion.data.split import split_people
 
     scenes = load_scenes(resolve_data(args.data))
@@ -261,6 +285,9 @@ def run_lidar(args: argparse.Namespace) -> int:
         )
     if args.out:
         _check_out(args)
+    from deepmotion.benchmarks.lidar import bench_lidar
+    from deepmotion.data.scene import load_scenes
+
     results = []
     for scene in load_scenes(resolve_data(args.data)):
         r = bench_lidar(scene, batch=args.batch, range_m=args.range_m, repeats=args.repeats)
@@ -282,6 +309,7 @@ def run_training(args: argparse.Namespace) -> int:
     if args.out:
         _check_out(args)
     from deepmotion.benchmarks.training import bench_training
+    from deepmotion.data.scene import load_scenes
 
     scenes = load_scenes(resolve_data(args.data))
     results = []
@@ -307,4 +335,25 @@ def run_training(args: argparse.Namespace) -> int:
     if args.out:
         write_json(args.out, {"training": results})
     print(json.dumps({"epoch_s": {r["method"]: round(r["epoch_s"], 3) for r in results}}))
+    return 0
+
+
+def run_startup(args: argparse.Namespace) -> int:
+    _at_least_one(args, "runs")
+    if args.out:
+        _check_out(args)
+    from deepmotion.benchmarks.startup import DEFAULT_COMMANDS, bench_startup
+
+    commands = [shlex.split(c) for c in args.command] if args.command else DEFAULT_COMMANDS
+    results = bench_startup(commands, runs=args.runs, src=args.src)
+    for r in results:
+        print(
+            f"{r['command']:<28} median {r['median_s']:6.3f} s  (min {r['min_s']:.3f}, max "
+            f"{r['max_s']:.3f}; {r['runs']} fresh processes)"
+        )
+    if args.out:
+        write_json(args.out, {"startup": results})
+    print(
+        json.dumps({"startup_median_s": {r["command"]: round(r["median_s"], 3) for r in results}})
+    )
     return 0

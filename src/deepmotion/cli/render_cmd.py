@@ -16,6 +16,7 @@ from deepmotion.cli.sim_options import (
     add_route_option,
     sim_config,
 )
+from deepmotion.data.paths import DATA_HELP
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.row_keys import BASELINES
 
@@ -49,7 +50,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--data",
         nargs="*",
         default=None,
-        help="scenes: EWAP folders, four-column files or folders of them (default: $DEEPMOTION_DATA)",
+        help=DATA_HELP,
     )
     p.add_argument(
         "--scene",

@@ -7,25 +7,22 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from deepmotion.errors import DeepMotionError
+from deepmotion.simulator.constants import CROWD_MODES, LIDAR_RANGE_M, MAX_STEPS
 
 if TYPE_CHECKING:  # numpy: loaded where a LiDAR is made, not for the defaults
     from deepmotion.simulator.lidar import LidarConfig
-
-# How the other people move: as recorded ("replay"), or simulated by the social force model,
-# making way for the robot ("reactive": deepmotion.simulator.crowd).
-CROWD_MODES = ("replay", "reactive")
 
 
 @dataclass(frozen=True)
 class SimConfig:
     """Simulator settings (docs/conventions.md: Simulator and LiDAR). Times in seconds, lengths in metres."""
 
-    lidar_range_m: float = 30.0
+    lidar_range_m: float = LIDAR_RANGE_M
     n_beams: int = 360
     robot_radius_m: float = 0.2
     person_radius_m: float = 0.2
     goal_tolerance_m: float = 0.5
-    max_steps: int = 400
+    max_steps: int = MAX_STEPS
     max_speed_mps: float = 2.5
     # Extra clearance the wall stop keeps between the robot's centre and an obstacle pixel.
     # 0 (default): the map marks where a person's centre cannot be, as the ETH annotations
