@@ -105,7 +105,8 @@ def test_every_data_option_says_where_data_is_looked_for() -> None:
     commands = {where for where, _ in helps}
     assert {"train", "reproduce", "sweep", "data check", "crowd calibrate"} <= commands
     assert {"bench lidar", "bench crowd", "bench detour", "bench training"} <= commands
-    assert all(text == DATA_HELP for _, text in helps), helps
+    # evaluate adds where a checkpoint's own scenes are found
+    assert all(text.startswith(DATA_HELP) for _, text in helps), helps
     assert "$DEEPMOTION_DATA" in DATA_HELP and "cache" in DATA_HELP
 
 
@@ -119,7 +120,8 @@ def test_train_prints_commands_that_parse(tmp_path: Path) -> None:
         argv = shlex.split(line)
         assert argv[0] == "deepmotion" and argv[1] == command
         parsed = build_parser(argv[1:]).parse_args(argv[1:])
-        assert parsed.checkpoint == str(out / "best.pt")
+        # evaluate takes several checkpoints, export one
+        assert parsed.checkpoint in (str(out / "best.pt"), [str(out / "best.pt")])
     assert shlex.split(evaluate)[-4:] == [*args.data, "--out", str(out / "eval")]
     assert shlex.split(export)[-1] == str(out / "deepmotion_lstm.onnx")
     # without --data the defaults are left to the next command too

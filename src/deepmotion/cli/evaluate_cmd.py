@@ -18,6 +18,7 @@ from deepmotion.cli.sim_options import (
     add_route_option,
     sim_config,
 )
+from deepmotion.data.paths import DATA_HELP
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.row_keys import BASELINES, SPLIT_SIDES
 
@@ -72,9 +73,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--data",
         nargs="*",
-        help="scenes: EWAP folders, four-column files or folders of them (default: with "
-        "--checkpoint the scenes of the first checkpoint's split, found where it was trained; "
-        "else $DEEPMOTION_DATA or the cache)",
+        help=f"{DATA_HELP}; with --checkpoint and no --data, the scenes of the first "
+        "checkpoint's split, found where it was trained",
     )
     p.add_argument(
         "--split",
