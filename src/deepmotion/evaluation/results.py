@@ -24,6 +24,7 @@ from pathlib import Path
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.row_keys import BLIND
 from deepmotion.io import json_safe, write_atomic, write_json
+from deepmotion.models.names import PLUS
 
 # The key of a second table, the reactive crowd's, next to the replay one (reproduce).
 REACTIVE = "reactive"
@@ -56,7 +57,7 @@ PAPER_TABLE: dict[str, dict[str, float]] = {
 # references. A row ``KEY@VARIANT`` follows row ``KEY``: the short-range LiDAR rows (``@6m``)
 # first, then the people-blind one (``@blind``), then any other.
 ROW_ORDER = (
-    "deepmotion_plus",
+    PLUS,
     "deepmotion_lstm",
     "deepmotion_conv",
     "grp",

@@ -29,6 +29,7 @@ from deepmotion.models.deepmotion_net import DeepMotionConfig
 from deepmotion.models.detour import with_detour
 from deepmotion.models.emp import EMPConfig
 from deepmotion.models.grp import GRPConfig
+from deepmotion.models.names import PLUS
 from deepmotion.models.plus import PlusConfig
 from deepmotion.models.policy import NetworkPolicy
 from deepmotion.models.registry import (
@@ -69,7 +70,7 @@ def method_of(model_config: ModelConfig) -> str:
     if isinstance(model_config, EMPConfig):
         return "emp"
     if isinstance(model_config, PlusConfig):
-        return "deepmotion_plus"
+        return PLUS
     raise DeepMotionError(f"not a model config: {type(model_config).__name__}")
 
 

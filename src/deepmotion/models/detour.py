@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from deepmotion.errors import DeepMotionError
+from deepmotion.models.names import PLUS
 from deepmotion.simulator.encoding import N_BINS, encode_target
 from deepmotion.simulator.grid_paths import FreeGrid, cell_index, grow_walls
 from deepmotion.simulator.lidar import beam_directions
@@ -49,7 +50,7 @@ from deepmotion.simulator.policy import Action, Observation, Policy
 
 # The methods driven with the detour by default: our own planner. The paper's networks stay as
 # published (they are the reproduction); ``deepmotion_plus@nodetour`` is ours without it.
-DETOUR_METHODS = ("deepmotion_plus",)
+DETOUR_METHODS = (PLUS,)
 NO_DETOUR = "nodetour"  # the row variant of a detouring method evaluated without the detour
 
 

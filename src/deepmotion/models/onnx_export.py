@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING
 from deepmotion.data.parsing import NOT_REGULAR, shown
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import write_atomic
+from deepmotion.models.names import PLUS
 from deepmotion.models.onnx_interface import BATCH, HIDDEN_INPUT, graph_tensors
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -34,7 +35,7 @@ if TYPE_CHECKING:  # pragma: no cover
 OPSET = 17
 # The first opset at which a network exports, where it is later than the exporter's first
 # (deepmotion_plus's aten::unflatten is exported from opset 13 on).
-MIN_OPSET_OF = {"deepmotion_plus": 13}
+MIN_OPSET_OF = {PLUS: 13}
 HEADING_CONVENTION = "heading_deg = argmax(direction_logits) + 0.5; speed_mps clipped at 0"
 
 

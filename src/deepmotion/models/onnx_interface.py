@@ -13,7 +13,7 @@ from __future__ import annotations
 import textwrap
 from dataclasses import dataclass
 
-from deepmotion.models.names import METHODS
+from deepmotion.models.names import METHODS, PLUS
 from deepmotion.simulator.constants import N_BINS, STATE_WIDTH
 
 BATCH = "batch"  # the name of the dynamic batch axis in every graph
@@ -55,7 +55,7 @@ HIDDEN_INPUT, HIDDEN_OUTPUT = "hidden", "hidden_out"
 # flag and the velocity commanded after it (360 + 3 columns).
 HIDDEN_SHAPES: dict[str, tuple[int, ...]] = {
     "deepmotion_lstm": (4, 128),
-    "deepmotion_plus": (3, 363),
+    PLUS: (3, 363),
 }
 
 

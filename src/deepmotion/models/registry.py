@@ -13,7 +13,7 @@ from deepmotion.models.base import StateNetwork
 from deepmotion.models.deepmotion_net import DeepMotionConfig, DeepMotionNet
 from deepmotion.models.emp import EMPConfig, EMPNet
 from deepmotion.models.grp import GRPConfig, GRPNet
-from deepmotion.models.names import METHODS, PAPER_METHODS  # noqa: F401 (re-exported)
+from deepmotion.models.names import METHODS, PAPER_METHODS, PLUS  # noqa: F401 (re-exported)
 from deepmotion.models.plus import PlusConfig, PlusNet
 
 ModelConfig = DeepMotionConfig | GRPConfig | EMPConfig | PlusConfig
@@ -23,7 +23,7 @@ _CONFIG_TYPES: dict[str, type] = {
     "deepmotion_conv": DeepMotionConfig,
     "grp": GRPConfig,
     "emp": EMPConfig,
-    "deepmotion_plus": PlusConfig,
+    PLUS: PlusConfig,
 }
 
 # Fields added to a config after checkpoints had been written without them: what their absence
@@ -57,7 +57,7 @@ def default_config(method: str) -> ModelConfig:
 
 def is_recurrent(method: str) -> bool:
     """Whether ``method``'s network carries a state across steps."""
-    if method == "deepmotion_plus":
+    if method == PLUS:
         return True
     return bool(getattr(default_config(method), "recurrent", False))
 

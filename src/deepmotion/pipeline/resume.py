@@ -17,10 +17,9 @@ from typing import Any
 
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import PROBE_PREFIX
+from deepmotion.models.names import PLUS
 from deepmotion.training.plus_state import changed_settings
 from deepmotion.training.run_folder import is_run_file
-
-PLUS = "deepmotion_plus"  # trains in rounds: finished when every round is in metrics.json
 
 # What resume_mode returns: start a new run, resume from last.pt, keep a finished run as it
 # is, or remove an unfinished run's files and start over.

@@ -26,6 +26,7 @@ import numpy as np
 from deepmotion.data.scene import Scene
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import write_atomic
+from deepmotion.models.names import PLUS
 from deepmotion.report.palette import HUMAN, MARKS, style
 from deepmotion.simulator.accounting import EpisodeRecord
 from deepmotion.simulator.lidar import beam_directions, scene_walls, simulate_scan
@@ -311,7 +312,7 @@ def plot_training_curves(runs: Mapping[str, str | Path], path: str | Path) -> Pa
         ax.set_title(name, fontsize=9)
         # The x axis counts whole epochs (deepmotion_plus's metrics count rounds), named only
         # for what is drawn.
-        plus = [k for k in drawn if k.split("@")[0] == "deepmotion_plus"]
+        plus = [k for k in drawn if k.split("@")[0] == PLUS]
         ax.set_xlabel(
             "epoch" if not plus else "round" if plus == drawn else "epoch (deepmotion_plus: round)"
         )

@@ -38,6 +38,7 @@ from deepmotion.data.scene import Scene
 from deepmotion.evaluation.baselines import BASELINES
 from deepmotion.evaluation.results import METRIC_LABELS, METRIC_TEXT, NO_PAIRED_TEXT
 from deepmotion.io import json_safe
+from deepmotion.models.names import PLUS
 from deepmotion.report.palette import HUMAN, MARKS, styles_json
 from deepmotion.report.render import obstacle_raster
 from deepmotion.simulator.accounting import EpisodeRecord
@@ -55,7 +56,7 @@ NOT_DRIVEN = ("human_replay",)
 
 # What each row is, for the table's links (a row ``KEY@VARIANT`` adds its variant's sentence).
 DESCRIPTIONS: dict[str, str] = {
-    "deepmotion_plus": "Our network: a goal-frame network with a perception head (which pooled "
+    PLUS: "Our network: a goal-frame network with a perception head (which pooled "
     "beams are people and how fast they move) and an analytic clearance from a constant-velocity "
     "prediction, trained in rounds on recorded, perturbed and closed-loop samples; where a wall "
     "its scan shows blocks the straight line to the goal, it is shown the goal of the shortest "

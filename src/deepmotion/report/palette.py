@@ -26,6 +26,8 @@ import zlib
 from collections.abc import Iterable
 from dataclasses import dataclass
 
+from deepmotion.models.names import PLUS
+
 HUMAN = "human_replay"
 # The shade of a variant: its parent's colour mixed with this share of white.
 VARIANT_WHITE_SHARE = 0.45
@@ -49,7 +51,7 @@ class Style:
 
 # The known methods' own styles (Okabe-Ito's seven colours, then Tol's wine, olive and indigo).
 METHOD_STYLES: dict[str, Style] = {
-    "deepmotion_plus": Style("#D55E00", ()),  # vermillion
+    PLUS: Style("#D55E00", ()),  # vermillion
     "deepmotion_lstm": Style("#0072B2", (8.0, 3.0)),  # blue
     "deepmotion_conv": Style("#56B4E9", (4.0, 2.0)),  # sky blue
     "grp": Style("#CC79A7", (8.0, 2.0, 2.0, 2.0)),  # reddish purple

@@ -50,6 +50,7 @@ from deepmotion.models.checkpoint import (
     save_checkpoint,
 )
 from deepmotion.models.fast import flush_denormals
+from deepmotion.models.names import PLUS
 from deepmotion.models.plus import PlusConfig, PlusNet, min_pool
 from deepmotion.models.policy import NetworkPolicy
 from deepmotion.simulator.config import SimConfig
@@ -83,7 +84,7 @@ from deepmotion.training.plus_state import (
 )
 from deepmotion.training.run_folder import split_removed_on_failure
 
-METHOD = "deepmotion_plus"
+METHOD = PLUS
 
 
 @dataclass(frozen=True)
