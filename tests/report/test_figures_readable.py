@@ -8,7 +8,6 @@ import json
 import re
 from pathlib import Path
 
-import matplotlib.figure
 import numpy as np
 import pytest
 from PIL import Image
@@ -36,20 +35,6 @@ def rgb(key: str) -> tuple[int, int, int]:
     """A method's colour (report.palette) as 0-255 RGB."""
     hex_ = style(key).colour
     return tuple(int(hex_[i : i + 2], 16) for i in (1, 3, 5))
-
-
-@pytest.fixture
-def saved_figures(monkeypatch: pytest.MonkeyPatch) -> list[matplotlib.figure.Figure]:
-    """Every figure saved while the test runs."""
-    figures = []
-    original = matplotlib.figure.Figure.savefig
-
-    def savefig(self, *args, **kwargs):
-        figures.append(self)
-        return original(self, *args, **kwargs)
-
-    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", savefig)
-    return figures
 
 
 def has_colour(

@@ -102,19 +102,6 @@ def test_a_method_keeps_its_colour_in_two_reports_of_other_row_orders(
         assert first[key] == style(key).to_json()
 
 
-@pytest.fixture
-def saved_figures(monkeypatch: pytest.MonkeyPatch) -> list[matplotlib.figure.Figure]:
-    figures = []
-    original = matplotlib.figure.Figure.savefig
-
-    def savefig(self, *args, **kwargs):
-        figures.append(self)
-        return original(self, *args, **kwargs)
-
-    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", savefig)
-    return figures
-
-
 def lines_by_label(fig: matplotlib.figure.Figure) -> dict[str, list]:
     out: dict[str, list] = {}
     for ax in fig.axes:
