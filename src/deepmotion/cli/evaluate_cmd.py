@@ -11,8 +11,10 @@ import sys
 
 from deepmotion.cli.sim_options import (
     BASELINE_LIST,
+    add_decision_option,
     add_detour_option,
     add_sim_options,
+    decision_settings,
     sim_config,
 )
 from deepmotion.data.paths import DATA_HELP
@@ -97,6 +99,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         },
     )
     add_detour_option(p)
+    add_decision_option(p)
     p.add_argument(
         "--seed",
         type=int,
@@ -147,6 +150,7 @@ def run(args: argparse.Namespace) -> int:
         sim=sim_config(args),
         figures=not args.no_figures,
         detour=not args.no_detour,
+        decision=tuple(decision_settings(args.plus_setting).items()),
     )
     scenes, folders = load_data(args.data, request.checkpoints)
     plan = plan_evaluate(request, scenes)  # input errors before any folder is made

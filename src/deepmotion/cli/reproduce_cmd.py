@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 from deepmotion.cli.main import Terminated
 from deepmotion.cli.run_options import add_run_options, executor_of, report_saved
-from deepmotion.cli.sim_options import add_route_option
+from deepmotion.cli.sim_options import add_route_option, setting_value
 from deepmotion.data.paths import DATA_HELP, resolve_data
 from deepmotion.data.roles import DEFAULT_ROLES_FILE, SceneRoles
 from deepmotion.errors import DeepMotionError
@@ -174,21 +174,6 @@ def add_plus_options(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _setting_value(text: str) -> object:
-    """A ``--plus-setting`` value: none, true, false, an integer, a number, else the text."""
-    lowered = text.strip().lower()
-    if lowered in ("none", "null"):
-        return None
-    if lowered in ("true", "false"):
-        return lowered == "true"
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text
-
-
 def plus_settings(items: list[str]) -> tuple[dict[str, object], dict[str, object]]:
     """The model and the trainer settings of ``--plus-setting NAME=VALUE`` items."""
     from deepmotion.models.plus import PlusConfig
@@ -204,9 +189,9 @@ def plus_settings(items: list[str]) -> tuple[dict[str, object], dict[str, object
         if not sep or not name:
             raise DeepMotionError(f"--plus-setting expects NAME=VALUE, got {item!r}")
         if name in model_names:
-            model[name] = _setting_value(value)
+            model[name] = setting_value(value)
         elif name in trainer_names:
-            trainer[name] = _setting_value(value)
+            trainer[name] = setting_value(value)
         else:
             raise DeepMotionError(
                 f"--plus-setting: deepmotion_plus has no setting {name!r} (model: "

@@ -105,6 +105,53 @@ def add_detour_option(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_decision_option(p: argparse.ArgumentParser) -> None:
+    """``--plus-setting NAME=VALUE``: a decision setting of ``deepmotion_plus`` changed at
+    evaluation (no weight depends on it: the checkpoint is driven with it)."""
+    p.add_argument(
+        "--plus-setting",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="drive deepmotion_plus checkpoints with one of their decision settings changed "
+        "(e.g. safety_weight=1, follow_pace=true, known_map=true; repeat for several; "
+        "results.json records them as plus_decision)",
+    )
+
+
+def setting_value(text: str) -> object:
+    """A ``--plus-setting`` value: none, true, false, an integer, a number, else the text."""
+    lowered = text.strip().lower()
+    if lowered in ("none", "null"):
+        return None
+    if lowered in ("true", "false"):
+        return lowered == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def decision_settings(items: list[str]) -> dict[str, object]:
+    """The decision settings of ``--plus-setting NAME=VALUE`` items; a one-line error for a
+    name that is not one (those need a new training: ``reproduce --plus-setting``)."""
+    from deepmotion.models.plus import DECISION_SETTINGS
+
+    settings: dict[str, object] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or name not in DECISION_SETTINGS:
+            raise DeepMotionError(
+                f"--plus-setting expects NAME=VALUE with NAME a decision setting of "
+                f"deepmotion_plus ({', '.join(DECISION_SETTINGS)}), got {item!r}"
+            )
+        settings[name] = setting_value(value)
+    return settings
+
+
 def sim_config(args: argparse.Namespace) -> SimConfig:
     """The simulator settings of the options of :data:`SIM_OPTIONS` the command has (the
     others at their defaults); SimConfig's check failing is one error naming the options

@@ -29,6 +29,7 @@ from deepmotion.models.deepmotion_net import DeepMotionConfig
 from deepmotion.models.detour import with_detour
 from deepmotion.models.emp import EMPConfig
 from deepmotion.models.grp import GRPConfig
+from deepmotion.models.known_map import with_known_map
 from deepmotion.models.names import PLUS
 from deepmotion.models.plus import PlusConfig
 from deepmotion.models.policy import NetworkPolicy
@@ -301,12 +302,15 @@ def load_policy(
     device: str = "cpu",
     detour: bool = True,
     decision: dict[str, Any] | None = None,
+    fast: bool = True,
 ) -> Policy:
     """A :class:`NetworkPolicy` driving the checkpoint's model, named by its method by default;
     for ``deepmotion_plus`` (unless ``detour`` is False) inside the detour that goes round the
     walls its scan shows (:mod:`deepmotion.models.detour`), with ``decision`` settings changed
-    if given (:func:`with_decision`)."""
+    if given (:func:`with_decision`); with its ``known_map`` decision on, the network reads its
+    scans with the static map's returns taken out (:mod:`deepmotion.models.known_map`).
+    ``fast``: as for :class:`NetworkPolicy`."""
     model, meta = load_checkpoint(path, decision=decision)
-    return with_detour(
-        NetworkPolicy(model, name or meta.method, device=device), meta.method, detour
-    )
+    network = NetworkPolicy(model, name or meta.method, device=device, fast=fast)
+    known_map = bool(getattr(model.config, "known_map", False))
+    return with_detour(with_known_map(network, known_map), meta.method, detour)

@@ -77,6 +77,7 @@ DECISION_SETTINGS = (
     "slow_down",
     "follow_pace",
     "walking_mps",
+    "known_map",
 )
 
 
@@ -119,6 +120,9 @@ class PlusConfig:
     follow_pace: bool = False
     walking_mps: float = 0.3
     slow_down: bool = False  # drop to a safer speed level when the best heading is short
+    # Decision (acted on by the policy, not the network): the robot knows the static map, and
+    # the network reads its scans with the map's returns taken out (models.known_map).
+    known_map: bool = False
     max_speed_mps: float = 2.5
 
     def __post_init__(self) -> None:

@@ -12,6 +12,7 @@ import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from deepmotion import __version__
 from deepmotion.data.scene import Scene, pooled_mean_speed_mps
@@ -37,6 +38,7 @@ from deepmotion.evaluation.runner import (
     run_method,
 )
 from deepmotion.models.detour import with_detour
+from deepmotion.models.names import PLUS
 from deepmotion.pipeline.policies import load_user_policy, network_policy
 from deepmotion.report.html import write_report
 from deepmotion.simulator.config import SimConfig
@@ -72,6 +74,9 @@ class EvaluateRequest:
     figures: bool = True
     # False: deepmotion_plus's network alone, row deepmotion_plus@nodetour (models.detour)
     detour: bool = True
+    # deepmotion_plus's decision settings other than its checkpoints' ((name, value) pairs of
+    # models.plus.DECISION_SETTINGS), for every deepmotion_plus row
+    decision: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         for kind in ("checkpoints", "onnx", "policies", "methods"):
@@ -85,6 +90,7 @@ class EvaluateRequest:
             raise DeepMotionError(f"--split must be one of {', '.join(SPLIT_SIDES)}")
         if self.test_people is not None and self.test_people < 1:
             raise DeepMotionError(f"--test-people must be >= 1, got {self.test_people}")
+        object.__setattr__(self, "decision", tuple((str(k), v) for k, v in self.decision))
 
     def sources(self) -> list[tuple[str, str]]:
         """Every row's ``(kind, source)``: the file, the policy spec or the method's key."""
@@ -135,6 +141,11 @@ def plan_evaluate(request: EvaluateRequest, scenes: list[Scene]) -> EvaluatePlan
     from deepmotion.models.checkpoint import load_checkpoint
 
     metas = {path: load_checkpoint(path)[1] for path in request.checkpoints}
+    if request.decision and not any(meta.method == PLUS for meta in metas.values()):
+        raise DeepMotionError(
+            "--plus-setting changes deepmotion_plus's decision settings; give a deepmotion_plus "
+            "--checkpoint"
+        )
     split = _split_in_use(request, scenes, metas)
     people = _people(request, scenes, split)
     if request.split_side == "test":
@@ -162,7 +173,9 @@ def _row_method(
     """The row and the method of one source."""
     if kind == "checkpoint":
         row = network_row(meta.method, request.detour)  # type: ignore[attr-defined]
-        policy = network_policy(source, row.key, detour=request.detour)
+        plus = meta.method == PLUS  # type: ignore[attr-defined]
+        decision = dict(request.decision) if plus else None
+        policy = network_policy(source, row.key, detour=request.detour, decision=decision)
         return with_sim(row, request.sim), ClosedLoop(policy)
     if kind == "onnx":
         from deepmotion.models.onnx_policy import OnnxPolicy
@@ -413,6 +426,8 @@ def evaluate_config(request: EvaluateRequest, plan: EvaluatePlan, data: list[Pat
         "straight_line_speed_of": plan.speed_of,
         "data": [str(f) for f in data],
         "scenes": sorted(plan.people),
+        # only when given (older results read the same)
+        **({"plus_decision": dict(request.decision)} if request.decision else {}),
     }
 
 

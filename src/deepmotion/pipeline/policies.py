@@ -31,18 +31,13 @@ def network_policy(
     If the fast inference path (folded batch norm) cannot be built for this model, the network
     runs as trained instead (same outputs, slower); ``notes["inference"]`` records which.
     """
-    from deepmotion.models.checkpoint import load_checkpoint, load_policy
-    from deepmotion.models.detour import with_detour
-    from deepmotion.models.policy import NetworkPolicy
+    from deepmotion.models.checkpoint import load_policy
 
     try:
         policy = load_policy(checkpoint, name=name, detour=detour, decision=decision)
         mode = "fast"
     except (RuntimeError, ValueError) as err:
-        model, meta = load_checkpoint(checkpoint, decision=decision)
-        policy = with_detour(
-            NetworkPolicy(model, name or meta.method, fast=False), meta.method, detour
-        )
+        policy = load_policy(checkpoint, name=name, detour=detour, decision=decision, fast=False)
         mode = f"plain (fast inference failed: {err})"
     if notes is not None:
         notes["inference"] = mode
