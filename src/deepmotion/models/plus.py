@@ -78,6 +78,7 @@ DECISION_SETTINGS = (
     "follow_pace",
     "walking_mps",
     "known_map",
+    "goal_cone_deg",
 )
 
 
@@ -123,6 +124,9 @@ class PlusConfig:
     # Decision (acted on by the policy, not the network): the robot knows the static map, and
     # the network reads its scans with the map's returns taken out (models.known_map).
     known_map: bool = False
+    # Decision: never head more than this many degrees away from the goal's bearing (None: any
+    # heading); 90 never walks away from the goal, the walk-offs of unseen places.
+    goal_cone_deg: float | None = None
     max_speed_mps: float = 2.5
 
     def __post_init__(self) -> None:
@@ -157,6 +161,8 @@ class PlusConfig:
             problems.append("safety_weight >= 0 and 0 <= safety_margin_m < max_clearance_m")
         if not self.walking_mps >= 0:
             problems.append("walking_mps >= 0")
+        if self.goal_cone_deg is not None and not 0 < self.goal_cone_deg <= 180:
+            problems.append("goal_cone_deg in (0, 180] (or None)")
         if problems:
             raise DeepMotionError(f"PlusConfig needs {', '.join(problems)}; got {self}")
 
@@ -324,6 +330,12 @@ class PlusNet(StateNetwork):
         self.register_buffer("rising", torch.tensor([big, *inverse_gaps]), persistent=False)
         self.register_buffer("falling", torch.tensor([*inverse_gaps, big]), persistent=False)
         self._register_clearance_geometry(config)
+        # goal_cone_deg: the score added to each relative heading bin (0 inside the cone, a
+        # large negative number outside; bin r's centre is r + 0.5 degrees from the goal)
+        relative_deg = torch.remainder(torch.arange(N_BINS) + 0.5 + 180.0, 360.0) - 180.0
+        cone = config.goal_cone_deg if config.goal_cone_deg is not None else 360.0
+        outside = (relative_deg.abs() > cone).to(torch.float32) * -1e9
+        self.register_buffer("cone_score", outside, persistent=False)
 
     def _register_clearance_geometry(self, config: PlusConfig) -> None:
         """Constant tensors (not saved) of :meth:`clearance`, computed once with the operations
@@ -469,6 +481,8 @@ class PlusNet(StateNetwork):
         speed = torch.clamp(speed_mps, min=0.0, max=c.max_speed_mps)
         at_speed = self.clearance_at_speed(clearance_m, speed)  # (B, n_beams)
         score = torch.log_softmax(logits, dim=-1)
+        if c.goal_cone_deg is not None:
+            score = score + self.cone_score
         if c.safety_weight == 0:
             return score, speed
         penalty = c.safety_weight * SCORE_PER_M * torch.relu(c.safety_margin_m - at_speed)
