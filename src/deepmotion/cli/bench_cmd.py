@@ -10,7 +10,7 @@ from deepmotion.data.paths import DATA_HELP, resolve_data
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import output_file, write_json
 from deepmotion.models.names import METHODS, PAPER_METHODS
-from deepmotion.simulator.constants import LIDAR_RANGE_M
+from deepmotion.simulator.constants import LIDAR_CASTERS, LIDAR_RANGE_M
 
 # The run functions import the benchmarks and the scene loaders (numpy, torch) themselves:
 # --help imports only this.
@@ -30,6 +30,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_range(lidar)
     lidar.add_argument(
         "--repeats", type=int, default=7, help="timed runs; the median is reported (default 7)"
+    )
+    lidar.add_argument(
+        "--caster",
+        choices=(*LIDAR_CASTERS, "both"),
+        default="both",
+        help="how the static map is cast: exact (the default of the simulator), fast (a table "
+        "built once per map) or both, timed alternately (default both)",
     )
     _add_out(lidar)
     lidar.set_defaults(func=run_lidar)
@@ -342,18 +349,45 @@ def run_lidar(args: argparse.Namespace) -> int:
     from deepmotion.benchmarks.lidar import bench_lidar
     from deepmotion.data.scene import load_scenes
 
+    casters = LIDAR_CASTERS if args.caster == "both" else (args.caster,)
     results = []
     for scene in load_scenes(resolve_data(args.data)):
-        r = bench_lidar(scene, batch=args.batch, range_m=args.range_m, repeats=args.repeats)
-        print(
-            f"{r['scene']:<16} batch {r['batch']:>4}  range {r['range_m']:>4.0f} m  "
-            f"{r['scans_per_s']:>9.0f} scans/s  (median of {r['repeats']}, {r['wall_discs']} wall discs)"
+        r = bench_lidar(
+            scene, batch=args.batch, range_m=args.range_m, repeats=args.repeats, casters=casters
         )
+        for caster, c in r["casters"].items():
+            print(
+                f"{r['scene']:<16} {caster:<5} batch {r['batch']:>4}  range "
+                f"{r['range_m']:>4.0f} m  {c['scans_per_s']:>9.0f} scans/s  (median of "
+                f"{r['repeats']}, {r['wall_discs']} wall discs)"
+            )
+        if "fast" in r["casters"]:
+            _print_fast(r)
         results.append(r)
     if args.out:
         write_json(args.out, {"lidar": results})
-    print(json.dumps({"scans_per_s": {r["scene"]: round(r["scans_per_s"]) for r in results}}))
+    per_scene = {
+        r["scene"]: {c: round(v["scans_per_s"]) for c, v in r["casters"].items()} for r in results
+    }
+    print(json.dumps({"scans_per_s": per_scene}))
     return 0
+
+
+def _print_fast(r: dict) -> None:
+    """The fast caster's table, its distance from the exact scans and its speed-up."""
+    fast = r["casters"]["fast"]
+    line = (
+        f"{r['scene']:<16} fast table: {fast['table_mb']:.1f} MB, built in "
+        f"{fast['table_build_s']:.2f} s"
+    )
+    if "exact" in r["casters"]:
+        ratio = fast["scans_per_s"] / r["casters"]["exact"]["scans_per_s"]
+        line += (
+            f"; {ratio:.1f} x the exact caster; {100 * fast['within_1cm']:.2f} % of beams "
+            f"within 1 cm of it (99th percentile {100 * fast['p99_error_m']:.2f} cm, "
+            f"largest {fast['max_error_m']:.2f} m)"
+        )
+    print(line)
 
 
 def run_training(args: argparse.Namespace) -> int:

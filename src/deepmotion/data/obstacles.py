@@ -16,8 +16,10 @@ the tracks).
 
 from __future__ import annotations
 
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -67,6 +69,14 @@ class Discs:
     def tree(self) -> cKDTree:
         """A k-d tree over the centres, built on first use (short rays, nearest obstacle)."""
         return cKDTree(self.centres_m)
+
+    def derived(self, key: Hashable, build: Callable[[Discs], object]) -> Any:
+        """The structure ``build(self)`` made from these discs, built on first use for ``key``
+        and kept with them (the fast LiDAR's per-map table: built once per map)."""
+        cache = self.__dict__.setdefault("_derived", {})
+        if key not in cache:
+            cache[key] = build(self)
+        return cache[key]
 
 
 @dataclass(frozen=True, eq=False)

@@ -110,7 +110,7 @@ class CrowdReplayEnv(gym.Env):
     ```python
     gymnasium.make("deepmotion/CrowdReplay-v0", scene="path/to/seq_eth",
                    config=SimConfig(), crowd=None, people=None, observation="dict",
-                   reward=RewardConfig(), render_mode=None)
+                   reward=RewardConfig(), render_mode=None, lidar_caster="exact")
     ```
 
     * ``scene``: a loaded ``Scene`` or the path of a folder in the EWAP layout.
@@ -123,6 +123,9 @@ class CrowdReplayEnv(gym.Env):
     * ``observation``: ``"dict"`` or ``"state"`` (see above).
     * ``reward``: a ``RewardConfig`` or ``None``.
     * ``render_mode``: ``None`` or ``"rgb_array"`` (a frame of the map, people, rays and goal).
+    * ``lidar_caster``: ``"exact"`` (default) or ``"fast"``: how the LiDAR casts the static map
+      (``LidarConfig.caster``; "fast" looks it up in a table built once per map, each beam
+      within 5 mm sideways of the exact one; people are always cast exactly).
 
     ## Version History
 
@@ -141,9 +144,12 @@ class CrowdReplayEnv(gym.Env):
         observation: str = "dict",
         reward: RewardConfig | None = RewardConfig(),
         render_mode: str | None = None,
+        lidar_caster: str = "exact",
     ):
         self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
         self.config = config or SimConfig()
+        # How the LiDAR casts the static map (LidarConfig.caster; checked here, not at reset).
+        self.lidar_caster = dataclasses.replace(self.config.lidar, caster=lidar_caster).caster
         if crowd is not None:
             if crowd not in CROWD_MODES:
                 raise DeepMotionError(
@@ -245,7 +251,9 @@ class CrowdReplayEnv(gym.Env):
                 )
         else:
             person_id = int(self.people[int(self.np_random.integers(len(self.people)))])
-        self._batch = ReplayBatch(self.scene, [person_id], self.config)
+        self._batch = ReplayBatch(
+            self.scene, [person_id], self.config, lidar_caster=self.lidar_caster
+        )
         self._last = self._batch.observation()
         self._contacts = (0, 0)
         self._distance_m = self._distance_to_goal()

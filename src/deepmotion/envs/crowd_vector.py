@@ -87,6 +87,7 @@ class CrowdReplayVectorEnv(VectorEnv):
         observation: str = "dict",
         reward: RewardConfig | None = DEFAULT_REWARD,
         render_mode: str | None = None,
+        lidar_caster: str = "exact",
     ):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
             raise DeepMotionError(f"num_envs must be an integer >= 1, got {num_envs!r}")
@@ -97,7 +98,13 @@ class CrowdReplayVectorEnv(VectorEnv):
             )
         # The single env checks the arguments and holds the spaces, the people and the config.
         self.single_env = CrowdReplayEnv(
-            scene, config=config, crowd=crowd, people=people, observation=observation, reward=reward
+            scene,
+            config=config,
+            crowd=crowd,
+            people=people,
+            observation=observation,
+            reward=reward,
+            lidar_caster=lidar_caster,
         )
         self.num_envs = int(num_envs)
         self.scene, self.config = self.single_env.scene, self.single_env.config
@@ -221,7 +228,7 @@ class CrowdReplayVectorEnv(VectorEnv):
             self._copy_out(cohort, rows, cohort.batch.observation())
             return
         self._leave(slots)
-        batch = ReplayBatch(self.scene, ids, self.config)
+        batch = ReplayBatch(self.scene, ids, self.config, lidar_caster=self.single_env.lidar_caster)
         self._cohorts.append(_Cohort(batch, slots.copy()))
         self._where[slots] = np.stack(
             [np.full(len(slots), len(self._cohorts) - 1), np.arange(len(slots))], 1

@@ -19,3 +19,7 @@ SIMULATED_CROWDS = ("reactive", "orca")
 MAX_STEPS = 400
 # The LiDAR range by default (SimConfig.lidar_range_m), the paper's.
 LIDAR_RANGE_M = 30.0
+# How the LiDAR casts the static map (LidarConfig.caster): "exact" (every beam against every
+# wall disc, the default every table was made with) or "fast" (a per-map table of the walls
+# along each beam, deepmotion.simulator.beam_table: within 5 mm sideways of the exact beam).
+LIDAR_CASTERS = ("exact", "fast")

@@ -10,7 +10,8 @@ import numpy as np
 from deepmotion.data.obstacles import Discs
 from deepmotion.data.scene import Scene
 from deepmotion.errors import DeepMotionError
-from deepmotion.simulator.constants import LIDAR_RANGE_M
+from deepmotion.simulator.beam_table import BeamTable, build_beam_table
+from deepmotion.simulator.constants import LIDAR_CASTERS, LIDAR_RANGE_M
 from deepmotion.simulator.raycast import cast_beams
 
 # The longest LiDAR range accepted, metres (scans are float32; a longer range means nothing).
@@ -23,11 +24,16 @@ class LidarConfig:
 
     ``range_m`` caps every return; values are raw metres, never divided by the range.
     ``person_radius_m`` is the radius of the disc each person presents to the beams.
+    ``caster`` casts the static map: ``"exact"`` (every beam against every wall disc) or
+    ``"fast"`` (the map's :class:`~deepmotion.simulator.beam_table.BeamTable`, built once per
+    map: each beam is the exact one from an origin moved at most 5 mm sideways); people are
+    always cast exactly.
     """
 
     n_beams: int = 360
     range_m: float = LIDAR_RANGE_M
     person_radius_m: float = 0.2
+    caster: str = "exact"
 
     def __post_init__(self) -> None:
         # ``not (a <= x <= b)`` is also True for NaN.
@@ -39,6 +45,10 @@ class LidarConfig:
             raise DeepMotionError(
                 f"LidarConfig needs n_beams > 0, 0 < range_m <= {MAX_RANGE_M:g} m and "
                 f"0 <= person_radius_m <= {MAX_RANGE_M:g} m, got {self}"
+            )
+        if self.caster not in LIDAR_CASTERS:
+            raise DeepMotionError(
+                f"LidarConfig.caster must be one of {', '.join(LIDAR_CASTERS)}, got {self.caster!r}"
             )
 
 
@@ -52,6 +62,36 @@ def scene_walls(scene: Scene) -> Discs:
     """The scene's static map as wall discs (built once per map, on first use); none for a
     scene without a map, whose scans see people only."""
     return scene.obstacle_map.boundary_discs
+
+
+def beam_table(walls: Discs, n_beams: int) -> BeamTable:
+    """The fast caster's table of ``walls`` for ``n_beams`` beams, built on first use and kept
+    with the walls (so once per map: a scene's walls are built once)."""
+    return walls.derived(("beam_table", n_beams), lambda d: build_beam_table(d, n_beams))
+
+
+def cast_static(walls: Discs, xy_m: np.ndarray, config: LidarConfig) -> np.ndarray:
+    """Scans (N, n_beams) of the static map alone from ``xy_m`` (N, 2), by ``config.caster``."""
+    if config.caster == "exact" or len(walls) == 0:
+        return cast_beams(
+            xy_m, walls.centres_m, walls.radii_m, None, config.n_beams, config.range_m
+        )
+    scans = beam_table(walls, config.n_beams).cast(xy_m, config.range_m)
+    scans[inside_a_disc(walls, xy_m)] = 0.0  # as the exact caster: 0 on every beam
+    return scans
+
+
+def inside_a_disc(walls: Discs, xy_m: np.ndarray) -> np.ndarray:
+    """(N,) True where the point ``xy_m`` (N, 2) lies in one of the ``walls`` (k-d tree)."""
+    near = walls.tree.query_ball_point(xy_m, float(walls.radii_m.max()))
+    lengths = np.fromiter((len(c) for c in near), dtype=np.int64, count=len(near))
+    inside = np.zeros(len(near), dtype=bool)
+    if lengths.sum():
+        disc = np.concatenate([np.asarray(c, dtype=np.int64) for c in near if c])
+        robot = np.repeat(np.arange(len(near)), lengths)
+        gap = np.hypot(*(walls.centres_m[disc] - xy_m[robot]).T)
+        inside[robot[gap <= walls.radii_m[disc]]] = True
+    return inside
 
 
 def scan_batch(
@@ -71,9 +111,7 @@ def scan_batch(
     out = np.empty((len(xy_m), config.n_beams))
     for lo in range(0, len(xy_m), chunk):
         sl = slice(lo, lo + chunk)
-        static = cast_beams(
-            xy_m[sl], walls.centres_m, walls.radii_m, None, config.n_beams, config.range_m
-        )
+        static = cast_static(walls, xy_m[sl], config)
         people = cast_beams(
             xy_m[sl],
             people_xy_m[sl],

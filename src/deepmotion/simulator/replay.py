@@ -16,6 +16,7 @@ against a robot-free twin of the same crowd, stepped alongside).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 
 import numpy as np
@@ -88,6 +89,10 @@ class ReplayBatch:
     >>> while not batch.done:
     ...     obs = batch.step(policy.act(obs))
     >>> records = batch.records()
+
+    ``lidar_caster="fast"`` casts the static map with the fast caster (``LidarConfig.caster``:
+    a table built once per map; each beam the exact one from an origin moved at most 5 mm
+    sideways); the default ``"exact"`` gives the scans every table was made with.
     """
 
     def __init__(
@@ -100,6 +105,7 @@ class ReplayBatch:
         orca_model: OrcaConfig | None = None,
         end_at_goal: bool = True,
         trace: TraceRecorder | None = None,
+        lidar_caster: str = "exact",
     ):
         self.scene = scene
         # Filled with every state of every episode when given (deepmotion.simulator.trace).
@@ -107,6 +113,9 @@ class ReplayBatch:
         # False: episodes end only at the step limit or as step_to says (recorded tracks).
         self.end_at_goal = bool(end_at_goal)
         self.config = config or SimConfig()
+        # The LiDAR: config's, its static map cast by ``lidar_caster`` ("exact", the default
+        # every table was made with, or "fast": LidarConfig.caster).
+        self.lidar = dataclasses.replace(self.config.lidar, caster=lidar_caster)
         # The simulated crowd's parameters (its rules for both models, its forces for
         # "reactive"), and ORCA's (config.crowd == "orca" only).
         self.crowd_model = crowd_model or CrowdConfig()
@@ -224,7 +233,7 @@ class ReplayBatch:
             _, people_xy, _, present = self._crowd.people(idx)
         if not self.config.lidar_sees_people:
             present = np.zeros_like(present)
-        return scan_batch(self._walls, self.xy_m[idx], people_xy, present, self.config.lidar)
+        return scan_batch(self._walls, self.xy_m[idx], people_xy, present, self.lidar)
 
     def _trace_state(self, trace: TraceRecorder, idx: np.ndarray) -> None:
         """Hand the state of episodes ``idx`` to ``trace`` (the people present in the world,
