@@ -35,30 +35,35 @@ FAST = LidarConfig(caster="fast")
 ROUNDING_M = 2e-5
 
 
-def _exact(walls: Discs, xy: np.ndarray, range_m: float = 30.0) -> np.ndarray:
-    return cast_beams(xy, walls.centres_m, walls.radii_m, None, 360, range_m)
+def _exact(walls: Discs, xy: np.ndarray, range_m: float = 30.0, n_beams: int = 360) -> np.ndarray:
+    return cast_beams(xy, walls.centres_m, walls.radii_m, None, n_beams, range_m)
 
 
 def _shifted_origins(table: BeamTable, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Every robot moved, for each beam, sideways onto the centre line of its strip: (N, 360,
-    2) origins and the (N, 360) shifts (m)."""
-    u = xy[:, 1:] * table.cos - xy[:, :1] * table.sin
-    strip = np.floor((u - table.u_lo_m) / table.strip_m)
-    centre = table.u_lo_m + (strip + 0.5) * table.strip_m
-    shift = centre - u
-    normal = np.stack([-table.sin, table.cos], axis=1)  # (360, 2), left of each beam
+    """Every robot moved, for each beam, sideways onto the centre line of its strip: (N,
+    n_beams, 2) origins and the (N, n_beams) shifts (m). Beam b runs along the lines of
+    direction b % n_lines (opposite beams share them)."""
+    line = np.arange(table.n_beams) % table.n_lines
+    cos, sin, u_lo = table.cos[line], table.sin[line], table.u_lo_m[line]
+    u = xy[:, 1:] * cos - xy[:, :1] * sin
+    strip = np.floor((u - u_lo) / table.strip_m)
+    shift = u_lo + (strip + 0.5) * table.strip_m - u
+    normal = np.stack([-sin, cos], axis=1)  # (n_beams, 2), left of each line
     return xy[:, None, :] + shift[..., None] * normal, shift
 
 
-def _check_bound(walls: Discs, xy: np.ndarray, range_m: float = 30.0) -> np.ndarray:
-    """Assert the stated bound for robots at ``xy``; return |fast - exact| (N, 360) in m."""
-    fast = cast_static(walls, xy, LidarConfig(range_m=range_m, caster="fast"))
-    table = beam_table(walls, 360)
-    origins, shift = _shifted_origins(table, xy)
+def _check_bound(
+    walls: Discs, xy: np.ndarray, range_m: float = 30.0, n_beams: int = 360
+) -> np.ndarray:
+    """Assert the stated bound for robots at ``xy``; return |fast - exact| (N, n_beams), m."""
+    config = LidarConfig(n_beams=n_beams, range_m=range_m, caster="fast")
+    fast = cast_static(walls, xy, config)
+    origins, shift = _shifted_origins(beam_table(walls, n_beams), xy)
     assert np.abs(shift).max() <= STRIP_M / 2 + 1e-9
-    moved = _exact(walls, origins.reshape(-1, 2), range_m).reshape(len(xy), 360, 360)
-    exact_moved = moved[:, np.arange(360), np.arange(360)]  # beam b from origin b
-    exact = _exact(walls, xy, range_m)
+    moved = _exact(walls, origins.reshape(-1, 2), range_m, n_beams)
+    beams = np.arange(n_beams)
+    exact_moved = moved.reshape(len(xy), n_beams, n_beams)[:, beams, beams]  # b from origin b
+    exact = _exact(walls, xy, range_m, n_beams)
     blind = (exact == 0).all(axis=1)  # robot inside a wall disc: 0 everywhere, both casters
     np.testing.assert_array_equal(fast[blind], 0.0)
     np.testing.assert_allclose(fast[~blind], exact_moved[~blind], rtol=0, atol=ROUNDING_M)
@@ -160,14 +165,13 @@ def test_the_table_is_built_once_per_map_and_blocks_do_not_matter(seq_hotel, mon
     np.testing.assert_array_equal(cast_static(walls, xy, FAST), whole)
 
 
-def test_other_beam_counts_and_ranges_keep_the_bound(seq_hotel) -> None:
+@pytest.mark.parametrize("n_beams", [45, 100])  # odd: no shared rows; even: shared
+def test_other_beam_counts_and_ranges_keep_the_bound(seq_hotel, n_beams: int) -> None:
     walls = scene_walls(seq_hotel)
-    _, xy, _, _ = recorded_rows(seq_hotel, 64, np.random.default_rng(5))
-    config = LidarConfig(n_beams=90, range_m=6.0, caster="fast")
-    fast = cast_static(walls, xy, config)
-    exact = cast_beams(xy, walls.centres_m, walls.radii_m, None, 90, 6.0)
-    assert fast.shape == (64, 90) and fast.max() <= 6.0
-    assert np.mean(np.abs(fast - exact) <= 0.01) >= 0.97
+    _, xy, _, _ = recorded_rows(seq_hotel, 20, np.random.default_rng(5))
+    assert beam_table(walls, n_beams).paired == (n_beams % 2 == 0)
+    error = _check_bound(walls, xy, range_m=6.0, n_beams=n_beams)
+    assert error.shape == (20, n_beams) and np.mean(error <= 0.01) >= 0.97
 
 
 def test_an_unknown_caster_is_refused_in_one_line() -> None:
