@@ -26,6 +26,7 @@ from deepmotion.simulator.lidar import (
     people_around,
     scan_batch,
     scene_walls,
+    simulate_scan,
 )
 from deepmotion.simulator.raycast import cast_beams
 
@@ -177,3 +178,16 @@ def test_other_beam_counts_and_ranges_keep_the_bound(seq_hotel, n_beams: int) ->
 def test_an_unknown_caster_is_refused_in_one_line() -> None:
     with pytest.raises(DeepMotionError, match="caster must be one of exact, fast"):
         LidarConfig(caster="quick")
+
+
+def test_simulate_scan_takes_the_caster(seq_eth) -> None:
+    track = seq_eth.track(seq_eth.people[3])
+    frame, xy = int(track.frames[0]), track.xy_m[0]
+    exact = simulate_scan(seq_eth, frame, xy, track.person_id)
+    fast = simulate_scan(seq_eth, frame, xy, track.person_id, caster="fast")
+    walls = scene_walls(seq_eth)
+    static = cast_static(walls, xy[None], FAST)[0]
+    people_xy, present = people_around(seq_eth, np.array([frame]), np.array([track.person_id]))
+    people = cast_beams(xy[None], people_xy, 0.2, present, 360, 30.0)[0]
+    np.testing.assert_array_equal(fast, np.minimum(static, people))
+    assert np.mean(np.abs(fast - exact) <= 0.01) >= 0.95

@@ -1,5 +1,7 @@
 """The simulated 360-beam LiDAR: world-frame beams, raw metres, static map (if the scene has
-one) plus person discs."""
+one) plus person discs. The static map is cast exactly (the default) or, with
+``LidarConfig(caster="fast")``, looked up in its :mod:`~deepmotion.simulator.beam_table`
+(built once per map); the people are always cast exactly."""
 
 from __future__ import annotations
 
@@ -142,13 +144,15 @@ def simulate_scan(
     *,
     n_beams: int = 360,
     person_radius_m: float = 0.2,
+    caster: str = "exact",
 ) -> np.ndarray:
     """Simulate LiDAR scans in ``scene`` at dataset frame ``frame``.
 
     ``xy`` is (2,) or (N, 2) world positions in metres; ``frame`` a frame number (or (N,) of
     them); ``exclude`` a person id (or (N,) ids) left out of the scan, typically the person the
     robot replaces. Returns (n_beams,) or (N, n_beams) distances in metres, beam ``k`` at ``k``
-    degrees counter-clockwise from world +x, capped at ``range_m``.
+    degrees counter-clockwise from world +x, capped at ``range_m``. ``caster`` casts the
+    static map (:class:`LidarConfig`: ``"exact"`` or ``"fast"``).
     """
     xy = np.asarray(xy, dtype=np.float64)
     single = xy.ndim == 1
@@ -160,7 +164,9 @@ def simulate_scan(
     n = xy2.shape[0]
     frames = np.broadcast_to(np.asarray(frame, dtype=np.int64), (n,))
     excl = np.broadcast_to(np.asarray(-1 if exclude is None else exclude, dtype=np.int64), (n,))
-    config = LidarConfig(n_beams=n_beams, range_m=range_m, person_radius_m=person_radius_m)
+    config = LidarConfig(
+        n_beams=n_beams, range_m=range_m, person_radius_m=person_radius_m, caster=caster
+    )
     people_xy, present = people_around(scene, frames, excl)
     scans = scan_batch(scene_walls(scene), xy2, people_xy, present, config)
     return scans[0] if single else scans
