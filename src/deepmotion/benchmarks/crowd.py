@@ -1,8 +1,8 @@
 """The cost of the simulated crowds: episode-steps per second of a policy in each world.
 
 :func:`bench_crowd` runs one method (``sfm`` by default) on the same episodes with the replayed
-people, with the reactive (social force) crowd and with the ORCA crowd (when pyrvo is
-installed), alternating the worlds ``repeats`` times back to back (so that a busy machine slows
+people, with the reactive (social force) crowd, the power-law crowd and with the ORCA crowd
+(when pyrvo is installed), alternating the worlds ``repeats`` times back to back (so that a busy machine slows
 all alike), and reports each world's median episode-steps per second (the robots' steps summed
 over the episodes, divided by the wall time of the whole evaluation, the crowd's run-on for
 the disturbance included) and the ratios to replay (``slowdown``: reactive's;

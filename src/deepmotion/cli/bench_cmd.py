@@ -37,8 +37,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "crowd",
         help="episode-steps per second of a baseline with the replayed and the simulated crowds",
         description="Runs a non-learned method (default sfm) on the test people of the seeded "
-        "split (or everyone, --split all) with the replayed people, the reactive crowd and "
-        "(when pyrvo is installed) the ORCA crowd, alternating them --repeats times, and "
+        "split (or everyone, --split all) with the replayed people, the reactive crowd, the "
+        "power-law crowd and (when pyrvo is installed) the ORCA crowd, alternating them --repeats times, and "
         "prints each one's median episode-steps per second and the ratios to replay.",
     )
     _add_data(crowd)

@@ -35,7 +35,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--crowd",
         choices=SIMULATED_CROWDS,
         default="reactive",
-        help="the crowd model: reactive (the social force model, default) or orca (ORCA; "
+        help="the crowd model: reactive (the social force model, default), power_law (the "
+        "same with the time-to-collision term, tuned; as --model power_law) or orca (ORCA; "
         "pip install 'deepmotion[orca]')",
     )
     cal.add_argument("--json", action="store_true", help="print JSON instead of a table")
@@ -61,10 +62,10 @@ def _model_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--model",
         choices=("social_force", "power_law"),
-        default="social_force",
-        help="the crowd's interaction: the social force alone (default, the reactive crowd of "
-        "evaluate/reproduce) or with the time-to-collision power-law term (docs/crowd.md); "
-        "tune's grid is the model's own",
+        default=None,
+        help="the crowd's interaction: the social force alone (default; --crowd reactive of "
+        "evaluate/reproduce) or with the time-to-collision power-law term (--crowd power_law; "
+        "docs/crowd.md); tune's grid is the model's own",
     )
 
 
@@ -92,9 +93,10 @@ def run_calibrate(args: argparse.Namespace) -> int:
     from deepmotion.data.scene import load_scenes
     from deepmotion.simulator.calibrate import calibrate
     from deepmotion.simulator.crowd import CROWD_MODELS
+    from deepmotion.simulator.crowd_models import crowd_model_of
 
     scenes = load_scenes(resolve_data(args.folders))
-    config = CROWD_MODELS[args.model]
+    config = CROWD_MODELS[args.model] if args.model else crowd_model_of(args.crowd)
     rows = [calibrate(s, config, crowd=args.crowd) for s in scenes]
     if args.json:
         model = {"crowd": dataclasses.asdict(config), "mode": args.crowd}
@@ -130,9 +132,10 @@ def run_tune(args: argparse.Namespace) -> int:
     from deepmotion.simulator.crowd import CROWD_MODELS
 
     scenes = load_scenes(resolve_data(args.folders))
-    grid = POWER_LAW_GRID if args.model == "power_law" else TUNING_GRID
+    model = args.model or "social_force"
+    grid = POWER_LAW_GRID if model == "power_law" else TUNING_GRID
     trials = tune(
-        scenes, grid, CROWD_MODELS[args.model], on_trial=lambda t: print(_trial_line(t), flush=True)
+        scenes, grid, CROWD_MODELS[model], on_trial=lambda t: print(_trial_line(t), flush=True)
     )
     print(f"\nbest of {len(trials)} (ok: no more contacts than the recording on every scene):")
     for trial in trials[: args.top]:
@@ -141,7 +144,7 @@ def run_tune(args: argparse.Namespace) -> int:
         write_json(
             args.out,
             {
-                "model": args.model,
+                "model": model,
                 "grid": {k: list(v) for k, v in grid.items()},
                 "scenes": [s.name for s in scenes],
                 "trials": [t.as_dict() for t in trials],

@@ -97,11 +97,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         nargs="+",
         choices=CROWD_MODES,
         metavar="MODE",
-        help="the worlds every row is evaluated in: replay (the recorded people, default) "
-        "and/or reactive (a simulated crowd that makes way; adds the disturbance), or orca "
-        "alone (the same crowd moved by ORCA; needs the orca extra). With replay and reactive, "
-        "results.json keeps the replay table in 'methods' and adds the reactive one under "
-        "'reactive' (episodes in episodes_reactive.json)",
+        help="the worlds every row is evaluated in, a table each: replay (the recorded "
+        "people, default) and/or the simulated crowds that make way (they add the "
+        "disturbance): reactive (the social force model), power_law (the same with the "
+        "time-to-collision power law), orca (ORCA; needs the orca extra). results.json keeps "
+        "the first one's table (replay's, when given) in 'methods' and each other one's under "
+        "its name, e.g. 'reactive' (its episodes in episodes_reactive.json)",
     )
     add_route_option(p)
     p.add_argument(

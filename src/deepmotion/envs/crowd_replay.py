@@ -40,7 +40,8 @@ class RewardConfig:
 
 class CrowdReplayEnv(gym.Env):
     """A robot replaces one recorded pedestrian of a scene; everyone else replays the data
-    (or, with ``crowd="reactive"``, is simulated and makes way for the robot).
+    (or, with ``crowd="reactive"``, ``"power_law"`` or ``"orca"``, is simulated and makes way
+    for the robot).
 
     ## Description
 
@@ -115,9 +116,11 @@ class CrowdReplayEnv(gym.Env):
 
     * ``scene``: a loaded ``Scene`` or the path of a folder in the EWAP layout.
     * ``config``: ``SimConfig`` (LiDAR range, radii, goal tolerance, max steps, max speed).
-    * ``crowd``: ``"replay"`` or ``"reactive"`` (default: ``config.crowd``, ``"replay"``). In a
-      reactive crowd the other people are simulated from their recorded starts and goals by
-      the social force model and avoid the robot (``deepmotion.simulator.crowd``); the scans,
+    * ``crowd``: ``"replay"``, ``"reactive"``, ``"power_law"`` or ``"orca"`` (default:
+      ``config.crowd``, ``"replay"``). In a simulated crowd the other people are simulated from
+      their recorded starts and goals and avoid the robot: by the social force model
+      (``"reactive"``, ``deepmotion.simulator.crowd``), the same with the time-to-collision
+      power law (``"power_law"``) or ORCA (``"orca"``, needs the orca extra); the scans,
       contacts and gaps come from them, and ``render`` draws their recorded positions as rings.
     * ``people``: the person ids episodes may replace (e.g. a test split); default all usable.
     * ``observation``: ``"dict"`` or ``"state"`` (see above).
@@ -299,7 +302,7 @@ class CrowdReplayEnv(gym.Env):
                 title=f"{self.scene.name} person {person_id}",
             )
             self._canvas = (person_id, canvas)
-        recorded = int(self._batch.frames()[0]) if self.config.crowd == "reactive" else None
+        recorded = int(self._batch.frames()[0]) if self.config.simulated_crowd else None
         frame = snapshot(
             self.last_observation, self.path_xy_m, self.config.n_beams, recorded_frame=recorded
         )

@@ -8,9 +8,10 @@
 the people near it in a reactive crowd, null in replay). ``results.md`` is the same table for
 people, and for ``reproduce`` the paper's Table I beside it with the ratios between rows.
 
-The table of ``methods`` is the one of ``config.sim.crowd``. A ``reproduce`` run in both
-worlds (``--crowd replay reactive``) keeps the replay table in ``methods`` and adds the
-reactive crowd's as ``{"reactive": {"methods": {...}, "sim": {...}}}``.
+The table of ``methods`` is the one of ``config.sim.crowd``. A ``reproduce`` run in several
+worlds (``--crowd replay reactive``, ``--crowd replay reactive power_law orca``) keeps the first
+one's table in ``methods`` (replay, when it is one of them) and adds each other crowd's under
+its name: ``{"reactive": {"methods": {...}, "sim": {...}}, "power_law": {...}, "orca": {...}}``.
 """
 
 from __future__ import annotations
@@ -25,9 +26,31 @@ from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.rows import BLIND, Row
 from deepmotion.io import json_safe, write_atomic, write_json
 from deepmotion.models.names import DETOUR_METHODS, PLUS
+from deepmotion.simulator.constants import SIMULATED_CROWDS
 
-# The key of a second table, the reactive crowd's, next to the replay one (reproduce).
+# The key of a second table, the reactive crowd's, next to the replay one (reproduce); every
+# simulated crowd's table beside the first is under its name (one of SIMULATED_CROWDS).
 REACTIVE = "reactive"
+# What results.md says of each simulated crowd's table: its section title and what it is.
+CROWD_SECTIONS = {
+    "reactive": (
+        "In a reactive crowd",
+        "The same rows with the other people simulated (`--crowd reactive`: they walk from "
+        "their recorded starts to their recorded goals and make way for the robot) instead "
+        "of replayed.",
+    ),
+    "power_law": (
+        "In the power-law crowd",
+        "The same rows with the other people simulated by the social force model with the "
+        "time-to-collision power law (`--crowd power_law`: the same people, starts and goals "
+        "as the reactive crowd, anticipating collisions seconds ahead) instead of replayed.",
+    ),
+    "orca": (
+        "In the ORCA crowd",
+        "The same rows with the other people moved by ORCA (`--crowd orca`: the same people, "
+        "starts and goals as the reactive crowd) instead of replayed.",
+    ),
+}
 REQUIRED_KEYS = ("spd", "dtw", "proximity", "collisions", "wall_collisions", "target", "n", "ci95")
 CI_KEYS = ("spd", "dtw", "proximity", "collisions", "wall_collisions", "target")
 
@@ -113,11 +136,12 @@ def validate_results(obj: object, *, source: str = "results.json") -> dict:
     if not isinstance(obj["methods"], dict) or not obj["methods"]:
         raise DeepMotionError("'methods' must be a non-empty object", file=source)
     _validate_methods(obj["methods"], source)
-    if REACTIVE in obj:
-        extra = obj[REACTIVE]
-        if not (isinstance(extra, dict) and isinstance(extra.get("methods"), dict)):
-            raise DeepMotionError(f"'{REACTIVE}' must be an object with methods", file=source)
-        _validate_methods(extra["methods"], source)
+    for crowd in SIMULATED_CROWDS:
+        if crowd in obj:
+            extra = obj[crowd]
+            if not (isinstance(extra, dict) and isinstance(extra.get("methods"), dict)):
+                raise DeepMotionError(f"'{crowd}' must be an object with methods", file=source)
+            _validate_methods(extra["methods"], source)
     return obj
 
 
@@ -143,14 +167,19 @@ def build_results(
     config: dict,
     split: dict,
     *,
-    reactive: Mapping[str, dict] | None = None,
-    reactive_sim: dict | None = None,
+    crowds: Mapping[str, tuple[Mapping[str, dict], dict]] | None = None,
 ) -> dict:
-    """The results object, methods in table order; ``reactive`` adds the reactive crowd's
-    table (run with ``reactive_sim``) under :data:`REACTIVE`."""
+    """The results object, methods in table order; ``crowds`` ({crowd: (methods, sim)}, each
+    crowd one of :data:`SIMULATED_CROWDS`) adds each crowd's table, run with its ``sim``,
+    under the crowd's name."""
     obj: dict = {"methods": _ordered(methods), "config": config, "split": split}
-    if reactive is not None:
-        obj[REACTIVE] = {"methods": _ordered(reactive), "sim": reactive_sim or {}}
+    for crowd, (table, sim) in (crowds or {}).items():
+        if crowd not in SIMULATED_CROWDS:
+            raise DeepMotionError(
+                f"a further table is a simulated crowd's ({', '.join(SIMULATED_CROWDS)}), "
+                f"got {crowd!r}"
+            )
+        obj[crowd] = {"methods": _ordered(table), "sim": sim}
     return validate_results(json_safe(obj), source="results")
 
 
@@ -420,25 +449,9 @@ def format_markdown(results: dict, *, title: str, paper: bool = False) -> str:
             disturbance,
             "",
         ]
-    if REACTIVE in results:
-        extra = {"methods": results[REACTIVE]["methods"]}
-        parts += [
-            "## In a reactive crowd",
-            "",
-            "The same rows with the other people simulated (`--crowd reactive`: they walk from "
-            "their recorded starts to their recorded goals and make way for the robot) instead "
-            "of replayed.",
-            "",
-            format_table(extra),
-            "",
-        ]
-        floors = format_floors(extra)
-        if floors:
-            parts += ["### Against the straight-line floor (reactive)", "", floors, ""]
-        disturbance = format_disturbance(extra["methods"])
-        if disturbance:
-            parts += ["### What the robot costs the people near it", "", DISTURBANCE_TEXT, ""]
-            parts += [disturbance, ""]
+    for crowd in SIMULATED_CROWDS:
+        if crowd in results:
+            parts += _crowd_section(crowd, {"methods": results[crowd]["methods"]})
     if paper:
         parts += [
             "## Next to the paper's Table I (ETH BIWI, 30 m LiDAR)",
@@ -452,6 +465,21 @@ def format_markdown(results: dict, *, title: str, paper: bool = False) -> str:
     if cfg:
         parts += ["## Configuration", "", "```json", json.dumps(cfg, indent=2), "```", ""]
     return "\n".join(parts)
+
+
+def _crowd_section(crowd: str, extra: dict) -> list[str]:
+    """results.md's section of a further crowd's table (:data:`CROWD_SECTIONS`)."""
+    title, text = CROWD_SECTIONS[crowd]
+    what = "reactive" if crowd == REACTIVE else crowd
+    parts = [f"## {title}", "", text, "", format_table(extra), ""]
+    floors = format_floors(extra)
+    if floors:
+        parts += [f"### Against the straight-line floor ({what})", "", floors, ""]
+    disturbance = format_disturbance(extra["methods"])
+    if disturbance:
+        parts += ["### What the robot costs the people near it", "", DISTURBANCE_TEXT, ""]
+        parts += [disturbance, ""]
+    return parts
 
 
 def write_results(

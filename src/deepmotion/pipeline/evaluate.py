@@ -40,7 +40,7 @@ from deepmotion.models.detour import with_detour
 from deepmotion.pipeline.policies import load_user_policy, network_policy
 from deepmotion.report.html import write_report
 from deepmotion.simulator.config import SimConfig
-from deepmotion.simulator.crowd import CrowdConfig
+from deepmotion.simulator.crowd_models import crowd_model_of
 from deepmotion.simulator.orca_crowd import OrcaConfig
 from deepmotion.training.run_folder import torch_threads
 
@@ -368,13 +368,17 @@ def straight_line_speed_mps(scenes: list[Scene], split: Split | None) -> tuple[f
 
 
 def crowd_record(*sims: SimConfig) -> dict:
-    """What results.json's config records of the simulated crowd: its parameters
-    (``crowd_model``) when one of ``sims`` has one, and ORCA's (``orca_model``) when one of them
+    """What results.json's config records of the simulated crowds of ``sims``: the parameters
+    of the first (``crowd_model``, :func:`crowd_model_of` its mode), with several simulated
+    crowds each one's by mode (``crowd_models``), and ORCA's (``orca_model``) when one of them
     is the ORCA crowd; nothing in replay."""
+    modes = list(dict.fromkeys(s.crowd for s in sims if s.simulated_crowd))
     out: dict = {}
-    if any(s.simulated_crowd for s in sims):
-        out["crowd_model"] = dataclasses.asdict(CrowdConfig())
-    if any(s.crowd == "orca" for s in sims):
+    if modes:
+        out["crowd_model"] = dataclasses.asdict(crowd_model_of(modes[0]))
+    if len(modes) > 1:
+        out["crowd_models"] = {m: dataclasses.asdict(crowd_model_of(m)) for m in modes}
+    if "orca" in modes:
         out["orca_model"] = dataclasses.asdict(OrcaConfig())
     return out
 

@@ -121,9 +121,10 @@ class ReproduceConfig:
     n_figure_people: int = 6
     quick: bool = False
     networks: tuple[str, ...] = LEARNED
-    # The worlds every row is evaluated in: "replay" (the recorded people) and/or "reactive"
-    # (a simulated crowd that makes way; results.json's "reactive" table when both), or
-    # "orca" alone (the same crowd moved by ORCA).
+    # The worlds every row is evaluated in, one table each: "replay" (the recorded people)
+    # and/or the simulated crowds that make way, "reactive" (social force), "power_law" (with
+    # the time-to-collision term), "orca". The first (in CROWD_MODES order: replay first) is
+    # results.json's "methods", each other one's table is under its name.
     crowds: tuple[str, ...] = ("replay",)
     # True: every row is evaluated with the robot routed on the static map (SimConfig.route);
     # the trainings are the same either way.
@@ -152,11 +153,10 @@ class ReproduceConfig:
             not crowds
             or any(c not in CROWD_MODES for c in crowds)
             or len(set(crowds)) != len(crowds)
-            or (len(crowds) > 1 and set(crowds) != {"replay", "reactive"})
         ):
             raise DeepMotionError(
-                f"crowds must be one of {', '.join(CROWD_MODES)}, or replay and reactive "
-                f"(a second table is the reactive crowd's); got {' '.join(crowds) or 'none'}"
+                f"crowds must be one or more of {', '.join(CROWD_MODES)}, each once (a table "
+                f"each); got {' '.join(crowds) or 'none'}"
             )
         object.__setattr__(self, "crowds", tuple(c for c in CROWD_MODES if c in crowds))
         if self.plus_round_epochs is not None:
@@ -834,10 +834,9 @@ def table_results(
     data_folders: Sequence[str | Path] | dict[str, Any],
     command: str,
 ) -> dict:
-    """The results object: the first crowd's table, the second's (if any), what made them."""
+    """The results object: the first crowd's table, each other crowd's, what made them."""
     config, sim = plan.config, plan.sim
     methods = tables[config.crowds[0]]
-    second = config.crowds[1] if len(config.crowds) > 1 else None
     data = dict(data_folders) if isinstance(data_folders, dict) else [str(f) for f in data_folders]
     return build_results(
         methods,
@@ -862,8 +861,7 @@ def table_results(
             **detour_record(list(methods)),
         },
         split=plan.split.to_json(),
-        reactive=None if second is None else tables[second],
-        reactive_sim=None if second is None else dataclasses.asdict(plan.sims[second]),
+        crowds={c: (tables[c], dataclasses.asdict(plan.sims[c])) for c in config.crowds[1:]},
     )
 
 

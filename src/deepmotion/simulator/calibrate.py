@@ -40,7 +40,7 @@ from deepmotion.errors import DeepMotionError
 from deepmotion.simulator.config import SimConfig
 from deepmotion.simulator.constants import SIMULATED_CROWDS
 from deepmotion.simulator.crowd import GONE, CrowdConfig, SimulatedCrowd, plan_crowd
-from deepmotion.simulator.crowd_models import new_crowd
+from deepmotion.simulator.crowd_models import crowd_model_of, new_crowd
 from deepmotion.simulator.orca_crowd import OrcaConfig
 
 
@@ -173,14 +173,15 @@ def calibrate(
 ) -> Calibration:
     """The calibration figures of ``scene`` (module doc) for the crowd model ``crowd`` (one of
     :data:`SIMULATED_CROWDS`; ``orca``: ORCA's settings); ``free=False`` skips the reference
-    simulation of walkers who ignore each other (``free_error_m`` is then NaN)."""
-    config = config or CrowdConfig()
+    simulation of walkers who ignore each other (``free_error_m`` is then NaN). ``config``:
+    the crowd's parameters (default: ``crowd``'s own, :func:`crowd_model_of`)."""
     sim = sim or SimConfig()
     if crowd not in SIMULATED_CROWDS:
         raise DeepMotionError(
             f"calibrate takes a simulated crowd, one of {', '.join(SIMULATED_CROWDS)}; "
             f"got {crowd!r}"
         )
+    config = config or crowd_model_of(crowd)
     if len(scene.frames) == 0:
         raise DeepMotionError(f"scene {scene.name!r} has no annotated frames to calibrate on")
     simulated, history, frames, contacts = _simulate(scene, config, sim, crowd, orca)

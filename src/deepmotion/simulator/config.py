@@ -40,8 +40,9 @@ class SimConfig:
     # contact count, TrajNet++'s collision threshold); the body contact stays at both radii.
     close_contact_m: float = 0.2
     # The other people: "replay" (as recorded, ignoring the robot), "reactive" (simulated
-    # from their recorded starts and goals by the social force model: deepmotion.simulator.crowd)
-    # or "orca" (the same people moved by ORCA: deepmotion.simulator.orca_crowd).
+    # from their recorded starts and goals by the social force model: deepmotion.simulator.crowd),
+    # "power_law" (the same people, the social force plus the time-to-collision power law:
+    # deepmotion.simulator.power_law) or "orca" (moved by ORCA: deepmotion.simulator.orca_crowd).
     crowd: str = "replay"
     # True: the robot knows the static map and steers along its shortest path round the walls
     # (deepmotion.simulator.route): the goal it is shown is the route goal wherever a wall
@@ -72,7 +73,7 @@ class SimConfig:
 
     @property
     def simulated_crowd(self) -> bool:
-        """True when the other people are simulated (reactive or orca), not replayed."""
+        """True when the other people are simulated (reactive, power_law or orca), not replayed."""
         return self.crowd in SIMULATED_CROWDS
 
     @property

@@ -10,11 +10,13 @@ TARGET_SIZE = N_BINS + 1  # one-hot direction to the goal + distance in metres
 STATE_WIDTH = N_BINS + TARGET_SIZE  # 721: a scan followed by the target
 
 # How the other people move: as recorded ("replay"), or simulated, making way for the robot,
-# by the social force model ("reactive": deepmotion.simulator.crowd) or by ORCA ("orca":
-# deepmotion.simulator.orca_crowd, needs the orca extra).
-CROWD_MODES = ("replay", "reactive", "orca")
+# by the social force model ("reactive": deepmotion.simulator.crowd), by the social force
+# model with the time-to-collision power law ("power_law": the same crowd, tuned on training
+# scenes, deepmotion.simulator.power_law) or by ORCA ("orca": deepmotion.simulator.orca_crowd,
+# needs the orca extra).
+CROWD_MODES = ("replay", "reactive", "power_law", "orca")
 # The modes whose people are simulated (a crowd with a disturbance, a trace of its people).
-SIMULATED_CROWDS = ("reactive", "orca")
+SIMULATED_CROWDS = ("reactive", "power_law", "orca")
 # The episode step limit by default (SimConfig.max_steps).
 MAX_STEPS = 400
 # The LiDAR range by default (SimConfig.lidar_range_m), the paper's.

@@ -62,7 +62,8 @@ def recorded_episodes(
     crowd_model: CrowdConfig | None = None,
 ) -> list[EpisodeRecord]:
     """One record per person of ``person_ids``: their recorded track, scored (module doc);
-    ``crowd_model`` sets the reactive crowd's parameters (default ``CrowdConfig()``)."""
+    ``crowd_model`` sets the simulated crowd's parameters (default: its mode's,
+    :func:`deepmotion.simulator.crowd_models.crowd_model_of`)."""
     config = config or SimConfig()
     tracks = check_episode_people(scene, person_ids)
     if config.simulated_crowd:

@@ -5,7 +5,8 @@ A batch of N independent episodes advances in one call: robot ``i`` starts at pe
 other people appear, move and vanish as recorded (they do not react to the robot). Between
 annotated frames nothing is interpolated; after the recording ends nobody else is there.
 
-With ``SimConfig(crowd="reactive")`` (the social force model) or ``crowd="orca"`` (ORCA) the
+With ``SimConfig(crowd="reactive")`` (the social force model), ``crowd="power_law"`` (the same
+with the time-to-collision power law) or ``crowd="orca"`` (ORCA) the
 other people are simulated instead, one crowd per episode (:mod:`deepmotion.simulator.crowd`,
 :mod:`deepmotion.simulator.orca_crowd`): they enter where and when the recording has them,
 walk to their recorded goals and make way for the robot. The scans, contacts, gaps and the
@@ -43,7 +44,7 @@ from deepmotion.simulator.crowd import (
     plan_crowd,
     waiting_for,
 )
-from deepmotion.simulator.crowd_models import new_crowd
+from deepmotion.simulator.crowd_models import crowd_model_of, new_crowd
 from deepmotion.simulator.encoding import build_state, encode_target, heading_to_unit
 from deepmotion.simulator.lidar import people_around, scan_batch, scene_walls
 from deepmotion.simulator.orca_crowd import OrcaConfig
@@ -107,9 +108,11 @@ class ReplayBatch:
         # False: episodes end only at the step limit or as step_to says (recorded tracks).
         self.end_at_goal = bool(end_at_goal)
         self.config = config or SimConfig()
-        # The simulated crowd's parameters (its rules for both models, its forces for
-        # "reactive"), and ORCA's (config.crowd == "orca" only).
-        self.crowd_model = crowd_model or CrowdConfig()
+        # The simulated crowd's parameters (its rules for every model, its forces for
+        # "reactive" and "power_law"; by default the mode's own, crowd_model_of), and ORCA's
+        # (config.crowd == "orca" only).
+        mode = self.config.crowd if self.config.simulated_crowd else "reactive"
+        self.crowd_model = crowd_model or crowd_model_of(mode)
         self.orca_model = orca_model
         ids = np.asarray(person_ids, dtype=np.int64).reshape(-1)
         tracks = check_episode_people(scene, ids)
@@ -214,7 +217,8 @@ class ReplayBatch:
 
     @property
     def crowd(self) -> SimulatedCrowd | None:
-        """The simulated crowd (``crowd="reactive"`` or ``"orca"``), None in replay."""
+        """The simulated crowd (``crowd="reactive"``, ``"power_law"`` or ``"orca"``), None in
+        replay."""
         return self._crowd
 
     def _scan_now(self, idx: np.ndarray) -> np.ndarray:
