@@ -16,7 +16,7 @@ from deepmotion.evaluation.baselines import make_baseline
 from deepmotion.pipeline.evaluate import crowd_record
 from deepmotion.simulator import ReplayBatch, SimConfig
 from deepmotion.simulator.constants import CROWD_MODES, SIMULATED_CROWDS
-from deepmotion.simulator.crowd import CROWD_MODELS, CrowdConfig, ReactiveCrowd
+from deepmotion.simulator.crowd import CROWD_MODELS, CrowdConfig, ReactiveCrowd, crowd_parameters
 from deepmotion.simulator.crowd_models import crowd_model_of
 from deepmotion.simulator.orca_crowd import OrcaConfig
 from deepmotion.simulator.recorded import recorded_episodes
@@ -115,12 +115,24 @@ def test_results_record_the_parameters_of_each_crowd() -> None:
     replay, reactive = SimConfig(), SimConfig(crowd="reactive")
     power_law, orca = SimConfig(crowd="power_law"), SimConfig(crowd="orca")
     assert crowd_record(replay) == {}
-    assert crowd_record(reactive) == {"crowd_model": dataclasses.asdict(CrowdConfig())}
+    assert crowd_record(reactive) == {"crowd_model": crowd_parameters(CrowdConfig())}
     alone = crowd_record(power_law)
-    assert alone == {"crowd_model": dataclasses.asdict(CROWD_MODELS["power_law"])}
+    assert alone == {"crowd_model": crowd_parameters(CROWD_MODELS["power_law"])}
     assert alone["crowd_model"]["model"] == "power_law"
+    assert alone["crowd_model"]["power_law"] == dataclasses.asdict(
+        CROWD_MODELS["power_law"].power_law
+    )
     every = crowd_record(replay, reactive, power_law, orca)
-    assert every["crowd_model"] == dataclasses.asdict(CrowdConfig())  # the first one's
+    assert every["crowd_model"] == crowd_parameters(CrowdConfig())  # the first one's
     assert set(every["crowd_models"]) == {"reactive", "power_law", "orca"}
     assert every["crowd_models"]["power_law"]["power_law"]["k_m2"] == 0.02
     assert every["orca_model"] == dataclasses.asdict(OrcaConfig())
+
+
+def test_an_option_that_is_off_is_not_recorded() -> None:
+    # results.json of a run without the group attraction is what it was before it existed.
+    off = crowd_parameters(CrowdConfig())
+    assert "group_attraction_per_s2" not in off
+    assert {**off, "group_attraction_per_s2": 0.0} == dataclasses.asdict(CrowdConfig())
+    on = crowd_parameters(CrowdConfig(group_attraction_per_s2=2.0))
+    assert on["group_attraction_per_s2"] == 2.0

@@ -28,7 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "and prints per scene the mean distance to the recorded positions at the same frames, "
         "the same at the people's last frames, the share who reached their goal, simulated over "
         "recorded time, contacts between simulated people per person (and the recording's), "
-        "and the error of walkers who ignore each other.",
+        "the error of walkers who ignore each other, and how far the distance between "
+        "companions of an annotated group is from the recorded one.",
     )
     cal.add_argument("folders", nargs="*", help=DATA_HELP)
     cal.add_argument(
@@ -40,6 +41,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "pip install 'deepmotion[orca]')",
     )
     cal.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    cal.add_argument(
+        "--group-attraction",
+        type=float,
+        metavar="PER_S2",
+        help="keep annotated groups together: the pull (m/s^2 per m) on a member beyond their "
+        "recorded distance to the group's centroid (default: the crowd's, 0: off)",
+    )
     _model_option(cal)
     cal.set_defaults(func=run_calibrate)
     tn = crowd_sub.add_parser(
@@ -77,14 +85,14 @@ def format_calibration(rows: list[Calibration]) -> str:
     """The rows as a plain-text table, one scene per line."""
     lines = [
         f"{'scene':<14} {'people':>6} {'error':>8} {'final':>8} {'reached':>8} "
-        f"{'time':>6} {'contacts sim / rec':>19} {'ignoring':>9}"
+        f"{'time':>6} {'contacts sim / rec':>19} {'ignoring':>9} {'groups':>8}"
     ]
     for r in rows:
         contacts = f"{r.contacts_per_person:.3f} / {r.recorded_contacts_per_person:.3f}"
         lines.append(
             f"{r.scene:<14} {r.people:>6} {_fmt(r.mean_error_m, 2):>6} m {_fmt(r.final_error_m, 2):>6} m "
             f"{100 * r.reached:>7.1f}% {_fmt(r.time_ratio, 2):>6} {contacts:>19} "
-            f"{_fmt(r.free_error_m, 2):>7} m"
+            f"{_fmt(r.free_error_m, 2):>7} m {_fmt(r.group_spacing_error_m, 2):>6} m"
         )
     return "\n".join(lines)
 
@@ -97,6 +105,8 @@ def run_calibrate(args: argparse.Namespace) -> int:
 
     scenes = load_scenes(resolve_data(args.folders))
     config = CROWD_MODELS[args.model] if args.model else crowd_model_of(args.crowd)
+    if args.group_attraction is not None:
+        config = dataclasses.replace(config, group_attraction_per_s2=args.group_attraction)
     rows = [calibrate(s, config, crowd=args.crowd) for s in scenes]
     if args.json:
         model = {"crowd": dataclasses.asdict(config), "mode": args.crowd}

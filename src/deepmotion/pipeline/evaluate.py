@@ -40,6 +40,7 @@ from deepmotion.models.detour import with_detour
 from deepmotion.pipeline.policies import load_user_policy, network_policy
 from deepmotion.report.html import write_report
 from deepmotion.simulator.config import SimConfig
+from deepmotion.simulator.crowd import crowd_parameters
 from deepmotion.simulator.crowd_models import crowd_model_of
 from deepmotion.simulator.orca_crowd import OrcaConfig
 from deepmotion.training.run_folder import torch_threads
@@ -375,9 +376,9 @@ def crowd_record(*sims: SimConfig) -> dict:
     modes = list(dict.fromkeys(s.crowd for s in sims if s.simulated_crowd))
     out: dict = {}
     if modes:
-        out["crowd_model"] = dataclasses.asdict(crowd_model_of(modes[0]))
+        out["crowd_model"] = crowd_parameters(crowd_model_of(modes[0]))
     if len(modes) > 1:
-        out["crowd_models"] = {m: dataclasses.asdict(crowd_model_of(m)) for m in modes}
+        out["crowd_models"] = {m: crowd_parameters(crowd_model_of(m)) for m in modes}
     if "orca" in modes:
         out["orca_model"] = dataclasses.asdict(OrcaConfig())
     return out

@@ -16,6 +16,9 @@ replaced, no robot) and compares it with the recording:
 * ``contacts_per_person``: contact events between simulated people (centres within
   ``person_d_m``, 0.4 m; a contact lasting several steps counts once per pair) per person, and
   ``recorded_contacts_per_person``, the same rule on the recording's annotated frames;
+* ``group_spacing_error_m``: over every pair of companions (an annotated group,
+  ``Scene.groups``) and every frame both are there, the mean of |simulated distance - recorded
+  distance| between them: how well the groups keep together (NaN: no pair);
 * ``free_error_m``: ``mean_error_m`` of walkers who ignore each other (the same simulation with
   no people forces; for ORCA with no neighbours, the walls still avoided), the reference the
   interactions should beat.
@@ -57,6 +60,9 @@ class Calibration:
     contacts_per_person: float
     recorded_contacts_per_person: float
     free_error_m: float
+    # The mean over every pair of companions (an annotated group) and every frame both are
+    # there of |simulated distance - recorded distance| between them (NaN: no pair).
+    group_spacing_error_m: float = float("nan")
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -136,13 +142,7 @@ def _errors(
         track = scene.track(int(pid))
         inside = (frames >= track.frames[0]) & (frames <= track.frames[-1])
         at = frames[inside]
-        recorded = np.stack(
-            [
-                np.interp(at, track.frames, track.xy_m[:, 0]),
-                np.interp(at, track.frames, track.xy_m[:, 1]),
-            ],
-            axis=1,
-        )
+        recorded = _recorded_at(track, at)
         simulated = history[inside, q]
         # After leaving, a person counts where they were last (at the goal, for most).
         seen = np.isfinite(simulated[:, 0])
@@ -153,6 +153,39 @@ def _errors(
         pooled.append(d)
         final.append(d[-1])
     return np.concatenate(pooled) if pooled else np.zeros(0), np.array(final)
+
+
+def _recorded_at(track, at: np.ndarray) -> np.ndarray:
+    """(T, 2) ``track``'s positions at frames ``at``, linearly interpolated."""
+    return np.stack(
+        [
+            np.interp(at, track.frames, track.xy_m[:, 0]),
+            np.interp(at, track.frames, track.xy_m[:, 1]),
+        ],
+        axis=1,
+    )
+
+
+def _group_spacing_error(
+    scene: Scene, crowd: SimulatedCrowd, history: np.ndarray, frames: np.ndarray
+) -> float:
+    """:attr:`Calibration.group_spacing_error_m` of the simulated ``history`` (T, Q, 2)."""
+    ids, group = crowd.plan.ids[0], crowd.plan.group[0]
+    errors = []
+    for g in np.unique(group[(group >= 0) & (ids >= 0)]):
+        members = np.flatnonzero((group == g) & (ids >= 0))
+        for a, b in itertools.combinations(members.tolist(), 2):
+            ta, tb = scene.track(int(ids[a])), scene.track(int(ids[b]))
+            lo, hi = max(ta.frames[0], tb.frames[0]), min(ta.frames[-1], tb.frames[-1])
+            at = (frames >= lo) & (frames <= hi)
+            simulated = np.linalg.norm(history[at, a] - history[at, b], axis=1)
+            recorded = np.linalg.norm(
+                _recorded_at(ta, frames[at]) - _recorded_at(tb, frames[at]), axis=1
+            )
+            both = np.isfinite(simulated)
+            errors.append(np.abs(simulated - recorded)[both])
+    pooled = np.concatenate(errors) if errors else np.zeros(0)
+    return float(pooled.mean()) if len(pooled) else float("nan")
 
 
 def _hold_last(xy: np.ndarray, seen: np.ndarray) -> np.ndarray:
@@ -188,7 +221,9 @@ def calibrate(
     pooled, final = _errors(scene, simulated, history, frames)
     free_pooled = np.zeros(0)
     if free:
-        ignoring = with_params(config, person_a_mps2=0.0, sidestep_factor=0.0, k_m2=0.0)
+        ignoring = with_params(
+            config, person_a_mps2=0.0, sidestep_factor=0.0, k_m2=0.0, group_attraction_per_s2=0.0
+        )
         alone = dataclasses.replace(orca or OrcaConfig(), max_neighbors=0)
         free_pooled, _ = _errors(scene, *_simulate(scene, ignoring, sim, crowd, alone)[:3])
     used = simulated.plan.ids[0] >= 0
@@ -208,12 +243,13 @@ def calibrate(
         contacts_per_person=contacts / max(n, 1),
         recorded_contacts_per_person=recorded_contacts(scene, config.forces.person_d_m) / max(n, 1),
         free_error_m=float(free_pooled.mean()) if len(free_pooled) else float("nan"),
+        group_spacing_error_m=_group_spacing_error(scene, simulated, history, frames),
     )
 
 
 # The parameters :func:`tune` may vary: the social force terms and the crowd's own.
 FORCE_PARAMS = ("kappa_per_s", "person_a_mps2", "person_b_m", "anisotropy_lambda")
-CROWD_PARAMS = ("sidestep_factor", "group_factor")
+CROWD_PARAMS = ("sidestep_factor", "group_factor", "group_attraction_per_s2")
 # The power-law (time-to-collision) terms, ``CrowdConfig.power_law``; its sidestep is named
 # ``power_law_sidestep`` beside the social force's ``sidestep_factor``.
 POWER_LAW_PARAMS = ("k_m2", "tau0_s", "sensing_m", "max_accel_mps2", "power_law_sidestep")

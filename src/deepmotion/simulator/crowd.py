@@ -42,6 +42,7 @@ from deepmotion.data.scene import Scene
 from deepmotion.errors import DeepMotionError
 from deepmotion.simulator.accounting import Disturbance
 from deepmotion.simulator.config import SimConfig
+from deepmotion.simulator.groups import group_attraction, recorded_spacing_m
 from deepmotion.simulator.lidar import scene_walls
 from deepmotion.simulator.power_law import PowerLawConfig, power_law_force
 from deepmotion.simulator.social_force import SocialForceConfig, social_force
@@ -75,7 +76,9 @@ class CrowdConfig:
     two people of the same annotated group (``Scene.groups``: they walk side by side);
     ``robot_in_group``: the robot counts in the group of the person it replaces (their
     companions walk beside it as they walked beside that person; False: a stranger to all);
-    ``model``: ``"social_force"`` (the forces alone) or ``"power_law"`` (the forces plus the
+    ``group_attraction_per_s2``: the pull (m/s^2 per m) that keeps a group member within their
+    recorded distance to the group's centroid (:mod:`deepmotion.simulator.groups`; 0, the
+    default: off, companions kept together only by walking to nearby goals); ``model``: ``"social_force"`` (the forces alone) or ``"power_law"`` (the forces plus the
     time-to-collision term of :mod:`deepmotion.simulator.power_law` with ``power_law``'s
     parameters, the robot felt as a disc of its size at its actual velocity).
     """
@@ -90,6 +93,7 @@ class CrowdConfig:
     neighbours: int = 10
     group_factor: float = 1.0
     robot_in_group: bool = True
+    group_attraction_per_s2: float = 0.0
     model: str = "social_force"
     power_law: PowerLawConfig = PAPER_POWER_LAW
 
@@ -131,14 +135,28 @@ def _power_law_crowd() -> CrowdConfig:
 
 # Each model's crowd: ``crowd calibrate --model``, ``crowd tune --model`` (its base).
 CROWD_MODELS = {"social_force": CrowdConfig(), "power_law": _power_law_crowd()}
+# Settings results.json records only when they are on (not at their default, off): a run
+# without them records what it recorded before they existed.
+_RECORDED_WHEN_ON = {"group_attraction_per_s2": 0.0}
+
+
+def crowd_parameters(config: CrowdConfig) -> dict:
+    """What results.json records of the crowd's parameters: all of them but the options that
+    are off (:data:`_RECORDED_WHEN_ON`)."""
+    out = dataclasses.asdict(config)
+    for name, off in _RECORDED_WHEN_ON.items():
+        if out[name] == off:
+            del out[name]
+    return out
 
 
 @dataclass(frozen=True, eq=False)
 class _People:
     """A scene's people flattened once for :func:`plan_crowd`: per person (M,) id, first and
-    last frame, goal (M, 2), preferred speed and group (an index into ``Scene.groups``, -1:
-    none; a person listed in several groups belongs to the first); per annotation (A,) a sort key (person rank,
-    frame), frame, position and velocity."""
+    last frame, goal (M, 2), preferred speed, group (an index into ``Scene.groups``, -1:
+    none; a person listed in several groups belongs to the first) and recorded spacing in it
+    (:func:`~deepmotion.simulator.groups.recorded_spacing_m`, NaN: none); per annotation (A,)
+    a sort key (person rank, frame), frame, position and velocity."""
 
     ids: np.ndarray
     first: np.ndarray
@@ -146,6 +164,7 @@ class _People:
     goal_xy_m: np.ndarray
     v0_mps: np.ndarray
     group: np.ndarray
+    spacing_m: np.ndarray
     keys: np.ndarray
     frames: np.ndarray
     xy_m: np.ndarray
@@ -177,6 +196,7 @@ def _people(scene: Scene) -> _People:
             goal_xy_m=np.array([t.goal_xy_m for t in tracks], dtype=np.float64).reshape(-1, 2),
             v0_mps=np.array([scene.person_speed_mps(int(p)) for p in ids]),
             group=group,
+            spacing_m=recorded_spacing_m(scene, ids, group),
             keys=ranks * _KEY + frames,
             frames=frames,
             xy_m=np.concatenate([t.xy_m for t in tracks]),
@@ -193,9 +213,10 @@ class CrowdPlan:
     step at which each enters; ``start_xy_m``, ``start_velocity_mps`` and ``goal_xy_m``
     (N, Q, 2); ``v0_mps`` (N, Q) preferred speeds; ``leave_by_step`` (N, Q) the step at which
     each leaves at the latest; ``stay_until_step`` (N, Q) the first step at which each may
-    leave at the goal; ``group`` (N, Q) each one's group (-1: none) and ``robot_group`` (N,)
-    the group the robot is counted in (the replaced person's, with
-    ``CrowdConfig.robot_in_group``; -1: none)."""
+    leave at the goal; ``group`` (N, Q) each one's group (-1: none), ``group_spacing_m``
+    (N, Q) their recorded distance to its centroid (NaN: none) and ``robot_group`` (N,) the
+    group the robot is counted in (the replaced person's, with ``CrowdConfig.robot_in_group``;
+    -1: none)."""
 
     ids: np.ndarray
     enter_step: np.ndarray
@@ -206,6 +227,7 @@ class CrowdPlan:
     leave_by_step: np.ndarray
     stay_until_step: np.ndarray
     group: np.ndarray
+    group_spacing_m: np.ndarray
     robot_group: np.ndarray
 
     @property
@@ -262,6 +284,7 @@ def plan_crowd(
         leave_by_step=_steps_after(last + overtime, start, step),
         stay_until_step=np.where(standing, _steps_after(last, start, step), 0),
         group=np.where(used, table.group[order], -1),
+        group_spacing_m=np.where(used, table.spacing_m[order], np.nan),
         robot_group=robot_group,
     )
 
@@ -400,29 +423,21 @@ class ReactiveCrowd(SimulatedCrowd):
         self._tree = walls.tree if len(walls) else None
         super().__init__(scene, plan, config, sim)
 
-    def _move(
-        self,
-        present: np.ndarray,
-        agent_row: np.ndarray,
-        agent_col: np.ndarray,
-        robot_xy_m: np.ndarray,
-        robot_velocity_mps: np.ndarray,
-        robot_present: np.ndarray,
-    ) -> None:
-        """The social force step of the M people ``present`` (N, Q) (at ``agent_row``,
-        ``agent_col``): each feels its ``neighbours`` nearest others of its episode (chosen at
-        the start of the step) and its episode's robot."""
+    def _neighbours(
+        self, present: np.ndarray, agent_row: np.ndarray, agent_col: np.ndarray, robot_present
+    ) -> _Neighbours:
+        """The M people ``present`` (N, Q) packed per episode into a block (N, K + 1), the
+        robot column K, and each one's ``neighbours`` nearest others of its episode (chosen by
+        centre distance now) and its episode's robot (:class:`_Neighbours`)."""
         c, f = self.config, self.config.forces
         m = len(agent_row)
         counts = present.sum(axis=1)
         k = int(counts.max())
-        # The present people of each episode packed into a block (N, K); the robot is column K.
         pos = (np.cumsum(present, axis=1) - 1)[agent_row, agent_col]
         live = np.arange(k)[None, :] < counts[:, None]
         xy = self.xy_m[agent_row, agent_col]
         block = np.full((self.plan.n, k + 1, 2), np.nan)
         block[agent_row, pos] = xy
-        # Each agent's nearest others (L of them) by centre distance, then the robot.
         dist = np.linalg.norm(block[agent_row, :k] - xy[:, None, :], axis=-1)  # (M, K)
         dist = np.where(live[agent_row], dist, np.inf)
         dist[np.arange(m), pos] = np.inf  # not oneself
@@ -442,7 +457,26 @@ class ReactiveCrowd(SimulatedCrowd):
         group[:, k] = self.plan.robot_group
         mine = self.plan.group[agent_row, agent_col][:, None]
         together = (group[agent_row[:, None], columns] == mine) & (mine >= 0)
-        weight = np.where(together, c.group_factor, 1.0)
+        return _Neighbours(k, pos, block, columns, others_present, d, together)
+
+    def _move(
+        self,
+        present: np.ndarray,
+        agent_row: np.ndarray,
+        agent_col: np.ndarray,
+        robot_xy_m: np.ndarray,
+        robot_velocity_mps: np.ndarray,
+        robot_present: np.ndarray,
+    ) -> None:
+        """The social force step of the M people ``present`` (N, Q) (at ``agent_row``,
+        ``agent_col``): each feels its ``neighbours`` nearest others of its episode (chosen at
+        the start of the step) and its episode's robot; with ``group_attraction_per_s2``, its
+        companions' pull (:mod:`deepmotion.simulator.groups`)."""
+        c, f = self.config, self.config.forces
+        nb = self._neighbours(present, agent_row, agent_col, robot_present)
+        k, pos, block, columns, others_present = nb.k, nb.pos, nb.block, nb.columns, nb.present
+        weight = np.where(nb.together, c.group_factor, 1.0)
+        xy = self.xy_m[agent_row, agent_col]
         start = xy.copy()
         vel = self.velocity_mps[agent_row, agent_col]
         goal = self.plan.goal_xy_m[agent_row, agent_col]
@@ -454,20 +488,25 @@ class ReactiveCrowd(SimulatedCrowd):
         if anticipate:
             velocity_block = np.zeros((self.plan.n, k + 1, 2))
             velocity_block[:, k] = robot_v
+        attract = c.group_attraction_per_s2 > 0
+        if attract:
+            companions = nb.together & others_present
+            spacing = self.plan.group_spacing_m[agent_row, agent_col]
         h_s = self.scene.dt_s / f.substeps
         for sub in range(f.substeps):
             block[agent_row, pos] = xy
             block[:, k] = robot_xy + robot_v * (sub * h_s)
+            others = block[agent_row[:, None], columns]
             acc = social_force(
                 f,
                 xy,
                 vel,
                 goal,
                 v0,
-                block[agent_row[:, None], columns],
+                others,
                 others_present,
                 self._tree,
-                people_d_m=d[None, :],
+                people_d_m=nb.d_m[None, :],
                 people_weight=weight,
                 sidestep=c.sidestep_factor,
                 wall_cutoff_m=c.wall_cutoff_m,
@@ -478,11 +517,15 @@ class ReactiveCrowd(SimulatedCrowd):
                     c.power_law,
                     xy,
                     vel,
-                    block[agent_row[:, None], columns],
+                    others,
                     velocity_block[agent_row[:, None], columns],
                     others_present,
-                    d[None, :],
+                    nb.d_m[None, :],
                     weight=weight,
+                )
+            if attract:
+                acc = acc + group_attraction(
+                    xy, others, companions, spacing, c.group_attraction_per_s2
                 )
             vel = vel + h_s * acc
             speed = np.linalg.norm(vel, axis=1, keepdims=True)
@@ -491,6 +534,23 @@ class ReactiveCrowd(SimulatedCrowd):
         self.path_m[agent_row, agent_col] += np.linalg.norm(xy - start, axis=1)
         self.xy_m[agent_row, agent_col] = xy
         self.velocity_mps[agent_row, agent_col] = vel
+
+
+@dataclass(frozen=True, eq=False)
+class _Neighbours:
+    """What one step of :class:`ReactiveCrowd` feels, for its M moving people: ``k`` the most
+    present in an episode; ``pos`` (M,) each one's column in ``block`` (N, K + 1, 2), the
+    packed positions, the robot's in column K; ``columns`` (M, L + 1) each one's nearest
+    others' columns, then the robot's; ``present`` (M, L + 1) which of those are there;
+    ``d_m`` (L + 1,) the touching distance of each; ``together`` (M, L + 1) companions."""
+
+    k: int
+    pos: np.ndarray
+    block: np.ndarray
+    columns: np.ndarray
+    present: np.ndarray
+    d_m: np.ndarray
+    together: np.ndarray
 
 
 def waiting_for(with_robot: SimulatedCrowd, free: SimulatedCrowd) -> np.ndarray:
