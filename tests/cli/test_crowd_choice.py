@@ -155,3 +155,23 @@ def test_the_gymnasium_environment_takes_the_power_law_crowd(synthetic_scene: Sc
             break
     assert env.observation_space.contains(obs)
     assert env.render().ndim == 3
+
+
+def test_the_vector_environment_takes_the_power_law_crowd(synthetic_scene: Scene) -> None:
+    pytest.importorskip("gymnasium")
+    from tests.envs.test_vector_env import SHORT, _run_both
+
+    # Every slot of the vector env steps as a single env in the power-law crowd would.
+    ends, _staggered, cohorts = _run_both(
+        synthetic_scene, n=3, steps=40, seed=4, config=SHORT, crowd="power_law"
+    )
+    assert ends >= 2 and cohorts >= 2
+
+
+def test_bench_env_takes_the_power_law_crowd(synthetic_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "env.json"
+    argv = ["bench", "env", "--data", str(synthetic_dir), "--num-envs", "2"]
+    argv += ["--crowd", "power_law", "--steps", "2", "--repeats", "1", "--single-envs", "2"]
+    assert main([*argv, "--range-m", "8", "--warmup-steps", "1", "--out", str(out)]) == 0
+    modes = json.loads(out.read_text())["env"]["modes"]
+    assert list(modes) == ["power_law"] and modes["power_law"]["vector"][0]["num_envs"] == 2

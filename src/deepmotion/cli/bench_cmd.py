@@ -10,7 +10,7 @@ from deepmotion.data.paths import DATA_HELP, resolve_data
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import output_file, write_json
 from deepmotion.models.names import METHODS, PAPER_METHODS
-from deepmotion.simulator.constants import LIDAR_RANGE_M
+from deepmotion.simulator.constants import CROWD_MODES, LIDAR_RANGE_M
 
 # The run functions import the benchmarks and the scene loaders (numpy, torch) themselves:
 # --help imports only this.
@@ -147,9 +147,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     env.add_argument(
         "--crowd",
         nargs="+",
-        choices=("replay", "reactive"),
+        choices=CROWD_MODES,
         default=["replay", "reactive"],
-        help="crowd modes (default both)",
+        help=f"crowd modes, of {' '.join(CROWD_MODES)} (default replay reactive)",
     )
     env.add_argument("--steps", type=int, default=10, help="steps per timed window (default 10)")
     env.add_argument(
