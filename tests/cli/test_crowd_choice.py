@@ -17,10 +17,12 @@ from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.results import load_results
 from deepmotion.pipeline.reproduce import ReproduceConfig
 from deepmotion.simulator.config import SimConfig
-from deepmotion.simulator.crowd import CROWD_MODELS
+from deepmotion.simulator.crowd import CROWD_MODELS, crowd_parameters
 from tests.pipeline.test_sweep_crowd import _cell
 
 POWER_LAW = dataclasses.asdict(CROWD_MODELS["power_law"])
+# What results.json records of it (the options that are off left out).
+POWER_LAW_RECORD = crowd_parameters(CROWD_MODELS["power_law"])
 
 
 def test_evaluate_render_and_sweep_take_the_power_law_crowd() -> None:
@@ -50,7 +52,7 @@ def test_evaluate_in_the_power_law_crowd_records_its_model(
 ) -> None:
     results, episodes = _evaluate(synthetic_dir, tmp_path / "pl", "power_law")
     assert results["config"]["sim"]["crowd"] == "power_law"
-    assert results["config"]["crowd_model"] == POWER_LAW
+    assert results["config"]["crowd_model"] == POWER_LAW_RECORD
     assert results["config"]["crowd_model"]["model"] == "power_law"
     assert "crowd_models" not in results["config"] and "orca_model" not in results["config"]
     entry = results["methods"]["sfm"]
@@ -89,7 +91,7 @@ def test_reproduce_gives_a_table_per_crowd(synthetic_dir: Path, tmp_path: Path) 
     assert config["reproduce"]["crowds"] == ["replay", "reactive", "power_law", "orca"]
     assert config["sim"]["crowd"] == "replay"
     assert set(config["crowd_models"]) == {"reactive", "power_law", "orca"}
-    assert config["crowd_models"]["power_law"] == POWER_LAW
+    assert config["crowd_models"]["power_law"] == POWER_LAW_RECORD
     rows = list(results["methods"])
     assert "emp" in rows and "human_replay" in rows and "emp@blind" in rows
     assert all(results["methods"][k]["disturbance"] is None for k in rows)
