@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from deepmotion.data.scene import Scene
+from deepmotion.data.scene import Scene, Track
 from deepmotion.errors import DeepMotionError
 from deepmotion.simulator.config import SimConfig
 from deepmotion.simulator.constants import SIMULATED_CROWDS
@@ -155,7 +155,7 @@ def _errors(
     return np.concatenate(pooled) if pooled else np.zeros(0), np.array(final)
 
 
-def _recorded_at(track, at: np.ndarray) -> np.ndarray:
+def _recorded_at(track: Track, at: np.ndarray) -> np.ndarray:
     """(T, 2) ``track``'s positions at frames ``at``, linearly interpolated."""
     return np.stack(
         [
