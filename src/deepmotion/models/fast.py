@@ -28,6 +28,8 @@ from torch import nn
 
 from deepmotion.models.base import SCAN_WIDTH, StateNetwork
 from deepmotion.models.deepmotion_net import DeepMotionNet
+from deepmotion.models.fast_plus import FastPlus
+from deepmotion.models.plus import PlusNet
 from deepmotion.simulator.encoding import STATE_WIDTH, TARGET_SIZE
 
 SMALL_BATCH = 8  # up to this many states, the native convolution beats oneDNN's
@@ -245,7 +247,11 @@ class TracedStep(nn.Module):
 
 def fast_inference(model: StateNetwork, *, trace: bool = True) -> nn.Module:
     """An eval-only module with ``model``'s outputs (``forward(state, hidden=None)``), faster
-    where a fast path exists; ``trace`` also compiles one step with ``torch.jit.trace``."""
+    where a fast path exists; ``trace`` also compiles one step with ``torch.jit.trace`` (and
+    ``deepmotion_plus``'s step at batch 1 with :class:`~deepmotion.models.fast_plus.FastPlus`)."""
     model.eval()
     net: nn.Module = FastDeepMotion(model) if isinstance(model, DeepMotionNet) else model
-    return TracedStep(model, net) if trace else net
+    if not trace:
+        return net
+    traced = TracedStep(model, net)
+    return FastPlus(model, traced) if isinstance(model, PlusNet) else traced

@@ -1,0 +1,110 @@
+"""``deepmotion_plus``'s step at batch 1 (one robot, as on a robot), faster with the same
+outputs bit for bit.
+
+Where its batch-1 step spent its time (one thread, traced, ``deepmotion bench networks``):
+mostly in the convolutions, and most of that in the three dilated ones, which PyTorch without
+oneDNN (off at small batches, :func:`deepmotion.models.fast.small_batch_context`) runs on its
+slow dilated path: ~200 us each, of which the matrix product is ~50 us and the rest a fill of
+the bias one output channel at a time and a generic column copy. Here every convolution of
+the network at batch 1 is that same matrix product, on columns taken as a strided view of the
+(circularly padded) input: ``bias + weight (out, in * k) @ columns (in * k, width)``. It is
+the call PyTorch's own native convolution makes (the same operands, the same BLAS ``gemm``, the
+bias added in it), so the outputs are the same, bit for bit (tests/models/test_fast_plus.py),
+and the network's own code runs unchanged around it (a copy of the network with its
+convolution modules swapped, traced at batch 1): whatever :class:`PlusNet` decides, this
+decides the same.
+
+Other batch sizes run the general path (``general``), as before.
+"""
+
+from __future__ import annotations
+
+import copy
+import warnings
+
+import torch
+from torch import nn
+
+from deepmotion.models.plus import PlusNet
+from deepmotion.simulator.encoding import STATE_WIDTH
+
+
+class ColumnConv1d(nn.Module):
+    """``conv`` (an ``nn.Conv1d`` with a bias, without padding or groups) on one input
+    (1, C, ``in_width``) as one matrix product (module docstring); the same outputs as
+    ``conv`` there, bit for bit. ``baddbmm`` rather than ``addmm``: TorchScript splits an
+    ``addmm`` into a product and a sum, which rounds differently. The weights are copied:
+    build it again after changing them."""
+
+    def __init__(self, conv: nn.Conv1d, in_width: int):
+        super().__init__()
+        if conv.groups != 1 or conv.padding != (0,) or conv.bias is None:
+            raise ValueError(f"ColumnConv1d needs a Conv1d with a bias, no padding or groups: {conv}")
+        k, dilation, stride = conv.kernel_size[0], conv.dilation[0], conv.stride[0]
+        self.in_shape = (1, conv.in_channels, in_width)
+        self.out_width = (in_width - dilation * (k - 1) - 1) // stride + 1
+        # column (channel, tap) of output o: x[channel, o * stride + tap * dilation]
+        self.columns_shape = (conv.in_channels, k, self.out_width)
+        self.columns_stride = (in_width, dilation, stride)
+        self.matrix_shape = (1, conv.in_channels * k, self.out_width)
+        weight = conv.weight.detach().reshape(1, conv.out_channels, -1).clone()
+        self.register_buffer("weight", weight)
+        bias = conv.bias.detach()[None, :, None].expand(-1, -1, self.out_width)
+        self.register_buffer("bias", bias.clone())
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if tuple(x.shape) != self.in_shape:
+            raise ValueError(f"ColumnConv1d runs inputs {self.in_shape}, got {tuple(x.shape)}")
+        columns = x.contiguous().as_strided(self.columns_shape, self.columns_stride)
+        return torch.baddbmm(self.bias, self.weight, columns.reshape(self.matrix_shape))
+
+
+def column_twin(model: PlusNet) -> PlusNet:
+    """A copy of ``model`` (eval mode; the layers other than the convolutions shared) whose
+    convolutions are :class:`ColumnConv1d`: it runs one state at a time."""
+    c = model.config
+    pad = c.kernel_size // 2
+    twin = copy.copy(model)
+    twin._modules = dict(model._modules)  # its own module table; the other modules shared
+    twin.trunk = nn.ModuleList(
+        ColumnConv1d(conv, c.n_beams + 2 * d * pad)
+        for conv, d in zip(model.trunk, c.trunk_dilations, strict=True)
+    )
+    branch, width = [], c.n_beams
+    for conv in model.branch:
+        branch.append(ColumnConv1d(conv, width + 2 * pad))
+        width = branch[-1].out_width
+    twin.branch = nn.ModuleList(branch)
+    twin.perception = ColumnConv1d(model.perception, c.n_beams)
+    return twin.eval()
+
+
+class FastPlus(nn.Module):
+    """One step of ``model`` at batch 1 through a ``torch.jit.trace`` of its
+    :func:`column_twin`; other batch sizes and sequences through ``general`` (``model`` itself
+    or a faster module with its outputs)."""
+
+    def __init__(self, model: PlusNet, general: nn.Module):
+        super().__init__()
+        self.model = model.eval()
+        self.general = general
+        self.recurrent = True
+        example = (torch.zeros(1, 2, STATE_WIDTH), model.initial_hidden(1))
+        with warnings.catch_warnings(), torch.no_grad():
+            warnings.simplefilter("ignore")  # the trace holds batch 1's shapes: it runs at 1
+            self.single = torch.jit.trace(column_twin(model), example, check_trace=False)
+
+    def hidden_shape(self) -> tuple[int, ...] | None:
+        return self.model.hidden_shape()
+
+    def initial_hidden(self, batch: int) -> torch.Tensor | None:
+        return self.model.initial_hidden(batch)
+
+    def forward(
+        self, state: torch.Tensor, hidden: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        if state.dim() != 3 or state.shape[0] != 1:
+            return self.general(state, hidden)
+        if hidden is None:
+            hidden = self.model.initial_hidden(1)
+        return self.single(state, hidden)

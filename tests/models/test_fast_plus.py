@@ -1,0 +1,124 @@
+"""deepmotion_plus's fast batch-1 step decides exactly as the network's own code: the same
+headings and speeds (bit for bit) on random and on recorded ETH states, over several steps
+with the state it keeps."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from deepmotion.benchmarks.inputs import state_observation
+from deepmotion.models.fast import TracedStep, fast_inference, flush_denormals
+from deepmotion.models.fast_plus import ColumnConv1d, FastPlus
+from deepmotion.models.plus import PlusConfig, PlusNet
+from deepmotion.models.policy import NetworkPolicy
+from deepmotion.simulator.constants import LIDAR_RANGE_M
+
+
+def _net(seed: int = 0, **changes) -> PlusNet:
+    """The default-size network with random weights everywhere (the direction head too, which
+    starts at zero), so that every input matters."""
+    torch.manual_seed(seed)
+    net = PlusNet(dataclasses.replace(PlusConfig(), **changes)).eval()
+    with torch.no_grad():
+        net.direction_head.weight.normal_(0.0, 0.2)
+        net.direction_head.bias.normal_(0.0, 0.5)
+        net.speed_head.weight.normal_(0.0, 0.5)
+        net.speed_head.bias.fill_(1.0)
+        net.trunk[1].weight[0, 0, 0] = torch.finfo(torch.float32).tiny / 8  # a subnormal
+    return net
+
+
+def _random_states(n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    state = np.zeros((n, 2, 721), np.float32)
+    state[:, :, :360] = rng.uniform(0.3, 12.0, (n, 2, 360))
+    near = rng.random((n, 2, 360)) < 0.3  # people and walls close by
+    state[:, :, :360][near] = rng.uniform(0.2, 2.0, int(near.sum()))
+    state[np.arange(n), :, 360 + rng.integers(0, 360, n)] = 1.0
+    state[:, :, 720] = rng.uniform(0.0, 25.0, (n, 1))
+    return state
+
+
+def _drive(policy, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The headings and speeds of ``policy`` on ``states`` one robot-step after the other (one
+    episode: the state it keeps carries over)."""
+    policy.reset(1)
+    headings, speeds = [], []
+    for s in states:
+        action = policy.act(state_observation(s[None]))
+        headings.append(action.heading_deg[0])
+        speeds.append(action.speed_mps[0])
+    return np.array(headings), np.array(speeds)
+
+
+def _today(model: PlusNet) -> NetworkPolicy:
+    """The policy as it ran before the fast batch-1 step: the traced network's own code."""
+    policy = NetworkPolicy(model, "deepmotion_plus")
+    policy.net = TracedStep(model, model)
+    return policy
+
+
+def _assert_same(model: PlusNet, states: np.ndarray) -> None:
+    new_heading, new_speed = _drive(NetworkPolicy(model, "deepmotion_plus"), states)
+    old_heading, old_speed = _drive(_today(model), states)
+    plain_heading, plain_speed = _drive(NetworkPolicy(model, "p", fast=False), states)
+    assert len(set(old_heading)) > 10 and np.ptp(old_speed) > 0.01  # the decisions vary
+    np.testing.assert_array_equal(new_heading, old_heading)
+    np.testing.assert_allclose(new_speed, old_speed, rtol=0, atol=1e-6)
+    # in fact bit for bit (the same products and sums), as the eager network too
+    np.testing.assert_array_equal(new_speed, old_speed)
+    np.testing.assert_array_equal(plain_heading, old_heading)
+    np.testing.assert_array_equal(plain_speed, old_speed)
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [{}, {"slow_down": True, "follow_pace": True}, {"pace_features": True, "view_range_m": None}],
+)
+def test_the_fast_step_decides_as_the_network_on_random_states(changes: dict) -> None:
+    _assert_same(_net(**changes), _random_states(60, seed=1))
+
+
+def test_the_fast_step_decides_as_the_network_on_recorded_eth_states(seq_eth) -> None:
+    from deepmotion.benchmarks.detour import recorded_states
+
+    states = recorded_states(seq_eth, 150, range_m=LIDAR_RANGE_M, seed=0)
+    _assert_same(_net(seed=3), states)
+
+
+@pytest.mark.parametrize(
+    ("in_channels", "out_channels", "kernel", "dilation", "stride", "width"),
+    [(14, 64, 5, 1, 1, 94), (64, 64, 5, 4, 1, 106), (64, 3, 1, 1, 1, 90), (32, 32, 5, 1, 2, 49)],
+)
+def test_a_column_convolution_is_the_convolution_bit_for_bit(
+    in_channels: int, out_channels: int, kernel: int, dilation: int, stride: int, width: int
+) -> None:
+    torch.manual_seed(0)
+    conv = torch.nn.Conv1d(in_channels, out_channels, kernel, dilation=dilation, stride=stride)
+    columns = ColumnConv1d(conv, width)
+    with torch.inference_mode(), flush_denormals():
+        torch._C._set_mkldnn_enabled(False)  # as the policy runs batch 1
+        try:
+            for scale in (0.01, 1.0, 30.0):
+                x = torch.randn(1, in_channels, width) * scale
+                assert torch.equal(columns(x), conv(x))
+        finally:
+            torch._C._set_mkldnn_enabled(True)
+    with pytest.raises(ValueError, match="runs inputs"):
+        columns(torch.zeros(2, in_channels, width))
+
+
+def test_other_batches_and_sequences_take_the_general_path() -> None:
+    model = _net(seed=2)
+    fast = fast_inference(model)
+    assert isinstance(fast, FastPlus)
+    states = torch.from_numpy(_random_states(5, seed=4))
+    with torch.inference_mode():
+        for got, want in zip(fast(states), model(states), strict=True):
+            torch.testing.assert_close(got, want, rtol=0, atol=1e-5)
+        logits, speed, hidden = fast(states[None])  # one sequence of five steps
+    assert logits.shape == (1, 5, 360) and speed.shape == (1, 5) and hidden.shape[0] == 1
