@@ -13,7 +13,7 @@ import torch
 from deepmotion.benchmarks.inputs import state_observation
 from deepmotion.models.fast import TracedStep, fast_inference, flush_denormals
 from deepmotion.models.fast_plus import ColumnConv1d, FastPlus
-from deepmotion.models.plus import PlusConfig, PlusNet
+from deepmotion.models.plus import PlusConfig, PlusNet, circular_pad
 from deepmotion.models.policy import NetworkPolicy
 from deepmotion.simulator.constants import LIDAR_RANGE_M
 
@@ -91,21 +91,32 @@ def test_the_fast_step_decides_as_the_network_on_recorded_eth_states(seq_eth) ->
 
 
 @pytest.mark.parametrize(
-    ("in_channels", "out_channels", "kernel", "dilation", "stride", "width"),
-    [(14, 64, 5, 1, 1, 94), (64, 64, 5, 4, 1, 106), (64, 3, 1, 1, 1, 90), (32, 32, 5, 1, 2, 49)],
+    ("in_channels", "out_channels", "kernel", "dilation", "stride", "width", "pad"),
+    [
+        (14, 64, 5, 1, 1, 90, 2),
+        (64, 64, 5, 4, 1, 90, 8),
+        (64, 3, 1, 1, 1, 90, 0),
+        (32, 32, 5, 1, 2, 45, 2),
+    ],
 )
-def test_a_column_convolution_is_the_convolution_bit_for_bit(
-    in_channels: int, out_channels: int, kernel: int, dilation: int, stride: int, width: int
+def test_a_column_convolution_is_the_padded_convolution_bit_for_bit(
+    in_channels: int,
+    out_channels: int,
+    kernel: int,
+    dilation: int,
+    stride: int,
+    width: int,
+    pad: int,
 ) -> None:
     torch.manual_seed(0)
     conv = torch.nn.Conv1d(in_channels, out_channels, kernel, dilation=dilation, stride=stride)
-    columns = ColumnConv1d(conv, width)
+    columns = ColumnConv1d(conv, width, pad)
     with torch.inference_mode(), flush_denormals():
         torch._C._set_mkldnn_enabled(False)  # as the policy runs batch 1
         try:
             for scale in (0.01, 1.0, 30.0):
                 x = torch.randn(1, in_channels, width) * scale
-                assert torch.equal(columns(x), conv(x))
+                assert torch.equal(columns(x), conv(circular_pad(x, pad)))
         finally:
             torch._C._set_mkldnn_enabled(True)
     with pytest.raises(ValueError, match="runs inputs"):

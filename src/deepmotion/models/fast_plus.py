@@ -31,21 +31,30 @@ from deepmotion.simulator.encoding import STATE_WIDTH
 
 class ColumnConv1d(nn.Module):
     """``conv`` (an ``nn.Conv1d`` with a bias, without padding or groups) on one input
-    (1, C, ``in_width``) as one matrix product (module docstring); the same outputs as
-    ``conv`` there, bit for bit. ``baddbmm`` rather than ``addmm``: TorchScript splits an
-    ``addmm`` into a product and a sum, which rounds differently. The weights are copied:
-    build it again after changing them."""
+    (1, C, ``in_width``) padded circularly by ``pad``, as one matrix product (module
+    docstring): the same outputs as ``conv`` on the padded input, bit for bit. The columns
+    are one ``index_select`` of the unpadded input (the padding wraps round in the index).
+    ``baddbmm`` rather than ``addmm``: TorchScript splits an ``addmm`` into a product and a
+    sum, which rounds differently. The weights are copied: build it again after changing
+    them."""
 
-    def __init__(self, conv: nn.Conv1d, in_width: int):
+    def __init__(self, conv: nn.Conv1d, in_width: int, pad: int = 0):
         super().__init__()
         if conv.groups != 1 or conv.padding != (0,) or conv.bias is None:
-            raise ValueError(f"ColumnConv1d needs a Conv1d with a bias, no padding or groups: {conv}")
+            raise ValueError(
+                f"ColumnConv1d needs a Conv1d with a bias, no padding or groups: {conv}"
+            )
         k, dilation, stride = conv.kernel_size[0], conv.dilation[0], conv.stride[0]
         self.in_shape = (1, conv.in_channels, in_width)
-        self.out_width = (in_width - dilation * (k - 1) - 1) // stride + 1
-        # column (channel, tap) of output o: x[channel, o * stride + tap * dilation]
-        self.columns_shape = (conv.in_channels, k, self.out_width)
-        self.columns_stride = (in_width, dilation, stride)
+        self.pad = pad
+        self.out_width = (in_width + 2 * pad - dilation * (k - 1) - 1) // stride + 1
+        # column (channel, tap) of output o: padded x[channel, o * stride + tap * dilation]
+        padded = (
+            torch.arange(self.out_width)[None, :] * stride + torch.arange(k)[:, None] * dilation
+        )
+        index = torch.remainder(padded - pad, in_width).flatten()  # tap-major, as (C, k, out)
+        self.register_buffer("index", index)
+        self.identity = bool(torch.equal(index, torch.arange(in_width)))  # a 1 x 1 convolution
         self.matrix_shape = (1, conv.in_channels * k, self.out_width)
         weight = conv.weight.detach().reshape(1, conv.out_channels, -1).clone()
         self.register_buffer("weight", weight)
@@ -55,8 +64,15 @@ class ColumnConv1d(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if tuple(x.shape) != self.in_shape:
             raise ValueError(f"ColumnConv1d runs inputs {self.in_shape}, got {tuple(x.shape)}")
-        columns = x.contiguous().as_strided(self.columns_shape, self.columns_stride)
-        return torch.baddbmm(self.bias, self.weight, columns.reshape(self.matrix_shape))
+        columns = x if self.identity else torch.index_select(x, 2, self.index)
+        return torch.baddbmm(self.bias, self.weight, columns.view(self.matrix_shape))
+
+
+def _padded_inside(conv: nn.Module, x: torch.Tensor, pad: int) -> torch.Tensor:
+    """:meth:`PlusNet.circular_conv` for the :class:`ColumnConv1d` layers, which pad."""
+    if not isinstance(conv, ColumnConv1d) or conv.pad != pad:
+        raise ValueError(f"expected a ColumnConv1d padding by {pad}, got {conv}")
+    return conv(x)
 
 
 def column_twin(model: PlusNet) -> PlusNet:
@@ -67,15 +83,16 @@ def column_twin(model: PlusNet) -> PlusNet:
     twin = copy.copy(model)
     twin._modules = dict(model._modules)  # its own module table; the other modules shared
     twin.trunk = nn.ModuleList(
-        ColumnConv1d(conv, c.n_beams + 2 * d * pad)
+        ColumnConv1d(conv, c.n_beams, d * pad)
         for conv, d in zip(model.trunk, c.trunk_dilations, strict=True)
     )
     branch, width = [], c.n_beams
     for conv in model.branch:
-        branch.append(ColumnConv1d(conv, width + 2 * pad))
+        branch.append(ColumnConv1d(conv, width, pad))
         width = branch[-1].out_width
     twin.branch = nn.ModuleList(branch)
     twin.perception = ColumnConv1d(model.perception, c.n_beams)
+    twin.circular_conv = _padded_inside
     return twin.eval()
 
 

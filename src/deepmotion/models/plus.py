@@ -386,10 +386,10 @@ class PlusNet(StateNetwork):
         h = torch.cat(channels, dim=1)
         k = c.kernel_size
         for conv, dilation in zip(self.trunk, c.trunk_dilations, strict=True):
-            h = torch.relu(conv(circular_pad(h, dilation * (k // 2))))
+            h = torch.relu(self.circular_conv(conv, h, dilation * (k // 2)))
         seen = self.perception(h)  # (B, 3, n_beams)
         for conv in self.branch:
-            h = torch.relu(conv(circular_pad(h, k // 2)))
+            h = torch.relu(self.circular_conv(conv, h, k // 2))
         d = goal_distance_m[:, None]
         goal = [torch.clamp(d, max=20.0) / 20.0, torch.log1p(d) / 3.0, torch.reciprocal(1.0 + d)]
         if c.pace_features:
@@ -401,6 +401,12 @@ class PlusNet(StateNetwork):
             seen[:, 0],
             seen[:, 1:].transpose(1, 2),
         )
+
+    @staticmethod
+    def circular_conv(conv: nn.Module, x: torch.Tensor, pad: int) -> torch.Tensor:
+        """``conv`` on ``x`` padded circularly by ``pad`` (the fast batch-1 step,
+        :mod:`deepmotion.models.fast_plus`, does both in one)."""
+        return conv(circular_pad(x, pad))
 
     def clearance(
         self, person_prob: torch.Tensor, person_velocity_mps: torch.Tensor, pooled_m: torch.Tensor
