@@ -22,6 +22,7 @@ import contextlib
 import warnings
 from collections.abc import Iterator
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -45,11 +46,11 @@ def flush_denormals() -> Iterator[None]:
     slower). A product with a subnormal is itself below 1.2e-38 and vanishes in any sum with a
     normal number, so the outputs are unchanged in practice (tested: the same 250 ETH
     episodes, path for path). The switch is per thread (torch's intra-op threads keep theirs)
-    and torch has no getter for it: whether it was on is read from a subnormal product, and
-    restored on the way out (so the contexts nest).
+    and torch has no getter for it: whether it was on is read from a subnormal product (a
+    numpy one: the switch is the CPU's, numpy's arithmetic obeys it too, and a numpy scalar
+    costs less than a tensor), and restored on the way out (so the contexts nest).
     """
-    tiny = torch.finfo(torch.float32).tiny
-    was_on = bool(torch.tensor(tiny / 4) * 1.0 == 0.0)
+    was_on = bool(np.float32(np.finfo(np.float32).tiny / 4) * np.float32(1.0) == 0.0)
     torch.set_flush_denormal(True)
     try:
         yield
