@@ -98,8 +98,9 @@ def column_twin(model: PlusNet) -> PlusNet:
 
 class FastPlus(nn.Module):
     """One step of ``model`` at batch 1 through a ``torch.jit.trace`` of its
-    :func:`column_twin`; other batch sizes and sequences through ``general`` (``model`` itself
-    or a faster module with its outputs)."""
+    :func:`column_twin`, frozen (its weights snapshotted: build it again after changing
+    them); other batch sizes and sequences through ``general`` (``model`` itself or a faster
+    module with its outputs)."""
 
     def __init__(self, model: PlusNet, general: nn.Module):
         super().__init__()
@@ -109,7 +110,9 @@ class FastPlus(nn.Module):
         example = (torch.zeros(1, 2, STATE_WIDTH), model.initial_hidden(1))
         with warnings.catch_warnings(), torch.no_grad():
             warnings.simplefilter("ignore")  # the trace holds batch 1's shapes: it runs at 1
-            self.single = torch.jit.trace(column_twin(model), example, check_trace=False)
+            traced = torch.jit.trace(column_twin(model), example, check_trace=False)
+            # attributes inlined as constants; no numerics-changing folds (the same bits)
+            self.single = torch.jit.freeze(traced.eval(), optimize_numerics=False)
 
     def hidden_shape(self) -> tuple[int, ...] | None:
         return self.model.hidden_shape()
