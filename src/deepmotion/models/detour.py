@@ -285,7 +285,8 @@ def detour_state(
     ranges = state[rows, 1, :N_BINS].astype(np.float64)
     hit = ranges < range_m * (1.0 - 1e-6)
     points = ranges[..., None] * _directions(N_BINS)[None]
-    close = close_segments(points, goals, config) & hit & np.roll(hit, -1, axis=1)
+    after = hit[:, (np.arange(N_BINS) + 1) % N_BINS]  # the next beam's (np.roll costs more)
+    close = close_segments(points, goals, config) & hit & after
     near = np.nonzero(close.any(axis=1))[0]
     if len(near) == 0:
         return state, used
