@@ -7,7 +7,7 @@ oneDNN (off at small batches, :func:`deepmotion.models.fast.small_batch_context`
 slow dilated path: ~200 us each, of which the matrix product is ~50 us and the rest a fill of
 the bias one output channel at a time and a generic column copy. Here every convolution of
 the network at batch 1 is that same matrix product, on columns taken as a strided view of the
-(circularly padded) input: ``bias + weight (out, in * k) @ columns (in * k, width)``. It is
+circularly padded input: ``bias + weight (out, in * k) @ columns (in * k, width)``. It is
 the call PyTorch's own native convolution makes (the same operands, the same BLAS ``gemm``, the
 bias added in it), so the outputs are the same, bit for bit (tests/models/test_fast_plus.py),
 and the network's own code runs unchanged around it (a copy of the network with its
@@ -25,7 +25,7 @@ import warnings
 import torch
 from torch import nn
 
-from deepmotion.models.plus import PlusNet
+from deepmotion.models.plus import PlusNet, circular_pad
 from deepmotion.simulator.encoding import STATE_WIDTH
 
 
@@ -33,10 +33,9 @@ class ColumnConv1d(nn.Module):
     """``conv`` (an ``nn.Conv1d`` with a bias, without padding or groups) on one input
     (1, C, ``in_width``) padded circularly by ``pad``, as one matrix product (module
     docstring): the same outputs as ``conv`` on the padded input, bit for bit. The columns
-    are one ``index_select`` of the unpadded input (the padding wraps round in the index).
-    ``baddbmm`` rather than ``addmm``: TorchScript splits an ``addmm`` into a product and a
-    sum, which rounds differently. The weights are copied: build it again after changing
-    them."""
+    are a strided view of the padded input, copied once. ``baddbmm`` rather than ``addmm``:
+    TorchScript splits an ``addmm`` into a product and a sum, which rounds differently. The
+    weights are copied: build it again after changing them."""
 
     def __init__(self, conv: nn.Conv1d, in_width: int, pad: int = 0):
         super().__init__()
@@ -47,14 +46,11 @@ class ColumnConv1d(nn.Module):
         k, dilation, stride = conv.kernel_size[0], conv.dilation[0], conv.stride[0]
         self.in_shape = (1, conv.in_channels, in_width)
         self.pad = pad
-        self.out_width = (in_width + 2 * pad - dilation * (k - 1) - 1) // stride + 1
+        padded = in_width + 2 * pad
+        self.out_width = (padded - dilation * (k - 1) - 1) // stride + 1
         # column (channel, tap) of output o: padded x[channel, o * stride + tap * dilation]
-        padded = (
-            torch.arange(self.out_width)[None, :] * stride + torch.arange(k)[:, None] * dilation
-        )
-        index = torch.remainder(padded - pad, in_width).flatten()  # tap-major, as (C, k, out)
-        self.register_buffer("index", index)
-        self.identity = bool(torch.equal(index, torch.arange(in_width)))  # a 1 x 1 convolution
+        self.columns_shape = (conv.in_channels, k, self.out_width)
+        self.columns_stride = (padded, dilation, stride)
         self.matrix_shape = (1, conv.in_channels * k, self.out_width)
         weight = conv.weight.detach().reshape(1, conv.out_channels, -1).clone()
         self.register_buffer("weight", weight)
@@ -64,8 +60,9 @@ class ColumnConv1d(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if tuple(x.shape) != self.in_shape:
             raise ValueError(f"ColumnConv1d runs inputs {self.in_shape}, got {tuple(x.shape)}")
-        columns = x if self.identity else torch.index_select(x, 2, self.index)
-        return torch.baddbmm(self.bias, self.weight, columns.view(self.matrix_shape))
+        padded = circular_pad(x, self.pad).contiguous()
+        columns = padded.as_strided(self.columns_shape, self.columns_stride)
+        return torch.baddbmm(self.bias, self.weight, columns.reshape(self.matrix_shape))
 
 
 def _padded_inside(conv: nn.Module, x: torch.Tensor, pad: int) -> torch.Tensor:
