@@ -34,6 +34,7 @@ def test_bench_networks_command(tmp_path: Path, capsys) -> None:
     assert result["method"] == "emp" and result["threads"] == 1
     assert result["policy_latency_s"] > 0 and result["throughput_steps_per_s"] > 0
     assert result["parameters"] > 0 and result["plain_forward_top_ops"]
+    assert "detour_policy_latency_s" not in result  # emp never detours
     assert "emp" in capsys.readouterr().out
 
 
@@ -54,4 +55,7 @@ def test_bench_networks_times_a_trained_checkpoint(tmp_path: Path, capsys) -> No
     (result,) = json.loads(out.read_text())["networks"]  # only the checkpoint: no fresh rows
     assert result["method"] == "deepmotion_plus" and result["checkpoint"] == str(path)
     assert result["parameters"] == sum(p.numel() for p in model.parameters())
-    assert "deepmotion_plus (trained)" in capsys.readouterr().out
+    # deepmotion_plus is also timed behind its detour, which costs time on top
+    assert result["detour_policy_latency_s"] > 0 and result["detour_policy_cpu_s_per_step"] > 0
+    printed = capsys.readouterr().out
+    assert "deepmotion_plus (trained)" in printed and "with its detour" in printed

@@ -1,7 +1,9 @@
 """Network speed: policy-step latency at batch 1 and throughput at batch 256, on one thread.
 
 A "policy step" is :meth:`NetworkPolicy.act` on an observation: numpy -> torch, the network
-(fast inference path), argmax and clipping. The plain PyTorch forward of the training module is
+(fast inference path), argmax and clipping; for ``deepmotion_plus`` also behind its detour
+round walls (``detour_policy_*``: on these random scans its wall search runs at every step,
+more often than on recorded ones, which ``deepmotion bench detour --checkpoint`` times). The plain PyTorch forward of the training module is
 timed beside it, and for each network the operators where the plain forward spends its time
 (torch profiler, self CPU time per step). Fresh weights by default; ``checkpoints`` times
 trained networks (``deepmotion bench networks --checkpoint best.pt``): a trained network can be
@@ -22,6 +24,8 @@ from deepmotion.benchmarks.inputs import state_observation
 from deepmotion.benchmarks.timing import median_seconds
 from deepmotion.models.base import StateNetwork
 from deepmotion.models.cost import model_cost
+from deepmotion.models.detour import with_detour
+from deepmotion.models.names import DETOUR_METHODS
 from deepmotion.models.policy import NetworkPolicy
 from deepmotion.models.registry import METHODS, build_model
 from deepmotion.simulator.constants import LIDAR_RANGE_M
@@ -50,6 +54,25 @@ def _top_ops(
     return [{"op": e.key, "self_us_per_step": e.self_cpu_time_total / steps} for e in rows]
 
 
+def _latency(name: str, policy, observation: Observation, steps: int) -> dict:
+    """``{name}_latency_s`` (median), ``{name}_latency_p10_s`` and ``{name}_cpu_s_per_step`` of
+    ``policy.act(observation)``, each of ``steps`` steps timed on its own (sub-ms steps)."""
+    policy.reset(len(observation.state))
+    for _ in range(20):  # warm-up (the traced step optimises itself on its first calls)
+        policy.act(observation)
+    times = []
+    cpu_start = time.process_time()
+    for _ in range(steps):
+        start = time.perf_counter()
+        policy.act(observation)
+        times.append(time.perf_counter() - start)
+    return {
+        f"{name}_cpu_s_per_step": (time.process_time() - cpu_start) / steps,
+        f"{name}_latency_s": statistics.median(times),
+        f"{name}_latency_p10_s": float(np.percentile(times, 10)),
+    }
+
+
 def bench_network(
     method: str,
     *,
@@ -76,22 +99,13 @@ def bench_network(
             model = build_model(method).eval()
     policy = NetworkPolicy(model, method)
     plain = NetworkPolicy(model, method, fast=False)
-    inner = steps_per_run  # policy steps per timed run at batch 1 (sub-ms steps need a window)
     obs1 = _observation(small_batch, rng)
     results: dict = {"benchmark": "networks", "method": method, **model_cost(model)}
-    for name, pol in (("policy", policy), ("plain", plain)):
-        pol.reset(small_batch)
-        for _ in range(20):  # warm-up (the traced step optimises itself on its first calls)
-            pol.act(obs1)
-        times = []
-        cpu_start = time.process_time()
-        for _ in range(repeats * inner):
-            start = time.perf_counter()
-            pol.act(obs1)
-            times.append(time.perf_counter() - start)
-        results[f"{name}_cpu_s_per_step"] = (time.process_time() - cpu_start) / (repeats * inner)
-        results[f"{name}_latency_s"] = statistics.median(times)
-        results[f"{name}_latency_p10_s"] = float(np.percentile(times, 10))
+    timed = [("policy", policy), ("plain", plain)]
+    if method in DETOUR_METHODS:  # the step a robot runs: the network behind its detour
+        timed.append(("detour_policy", with_detour(policy, method)))
+    for name, pol in timed:
+        results.update(_latency(name, pol, obs1, repeats * steps_per_run))
     obs_large = _observation(large_batch, rng)
     policy.reset(large_batch)
     median, _ = median_seconds(lambda: policy.act(obs_large), repeats=repeats)

@@ -257,6 +257,13 @@ def run_networks(args: argparse.Namespace) -> int:
             f"at batch {r['small_batch']}  {r['throughput_steps_per_s']:>8.0f} steps/s at batch "
             f"{r['large_batch']}  ({r['threads']} thread(s), median of {r['repeats']})"
         )
+        if "detour_policy_latency_s" in r:
+            print(
+                f"{'':<26} with its detour round walls: policy step "
+                f"{1e3 * r['detour_policy_latency_s']:6.3f} ms median, "
+                f"{1e3 * r['detour_policy_cpu_s_per_step']:6.3f} ms CPU (random scans: the wall "
+                "search runs at every step; recorded states: bench detour --checkpoint)"
+            )
     if args.out:
         write_json(args.out, {"networks": results})
     print(
