@@ -22,12 +22,15 @@ import contextlib
 import warnings
 from collections.abc import Iterator
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
 from deepmotion.models.base import SCAN_WIDTH, StateNetwork
 from deepmotion.models.deepmotion_net import DeepMotionNet
+from deepmotion.models.fast_plus import FastPlus
+from deepmotion.models.plus import PlusNet
 from deepmotion.simulator.encoding import STATE_WIDTH, TARGET_SIZE
 
 SMALL_BATCH = 8  # up to this many states, the native convolution beats oneDNN's
@@ -43,11 +46,11 @@ def flush_denormals() -> Iterator[None]:
     slower). A product with a subnormal is itself below 1.2e-38 and vanishes in any sum with a
     normal number, so the outputs are unchanged in practice (tested: the same 250 ETH
     episodes, path for path). The switch is per thread (torch's intra-op threads keep theirs)
-    and torch has no getter for it: whether it was on is read from a subnormal product, and
-    restored on the way out (so the contexts nest).
+    and torch has no getter for it: whether it was on is read from a subnormal product (a
+    numpy one: the switch is the CPU's, numpy's arithmetic obeys it too, and a numpy scalar
+    costs less than a tensor), and restored on the way out (so the contexts nest).
     """
-    tiny = torch.finfo(torch.float32).tiny
-    was_on = bool(torch.tensor(tiny / 4) * 1.0 == 0.0)
+    was_on = bool(np.float32(np.finfo(np.float32).tiny / 4) * np.float32(1.0) == 0.0)
     torch.set_flush_denormal(True)
     try:
         yield
@@ -245,7 +248,11 @@ class TracedStep(nn.Module):
 
 def fast_inference(model: StateNetwork, *, trace: bool = True) -> nn.Module:
     """An eval-only module with ``model``'s outputs (``forward(state, hidden=None)``), faster
-    where a fast path exists; ``trace`` also compiles one step with ``torch.jit.trace``."""
+    where a fast path exists; ``trace`` also compiles one step with ``torch.jit.trace`` (and
+    ``deepmotion_plus``'s step at batch 1 with :class:`~deepmotion.models.fast_plus.FastPlus`)."""
     model.eval()
     net: nn.Module = FastDeepMotion(model) if isinstance(model, DeepMotionNet) else model
-    return TracedStep(model, net) if trace else net
+    if not trace:
+        return net
+    traced = TracedStep(model, net)
+    return FastPlus(model, traced) if isinstance(model, PlusNet) else traced
