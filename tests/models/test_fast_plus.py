@@ -77,7 +77,12 @@ def _assert_same(model: PlusNet, states: np.ndarray) -> None:
 
 @pytest.mark.parametrize(
     "changes",
-    [{}, {"slow_down": True, "follow_pace": True}, {"pace_features": True, "view_range_m": None}],
+    [
+        {},
+        {"slow_down": True, "follow_pace": True},
+        {"pace_features": True, "view_range_m": None},
+        {"goal_cone_deg": 90.0, "safety_weight": 1.0},
+    ],
 )
 def test_the_fast_step_decides_as_the_network_on_random_states(changes: dict) -> None:
     _assert_same(_net(**changes), _random_states(60, seed=1))
