@@ -45,3 +45,25 @@ def test_bench_env_command_writes_json(synthetic_dir, tmp_path, capsys) -> None:
     saved = json.loads(out.read_text())["env"]
     assert saved["modes"]["replay"]["vector"][0]["num_envs"] == 2
     assert main(["bench", "env", "--num-envs", "0", "--data", str(synthetic_dir)]) != 0
+
+
+def test_bench_env_takes_the_fast_caster_into_both_envs(
+    synthetic_dir, tmp_path, monkeypatch
+) -> None:
+    from deepmotion.envs import CrowdReplayEnv, CrowdReplayVectorEnv
+
+    made: list[str] = []
+    for cls in (CrowdReplayEnv, CrowdReplayVectorEnv):
+        original = cls.__init__
+
+        def spy(self, *args, _original=original, **kwargs):
+            made.append(kwargs.get("lidar_caster", "exact"))
+            _original(self, *args, **kwargs)
+
+        monkeypatch.setattr(cls, "__init__", spy)
+    out = tmp_path / "env.json"
+    argv = ["bench", "env", "--data", str(synthetic_dir), "--num-envs", "2", "--crowd", "replay"]
+    argv += ["--steps", "1", "--repeats", "1", "--single-envs", "1", "--warmup-steps", "0"]
+    assert main([*argv, "--caster", "fast", "--out", str(out)]) == 0
+    assert json.loads(out.read_text())["env"]["lidar_caster"] == "fast"
+    assert made and set(made) == {"fast"}  # the single envs, the vector env and its own

@@ -89,10 +89,12 @@ def bench_vector_env(
     single_envs: int = 64,
     warmup_steps: int = 30,
     sim: SimConfig | None = None,
+    lidar_caster: str = "exact",
     on_row: Callable[[dict], None] | None = None,
 ) -> dict:
     """Env-steps/s (wall and CPU) of the vector env at each N in ``sizes`` and of single
-    envs, per crowd; ``on_row`` gets each vector row as it is measured."""
+    envs, per crowd, both with ``lidar_caster``; ``on_row`` gets each vector row as it is
+    measured."""
     sim = sim or SimConfig()
     out: dict = {
         "benchmark": "vector_env",
@@ -101,11 +103,15 @@ def bench_vector_env(
         "steps": steps,
         "repeats": repeats,
         "warmup_steps": warmup_steps,
+        "lidar_caster": lidar_caster,
         "modes": {},
     }
     for crowd in crowds:
         config = dataclasses.replace(sim, crowd=crowd)
-        envs = [CrowdReplayEnv(scene, config=config) for _ in range(min(max(sizes), single_envs))]
+        envs = [
+            CrowdReplayEnv(scene, config=config, lidar_caster=lidar_caster)
+            for _ in range(min(max(sizes), single_envs))
+        ]
         single_s, single_cpu_s, single_times = _median_s(
             _SingleLoop(envs), steps, repeats, warmup_steps
         )
@@ -114,7 +120,7 @@ def bench_vector_env(
         rows = []
         for n in sizes:
             start = time.perf_counter()
-            env = CrowdReplayVectorEnv(n, scene, config=config)
+            env = CrowdReplayVectorEnv(n, scene, config=config, lidar_caster=lidar_caster)
             build_s = time.perf_counter() - start
             median, cpu_s, times = _median_s(_VectorLoop(env), steps, repeats, warmup_steps)
             rows.append(

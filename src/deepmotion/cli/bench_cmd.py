@@ -175,6 +175,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="single envs taking turns for the baseline (default 64; its rate per env-step "
         "does not depend on how many)",
     )
+    env.add_argument(
+        "--caster",
+        choices=LIDAR_CASTERS,
+        default=LIDAR_CASTERS[0],
+        help="how the envs' LiDAR casts the static map: exact (the default) or fast (the "
+        "make_vec / env option lidar_caster='fast')",
+    )
     _add_range(env)
     _add_out(env)
     env.set_defaults(func=run_env)
@@ -486,11 +493,12 @@ def run_env(args: argparse.Namespace) -> int:
         single_envs=args.single_envs,
         warmup_steps=args.warmup_steps,
         sim=SimConfig(lidar_range_m=args.range_m),
+        lidar_caster=args.caster,
         on_row=show,
     )
     print(
         f"medians of {r['repeats']} runs of {r['steps']} steps; single env: "
-        f"{args.single_envs} envs taking turns"
+        f"{args.single_envs} envs taking turns; LiDAR caster {r['lidar_caster']}"
     )
     for crowd, m in r["modes"].items():
         print(
