@@ -87,6 +87,8 @@ class PlusConfig:
     """Sizes and decision settings of ``deepmotion_plus``. Lengths in metres, speeds in m/s."""
 
     recurrent: ClassVar[bool] = True  # it carries its scan history across steps (not a field)
+    # the settings a trained checkpoint may be driven with changed (not a field)
+    decision_settings: ClassVar[tuple[str, ...]] = DECISION_SETTINGS
     history: int = 4  # scans in the input: the current one and history - 1 before it
     beam_pool: int = 4  # min-pool the 360 beams by this factor before the convolutions
     trunk_channels: int = 64

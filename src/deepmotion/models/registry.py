@@ -55,6 +55,13 @@ def default_config(method: str) -> ModelConfig:
     return _CONFIG_TYPES[method]()
 
 
+def decision_settings(method: str) -> tuple[str, ...]:
+    """The decision settings of ``method``'s network (its config says; none for most): what a
+    trained checkpoint may be driven with changed (``load_policy(..., decision=...)``)."""
+    _check_method(method)
+    return tuple(getattr(_CONFIG_TYPES[method], "decision_settings", ()))
+
+
 def is_recurrent(method: str) -> bool:
     """Whether ``method``'s network carries a state across steps (its config says)."""
     return bool(getattr(default_config(method), "recurrent", False))

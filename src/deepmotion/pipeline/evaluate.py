@@ -38,7 +38,7 @@ from deepmotion.evaluation.runner import (
     run_method,
 )
 from deepmotion.models.detour import with_detour
-from deepmotion.models.names import PLUS
+from deepmotion.models.registry import decision_settings
 from deepmotion.pipeline.policies import load_user_policy, network_policy
 from deepmotion.report.html import write_report
 from deepmotion.simulator.config import SimConfig
@@ -142,7 +142,7 @@ def plan_evaluate(request: EvaluateRequest, scenes: list[Scene]) -> EvaluatePlan
     from deepmotion.models.checkpoint import load_checkpoint
 
     metas = {path: load_checkpoint(path)[1] for path in request.checkpoints}
-    if request.decision and not any(meta.method == PLUS for meta in metas.values()):
+    if request.decision and not any(decision_settings(m.method) for m in metas.values()):
         raise DeepMotionError(
             "--plus-setting changes deepmotion_plus's decision settings; give a deepmotion_plus "
             "--checkpoint"
@@ -174,8 +174,8 @@ def _row_method(
     """The row and the method of one source."""
     if kind == "checkpoint":
         row = network_row(meta.method, request.detour)  # type: ignore[attr-defined]
-        plus = meta.method == PLUS  # type: ignore[attr-defined]
-        decision = dict(request.decision) if plus else None
+        decides = bool(decision_settings(meta.method))  # type: ignore[attr-defined]
+        decision = dict(request.decision) if decides else None
         policy = network_policy(source, row.key, detour=request.detour, decision=decision)
         return with_sim(row, request.sim), ClosedLoop(policy)
     if kind == "onnx":
