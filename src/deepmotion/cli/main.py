@@ -30,6 +30,7 @@ COMMAND_MODULES = {
     "bench": "deepmotion.cli.bench_cmd",
     "train": "deepmotion.cli.train_cmd",
     "evaluate": "deepmotion.cli.evaluate_cmd",
+    "decide": "deepmotion.cli.decide_cmd",
     "reproduce": "deepmotion.cli.reproduce_cmd",
     "sweep": "deepmotion.cli.sweep_cmd",
     "demo": "deepmotion.cli.demo_cmd",
