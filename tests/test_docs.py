@@ -51,9 +51,10 @@ def test_the_readme_says_how_to_run_deepmotion_right_after_the_set_up() -> None:
             assert "source .venv/bin/activate" in doc.read_text(), doc.name
 
 
-def _outputs() -> tuple[set[str], set[str]]:
-    """The ``--out`` folders of documented ``train`` commands and of ``reproduce`` / ``demo``."""
-    trained, reproduced = set(), set()
+def _outputs() -> tuple[set[str], set[str], set[str]]:
+    """The ``--out`` folders of documented ``train`` commands, of ``reproduce`` / ``demo`` and
+    of ``sweep``."""
+    trained, reproduced, swept = set(), set(), set()
     for doc in DOCS:
         for cmd in commands(doc):
             out = re.search(r"--out (\S+)", cmd)
@@ -63,12 +64,26 @@ def _outputs() -> tuple[set[str], set[str]]:
                 trained.add(out.group(1).rstrip("/"))
             elif re.search(r"\b(reproduce|demo)\b", cmd):
                 reproduced.add(out.group(1).rstrip("/"))
-    return trained, reproduced
+            elif re.search(r"\bsweep\b", cmd):
+                swept.add(out.group(1).rstrip("/"))
+    return trained, reproduced, swept
+
+
+def _swept(folder: str, swept: set[str]) -> bool:
+    """A sweep's cell run folder: SWEEP/cells/METHOD/seedS/FOLD/run."""
+    parts = Path(folder).parts
+    return (
+        len(parts) >= 6
+        and parts[-1] == "run"
+        and parts[-5] == "cells"
+        and parts[-3].startswith("seed")
+        and str(Path(*parts[:-5])) in swept
+    )
 
 
 def test_every_documented_checkpoint_is_made_by_a_documented_command() -> None:
-    trained, reproduced = _outputs()
-    assert trained and reproduced
+    trained, reproduced, swept = _outputs()
+    assert trained and reproduced and swept
     found = 0
     for doc in DOCS:
         for cmd in commands(doc):
@@ -77,9 +92,13 @@ def test_every_documented_checkpoint_is_made_by_a_documented_command() -> None:
                     continue
                 found += 1
                 folder = str(Path(ckpt).parent)
-                made = folder in trained or (
-                    Path(folder).parent.name == "runs"
-                    and str(Path(folder).parents[1]) in reproduced
+                made = (
+                    folder in trained
+                    or (
+                        Path(folder).parent.name == "runs"
+                        and str(Path(folder).parents[1]) in reproduced
+                    )
+                    or _swept(folder, swept)
                 )
                 assert made, f"{doc.name}: {ckpt} is made by no documented command"
     assert found >= 3

@@ -40,11 +40,32 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="a seeded subset of N people (default: all)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="--test-people and bootstrap seed")
     p.add_argument(
-        "--pace-band", type=float, nargs=2, default=(0.85, 1.15), metavar=("LOW", "HIGH")
+        "--pace-band",
+        type=float,
+        nargs=2,
+        default=(0.85, 1.15),
+        metavar=("LOW", "HIGH"),
+        help="the median pace (robot steps / person steps) a choice must lie in (default "
+        "0.85 1.15)",
     )
-    p.add_argument("--min-goals", type=float, default=0.99)
-    p.add_argument("--contact-factor", type=float, default=2.0)
-    p.add_argument("--contact-floor", type=float, default=0.02)
+    p.add_argument(
+        "--min-goals",
+        type=float,
+        default=0.99,
+        help="the share of goals reached a choice must reach (default 0.99)",
+    )
+    p.add_argument(
+        "--contact-factor",
+        type=float,
+        default=2.0,
+        help="contacts at 0.2 m at most this times the recorded people's (default 2)",
+    )
+    p.add_argument(
+        "--contact-floor",
+        type=float,
+        default=0.02,
+        help="... or this many per episode where theirs is lower (default 0.02)",
+    )
     p.add_argument("--out", required=True, help="the JSON file to write (a new file)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     p.set_defaults(func=run)
