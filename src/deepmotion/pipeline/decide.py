@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from deepmotion.data.scene import Scene
+from deepmotion.data.split import Split
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.runner import evaluate
 from deepmotion.pipeline.evaluate import EvaluateRequest, plan_evaluate
@@ -74,11 +75,11 @@ def _figures(summary: Mapping[str, Any]) -> dict[str, float]:
     }
 
 
-def _refuse_test_scenes(plan_split, scenes: Sequence[Scene], checkpoint: str) -> None:
+def _refuse_test_scenes(split: Split | None, scenes: Sequence[Scene], checkpoint: str) -> None:
     """A one-line error if a scene given holds test people of the checkpoint's split."""
-    if plan_split is None:
+    if split is None:
         return
-    tested = {scene for scene, _ in plan_split.test}
+    tested = {scene for scene, _ in split.test}
     bad = sorted(s.name for s in scenes if s.name in tested)
     if bad:
         raise DeepMotionError(
@@ -110,7 +111,7 @@ def decide(
         test_people=test_people, seed=seed, sim=sim,
     )  # fmt: skip
     base = plan_evaluate(people_request, scenes)
-    _refuse_test_scenes(_checkpoint_split(checkpoint), scenes, checkpoint)
+    _refuse_test_scenes(base.split, scenes, checkpoint)  # the checkpoint's split
     with torch_threads(1):
         replay_row = next(r for r in base.rows if r.kind == "method")
         people = evaluate(replay_row.method, scenes, base.people, sim, seed=seed)
@@ -141,9 +142,3 @@ def decide(
         "chosen": chosen["settings"],
         "chosen_by": "rule" if passing else "lowest mean DTW (no candidate passes the rule)",
     }
-
-
-def _checkpoint_split(checkpoint: str):
-    from deepmotion.models.checkpoint import load_checkpoint
-
-    return load_checkpoint(checkpoint)[1].split
