@@ -14,7 +14,7 @@ from deepmotion.data.scene import Scene
 from deepmotion.errors import DeepMotionError
 from deepmotion.simulator.beam_table import BeamTable, build_beam_table
 from deepmotion.simulator.constants import LIDAR_CASTERS, LIDAR_RANGE_M
-from deepmotion.simulator.raycast import cast_beams
+from deepmotion.simulator.raycast import cast_beams, near_discs
 
 # The longest LiDAR range accepted, metres (scans are float32; a longer range means nothing).
 MAX_RANGE_M = 1e4
@@ -85,14 +85,10 @@ def cast_static(walls: Discs, xy_m: np.ndarray, config: LidarConfig) -> np.ndarr
 
 def inside_a_disc(walls: Discs, xy_m: np.ndarray) -> np.ndarray:
     """(N,) True where the point ``xy_m`` (N, 2) lies in one of the ``walls`` (k-d tree)."""
-    near = walls.tree.query_ball_point(xy_m, float(walls.radii_m.max()))
-    lengths = np.fromiter((len(c) for c in near), dtype=np.int64, count=len(near))
-    inside = np.zeros(len(near), dtype=bool)
-    if lengths.sum():
-        disc = np.concatenate([np.asarray(c, dtype=np.int64) for c in near if c])
-        robot = np.repeat(np.arange(len(near)), lengths)
-        gap = np.hypot(*(walls.centres_m[disc] - xy_m[robot]).T)
-        inside[robot[gap <= walls.radii_m[disc]]] = True
+    disc, robot = near_discs(walls, xy_m, float(walls.radii_m.max()))
+    inside = np.zeros(len(xy_m), dtype=bool)
+    gap = np.hypot(*(walls.centres_m[disc] - xy_m[robot]).T)
+    inside[robot[gap <= walls.radii_m[disc]]] = True
     return inside
 
 

@@ -188,6 +188,17 @@ def _splat(
     np.minimum.at(flat, target + beam % n_beams, entry)
 
 
+def near_discs(discs: Discs, xy_m: np.ndarray, reach_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Every (disc, point) index pair, as two (K,) int64 arrays, of the ``discs`` whose centre
+    lies within ``reach_m`` of a point of ``xy_m`` (N, 2) (the discs' k-d tree)."""
+    candidates = discs.tree.query_ball_point(xy_m, reach_m)
+    lengths = np.fromiter((len(c) for c in candidates), dtype=np.int64, count=len(candidates))
+    if lengths.sum() == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    disc = np.concatenate([np.asarray(c, dtype=np.int64) for c in candidates])
+    return disc, np.repeat(np.arange(len(candidates)), lengths)
+
+
 def cast_rays(
     origin_m: np.ndarray,
     direction: np.ndarray,
@@ -205,13 +216,9 @@ def cast_rays(
     if len(discs) == 0 or n == 0:
         return limit
     # Only discs within reach of each ray can stop it: ask the k-d tree for them.
-    reach = float(limit.max()) + float(discs.radii_m.max())
-    candidates = discs.tree.query_ball_point(origin_m, reach)
-    lengths = np.fromiter((len(c) for c in candidates), dtype=np.int64, count=n)
-    if lengths.sum() == 0:
+    disc, robot = near_discs(discs, origin_m, float(limit.max()) + float(discs.radii_m.max()))
+    if len(disc) == 0:
         return limit
-    disc = np.concatenate([np.asarray(c, dtype=np.int64) for c in candidates])
-    robot = np.repeat(np.arange(n), lengths)
     rel = discs.centres_m[disc] - origin_m[robot]
     proj = np.sum(rel * direction[robot], axis=1)
     dist2 = np.sum(rel**2, axis=1)
