@@ -196,3 +196,16 @@ class StateNetwork(nn.Module):
 
 def count_parameters(model: nn.Module) -> int:
     return sum(p.numel() for p in model.parameters())
+
+
+class InferenceWrapper(nn.Module):
+    """A faster module with the outputs of the network it wraps, ``self.model`` (set by the
+    subclass): its recurrent state is that network's."""
+
+    model: StateNetwork
+
+    def hidden_shape(self) -> tuple[int, ...] | None:
+        return self.model.hidden_shape()
+
+    def initial_hidden(self, batch: int) -> torch.Tensor | None:
+        return self.model.initial_hidden(batch)

@@ -27,7 +27,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from deepmotion.models.base import SCAN_WIDTH, StateNetwork
+from deepmotion.models.base import SCAN_WIDTH, InferenceWrapper, StateNetwork
 from deepmotion.models.deepmotion_net import DeepMotionNet
 from deepmotion.models.fast_plus import FastPlus
 from deepmotion.models.plus import PlusNet
@@ -76,7 +76,7 @@ def small_batch_context(batch: int) -> Iterator[None]:
         torch._C._set_mkldnn_enabled(previous)
 
 
-class FastDeepMotion(nn.Module):
+class FastDeepMotion(InferenceWrapper):
     """Single-step inference of a :class:`DeepMotionNet` in eval mode; sequences fall back."""
 
     def __init__(self, model: DeepMotionNet):
@@ -137,12 +137,6 @@ class FastDeepMotion(nn.Module):
                 self.register_buffer("proj_w", (w_ih * a[None, :]).t().contiguous())  # (F, G)
                 self.register_buffer("proj_b", w_ih @ c + b)
         self.size = cfg.lstm_size
-
-    def hidden_shape(self) -> tuple[int, ...] | None:
-        return self.model.hidden_shape()
-
-    def initial_hidden(self, batch: int) -> torch.Tensor | None:
-        return self.model.initial_hidden(batch)
 
     def _features(self, state: torch.Tensor) -> torch.Tensor:
         x = state * self.scale
@@ -210,7 +204,7 @@ class _StepOnly(nn.Module):
         return logits, speed
 
 
-class TracedStep(nn.Module):
+class TracedStep(InferenceWrapper):
     """A ``torch.jit.trace`` of one step (less Python overhead); sequences use ``model``."""
 
     def __init__(self, model: StateNetwork, net: nn.Module):
@@ -226,12 +220,6 @@ class TracedStep(nn.Module):
                 )
             else:
                 self.step = torch.jit.trace(_StepOnly(net), (example,), check_trace=False)
-
-    def hidden_shape(self) -> tuple[int, ...] | None:
-        return self.model.hidden_shape()
-
-    def initial_hidden(self, batch: int) -> torch.Tensor | None:
-        return self.model.initial_hidden(batch)
 
     def forward(
         self, state: torch.Tensor, hidden: torch.Tensor | None = None

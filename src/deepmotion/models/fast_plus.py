@@ -25,6 +25,7 @@ import warnings
 import torch
 from torch import nn
 
+from deepmotion.models.base import InferenceWrapper
 from deepmotion.models.plus import PlusNet, circular_pad
 from deepmotion.simulator.encoding import STATE_WIDTH
 
@@ -93,7 +94,7 @@ def column_twin(model: PlusNet) -> PlusNet:
     return twin.eval()
 
 
-class FastPlus(nn.Module):
+class FastPlus(InferenceWrapper):
     """One step of ``model`` at batch 1 through a ``torch.jit.trace`` of its
     :func:`column_twin`, frozen (its weights snapshotted: build it again after changing
     them); other batch sizes and sequences through ``general`` (``model`` itself or a faster
@@ -110,12 +111,6 @@ class FastPlus(nn.Module):
             traced = torch.jit.trace(column_twin(model), example, check_trace=False)
             # attributes inlined as constants; no numerics-changing folds (the same bits)
             self.single = torch.jit.freeze(traced.eval(), optimize_numerics=False)
-
-    def hidden_shape(self) -> tuple[int, ...] | None:
-        return self.model.hidden_shape()
-
-    def initial_hidden(self, batch: int) -> torch.Tensor | None:
-        return self.model.initial_hidden(batch)
 
     def forward(
         self, state: torch.Tensor, hidden: torch.Tensor | None = None
