@@ -89,6 +89,19 @@ class _StandStill:
         return Action(np.zeros(n), np.zeros(n))
 
 
+def standing_robot_path(batch: ReplayBatch) -> tuple[np.ndarray, object]:
+    """Run one episode of ``batch`` with the robot standing still: the positions (K, 2) of the
+    first person present at each step they are, and the episode's record."""
+    path = []
+    while not batch.done:
+        obs = batch.step(_StandStill().act(batch.observation()))
+        present = obs.people_present[0]
+        if present.any():
+            path.append(obs.people_xy_m[0][present][0])
+    (record,) = batch.records()
+    return np.array(path), record
+
+
 @pytest.mark.slow
 def test_a_robot_standing_in_a_corridor_is_walked_around_not_through(tmp_path: Path) -> None:
     scene = _corridor(tmp_path)
@@ -100,16 +113,9 @@ def test_a_robot_standing_in_a_corridor_is_walked_around_not_through(tmp_path: P
     # Reactive, the person goes round it, stays in the corridor and reaches the far end.
     reactive = dataclasses.replace(config, crowd="reactive")
     batch = ReplayBatch(scene, [9], reactive)
-    path = []
-    while not batch.done:
-        obs = batch.step(_StandStill().act(batch.observation()))
-        present = obs.people_present[0]
-        if present.any():
-            path.append(obs.people_xy_m[0][present][0])
-    (record,) = batch.records()
+    path, record = standing_robot_path(batch)
     assert record.contacts == 0 and record.close_contacts == 0
     assert record.min_gap_m > 0.0
-    path = np.array(path)
     assert path[:, 0].max() > 16.0  # past the robot
     assert np.abs(path[:, 1] - 5.0).max() > 0.3  # stepped aside
     assert 3.0 < path[:, 1].min() and path[:, 1].max() < 7.0  # between the walls

@@ -21,7 +21,13 @@ from deepmotion.simulator.calibrate import calibrate
 from deepmotion.simulator.crowd import CrowdConfig
 from deepmotion.simulator.orca_crowd import OrcaConfig, OrcaCrowd, wall_polygons
 from tests.helpers import write_scene
-from tests.simulator.test_crowd import _corridor, _empty_scene, _run_crowd, _StandStill, _walk
+from tests.simulator.test_crowd import (
+    _corridor,
+    _empty_scene,
+    _run_crowd,
+    _walk,
+    standing_robot_path,
+)
 
 pytest.importorskip("pyrvo")
 
@@ -74,15 +80,8 @@ def test_a_person_steps_aside_for_a_robot_standing_in_the_way(tmp_path: Path) ->
     assert len(polygons) == 2  # each wall one rectangle
     config = SimConfig(max_steps=60, crowd="orca")
     batch = ReplayBatch(scene, [9], config)
-    path = []
-    while not batch.done:
-        obs = batch.step(_StandStill().act(batch.observation()))
-        present = obs.people_present[0]
-        if present.any():
-            path.append(obs.people_xy_m[0][present][0])
-    (record,) = batch.records()
+    path, record = standing_robot_path(batch)
     assert record.contacts == 0 and record.close_contacts == 0
-    path = np.array(path)
     assert path[:, 0].max() > 16.0  # past the robot
     assert np.abs(path[:, 1] - 5.0).max() > 0.3  # stepped aside
     assert 3.0 < path[:, 1].min() and path[:, 1].max() < 7.0  # between the walls
