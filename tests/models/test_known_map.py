@@ -155,3 +155,19 @@ def test_evaluate_refuses_a_setting_that_is_not_a_decision(tmp_path: Path, capsy
     assert main([*argv, "--plus-setting", "trunk_channels=8"]) == 1
     assert "trunk_channels=8" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_evaluate_refuses_decision_settings_without_a_plus_checkpoint(
+    tmp_path: Path, capsys
+) -> None:
+    from deepmotion.cli.main import main
+
+    torch.manual_seed(0)
+    grp = build_model("grp", TINY["grp"]).eval()
+    path = save_checkpoint(tmp_path / "grp.pt", grp, TINY["grp"])
+    walled_scene(tmp_path)
+    argv = ["evaluate", "--checkpoint", str(path), "--data", str(tmp_path / "walled")]
+    argv += ["--split", "all", "--out", str(tmp_path / "o"), "--plus-setting", "known_map=true"]
+    assert main(argv) == 1
+    assert "give a deepmotion_plus --checkpoint" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
