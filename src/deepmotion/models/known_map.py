@@ -3,7 +3,8 @@
 A robot that navigates a mapped place usually knows the map and where it is on it. The
 returns of its scan that the map explains can then be told from the others (the people) by
 casting the map alone from where the robot stands: a beam whose return lies within
-:data:`WALL_TOLERANCE_M` of the map's own return (or beyond it) hit the map. With
+5 cm of the map's own return (or beyond it) hit the map
+(:func:`deepmotion.simulator.lidar.without_map_returns`). With
 ``known_map`` on (a decision setting of ``deepmotion_plus``: no weight depends on it),
 :class:`KnownMapPolicy` reads those beams as "nothing within range" in the current scan the
 network is given; the people in front of a wall are kept. Walls are then left to the detour
@@ -22,11 +23,8 @@ import dataclasses
 import numpy as np
 
 from deepmotion.simulator.encoding import N_BINS
-from deepmotion.simulator.lidar import LidarConfig, scan_batch, scene_walls
+from deepmotion.simulator.lidar import LidarConfig, scan_batch, scene_walls, without_map_returns
 from deepmotion.simulator.policy import Action, Observation, Policy
-
-# A return within this distance (m) of the map's own return along the same beam is the map's.
-WALL_TOLERANCE_M = 0.05
 
 
 def people_only_scans(observation: Observation) -> np.ndarray:
@@ -45,8 +43,7 @@ def people_only_scans(observation: Observation) -> np.ndarray:
         np.zeros((n, 0), dtype=bool),
         config,
     )
-    scans[scans >= map_only - WALL_TOLERANCE_M] = observation.lidar_range_m
-    return scans
+    return without_map_returns(scans, map_only, observation.lidar_range_m)
 
 
 class KnownMapPolicy:

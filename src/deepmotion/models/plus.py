@@ -70,6 +70,7 @@ SCORE_PER_M = 10.0  # the safety penalty is counted per 0.1 m of missing clearan
 N_PACE_FEATURES = 2  # the crowd's pace (m/s / 2) and how many it is seen in (log1p of people)
 # The settings that act only when deciding (no weight depends on them): a trained checkpoint can
 # be evaluated with other values (``decision`` of ``load_policy``), e.g. chosen on validation.
+# (``known_map``, on at training, also makes the training states: see its field.)
 DECISION_SETTINGS = (
     "person_threshold",
     "safety_margin_m",
@@ -124,7 +125,9 @@ class PlusConfig:
     walking_mps: float = 0.3
     slow_down: bool = False  # drop to a safer speed level when the best heading is short
     # Decision (acted on by the policy, not the network): the robot knows the static map, and
-    # the network reads its scans with the map's returns taken out (models.known_map).
+    # the network reads its scans with the map's returns taken out (models.known_map). On at
+    # training, the training states are cast so too (training.plus_data.LabelConfig): the
+    # network then never sees a wall; a checkpoint trained either way can be driven either way.
     known_map: bool = False
     # Decision: never head more than this many degrees away from the goal's bearing (None: any
     # heading); 90 never walks away from the goal, the walk-offs of unseen places.

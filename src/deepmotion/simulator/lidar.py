@@ -54,6 +54,10 @@ class LidarConfig:
             )
 
 
+# A return within this distance (m) of the map's own return along the same beam is the map's.
+MAP_RETURN_TOLERANCE_M = 0.05
+
+
 def beam_directions(n_beams: int = 360) -> np.ndarray:
     """Unit vectors (n_beams, 2) of the beams in the world frame."""
     angles = np.deg2rad(np.arange(n_beams) * (360.0 / n_beams))
@@ -92,6 +96,16 @@ def inside_a_disc(walls: Discs, xy_m: np.ndarray) -> np.ndarray:
     return inside
 
 
+def without_map_returns(scans_m: np.ndarray, map_scans_m: np.ndarray, range_m: float) -> np.ndarray:
+    """``scans_m`` with the returns the static map explains read as "nothing within range":
+    a return within :data:`MAP_RETURN_TOLERANCE_M` of the map's own return along the same beam
+    (``map_scans_m``, the map alone cast from the same place), or beyond it, is the map's.
+    The people in front of a wall are kept."""
+    out = np.array(scans_m, copy=True)
+    out[out >= map_scans_m - MAP_RETURN_TOLERANCE_M] = range_m
+    return out
+
+
 def scan_batch(
     walls: Discs,
     xy_m: np.ndarray,
@@ -100,10 +114,13 @@ def scan_batch(
     config: LidarConfig,
     *,
     chunk: int = 512,
+    known_map: bool = False,
 ) -> np.ndarray:
     """Scans (N, n_beams) from robots at ``xy_m`` (N, 2) among discs ``people_xy_m`` (N, P, 2).
 
-    Robots are processed in chunks of ``chunk`` to bound memory on large batches.
+    With ``known_map``, the returns the map explains are taken out (:func:`without_map_returns`:
+    what a robot that knows its map is left with). Robots are processed in chunks of ``chunk``
+    to bound memory on large batches.
     """
     xy_m = np.asarray(xy_m, dtype=np.float64)
     out = np.empty((len(xy_m), config.n_beams))
@@ -119,6 +136,8 @@ def scan_batch(
             config.range_m,
         )
         out[sl] = np.minimum(static, people)
+        if known_map and len(walls):
+            out[sl] = without_map_returns(out[sl], static, config.range_m)
     return out
 
 

@@ -52,6 +52,9 @@ class LabelConfig:
     beam_pool: int = 4  # perception labels per group of this many beams
     hit_tolerance_m: float = 0.05  # a return this close to a person's disc is on the person
     view_range_m: float | None = None  # the network's view (PlusConfig.view_range_m)
+    # the robot knows its map (PlusConfig.known_map): every state's scans are cast with the
+    # returns the static map explains taken out, as the network reads them in closed loop
+    known_map: bool = False
     # clearance_labels (checks only): heading bins, speed levels, horizon, clip
     collision_bins: int = 90
     speed_levels_mps: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0)
@@ -146,7 +149,9 @@ def _scan(
     scene: Scene, xy: np.ndarray, frames: np.ndarray, owner: np.ndarray, config: LabelConfig
 ) -> np.ndarray:
     people_xy, present = people_around(scene, frames, owner)
-    return scan_batch(scene_walls(scene), xy, people_xy, present, config.lidar).astype(np.float32)
+    walls = scene_walls(scene)
+    scans = scan_batch(walls, xy, people_xy, present, config.lidar, known_map=config.known_map)
+    return scans.astype(np.float32)
 
 
 def nearest_gaps(

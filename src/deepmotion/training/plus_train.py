@@ -50,6 +50,7 @@ from deepmotion.models.checkpoint import (
     save_checkpoint,
 )
 from deepmotion.models.fast import flush_denormals
+from deepmotion.models.known_map import with_known_map
 from deepmotion.models.names import PLUS
 from deepmotion.models.plus import PlusConfig, PlusNet, min_pool
 from deepmotion.models.policy import NetworkPolicy
@@ -167,6 +168,7 @@ class PlusTrainConfig:
             horizon_steps=model.horizon_steps,
             max_clearance_m=model.max_clearance_m,
             view_range_m=model.view_range_m,
+            known_map=model.known_map,
         )
 
 
@@ -344,12 +346,14 @@ def closed_loop(
     model: PlusNet, scene: Scene, people: list[int], sim: SimConfig, recorder: bool = False
 ) -> tuple[list, RolloutRecorder | None]:
     """Drive the policy on ``people`` of ``scene``: the episode records and, if asked, the
-    recorder of the states it reached."""
-    policy = NetworkPolicy(model.eval(), METHOD, fast=False)
-    driver = RolloutRecorder(policy) if recorder else policy
+    recorder of the states it reached (with ``known_map``, the scans the network read: the
+    map's returns taken out)."""
+    network = NetworkPolicy(model.eval(), METHOD, fast=False)
+    recording = RolloutRecorder(network) if recorder else None
+    driver = with_known_map(recording or network, model.config.known_map)
     with torch.inference_mode():
         records = drive(driver, scene, people, sim).records
-    return records, driver if recorder else None
+    return records, recording
 
 
 @torch.no_grad()
