@@ -15,7 +15,7 @@ from deepmotion.io import output_file, write_json
 from deepmotion.simulator.constants import SIMULATED_CROWDS
 
 if TYPE_CHECKING:  # the run functions import the simulator (numpy, scipy) themselves
-    from deepmotion.simulator.calibrate import Calibration, Trial
+    from deepmotion.simulator.calibrate import BreakdownRow, Calibration, Trial
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -48,17 +48,40 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="keep annotated groups together: the pull (m/s^2 per m) on a member beyond their "
         "recorded distance to the group's centroid (default: the crowd's, 0: off)",
     )
+    cal.add_argument(
+        "--breakdown",
+        action="store_true",
+        help="instead, where the error comes from: the straight line to the goal (at the "
+        "preferred speed, and timed), the walkers who ignore each other and the crowd, each "
+        "split into timing (along the line) and path (across it) parts (docs/crowd.md)",
+    )
     _model_option(cal)
     cal.set_defaults(func=run_calibrate)
     tn = crowd_sub.add_parser(
         "tune",
         help="score a grid of crowd parameters on training scenes",
-        description="Calibrates every setting of the grid (person_a_mps2 x person_b_m x "
-        "sidestep_factor x group_factor: 180 settings, see docs/crowd.md) on the given training scenes "
+        description="Calibrates every setting of the grid (by default the model's own: for the "
+        "social force person_a_mps2 x person_b_m x sidestep_factor x group_factor, 180 settings; "
+        "see docs/crowd.md) on the given training scenes "
         "and prints them best first: the lowest mean error among the settings with no more "
         "contacts per person than the recording, on every scene.",
     )
     tn.add_argument("folders", nargs="+", help="training scenes (never the test scenes)")
+    tn.add_argument(
+        "--crowd",
+        choices=SIMULATED_CROWDS,
+        default="reactive",
+        help="the crowd model to tune: reactive (the social force model, default), power_law "
+        "(as --model power_law) or orca (ORCA's settings; pip install 'deepmotion[orca]')",
+    )
+    tn.add_argument(
+        "--grid",
+        nargs="+",
+        metavar="NAME=V1,V2",
+        help="the grid to score instead of the model's own: each NAME (a crowd parameter, e.g. "
+        "k_m2, tau0_s, max_accel_mps2, person_a_mps2; with --crowd orca also time_horizon_s, "
+        "neighbor_dist_m, max_neighbors, margin_m) with its values",
+    )
     tn.add_argument("--top", type=int, default=10, help="settings to print (default 10)")
     tn.add_argument("--out", help="write every trial to this JSON file (a new file)")
     tn.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
@@ -97,6 +120,21 @@ def format_calibration(rows: list[Calibration]) -> str:
     return "\n".join(lines)
 
 
+def format_breakdown(scene: str, rows: list[BreakdownRow]) -> str:
+    """:func:`~deepmotion.simulator.calibrate.breakdown`'s rows of one scene as a table."""
+    lines = [
+        f"{scene}: {'walkers':<32} {'error':>7} {'along':>7} {'ahead':>7} {'across':>7} {'path':>7}"
+    ]
+    for r in rows:
+        p = r.parts
+        figures = (r.error_m, p.along_m, p.ahead_m, p.cross_m, p.path_m)
+        lines.append(
+            f"{'':<{len(scene) + 1}} {r.walkers:<32} "
+            + " ".join(f"{_fmt(x, 3):>7}" for x in figures)
+        )
+    return "\n".join(lines)
+
+
 def run_calibrate(args: argparse.Namespace) -> int:
     from deepmotion.data.scene import load_scenes
     from deepmotion.simulator.calibrate import calibrate
@@ -107,6 +145,15 @@ def run_calibrate(args: argparse.Namespace) -> int:
     config = CROWD_MODELS[args.model] if args.model else crowd_model_of(args.crowd)
     if args.group_attraction is not None:
         config = dataclasses.replace(config, group_attraction_per_s2=args.group_attraction)
+    if args.breakdown:
+        from deepmotion.simulator.calibrate import breakdown
+
+        parts = {s.name: breakdown(s, config, crowd=args.crowd) for s in scenes}
+        if args.json:
+            print(json.dumps({k: [r.as_dict() for r in v] for k, v in parts.items()}, indent=2))
+        else:
+            print("\n".join(format_breakdown(k, v) for k, v in parts.items()))
+        return 0
     rows = [calibrate(s, config, crowd=args.crowd) for s in scenes]
     if args.json:
         model = {"crowd": dataclasses.asdict(config), "mode": args.crowd}
@@ -131,21 +178,53 @@ def _trial_line(trial: Trial) -> str:
     return f"{mark} {trial.objective_m:.3f} m  {params}  |  {scenes}"
 
 
+def parse_grid(entries: list[str], crowd: str) -> dict[str, tuple[float, ...]]:
+    """``--grid NAME=V1,V2 ...`` as a grid; a one-line error for a bad entry or name."""
+    from deepmotion.simulator.calibrate import (
+        CROWD_PARAMS,
+        FORCE_PARAMS,
+        ORCA_PARAMS,
+        POWER_LAW_PARAMS,
+    )
+
+    known = FORCE_PARAMS + CROWD_PARAMS + POWER_LAW_PARAMS
+    known += ORCA_PARAMS if crowd == "orca" else ()
+    grid: dict[str, tuple[float, ...]] = {}
+    for entry in entries:
+        name, _, values = entry.partition("=")
+        if name not in known:
+            raise DeepMotionError(
+                f"--grid: unknown parameter {name!r} for --crowd {crowd}; one of {', '.join(known)}"
+            )
+        try:
+            grid[name] = tuple(float(v) for v in values.split(","))
+        except ValueError:
+            raise DeepMotionError(f"--grid expects NAME=V1,V2,... numbers, got {entry!r}") from None
+    return grid
+
+
 def run_tune(args: argparse.Namespace) -> int:
     if args.top < 1:
         raise DeepMotionError(f"--top must be >= 1, got {args.top}")
+    crowd = args.crowd
+    if args.model == "power_law":
+        if crowd == "orca":
+            raise DeepMotionError("--model power_law is not an ORCA crowd; drop --crowd orca")
+        crowd = "power_law"
+    grid = parse_grid(args.grid, crowd) if args.grid else None
     if args.out:
         with output_file(args.out, overwrite=args.overwrite, what="--out"):
             pass
     from deepmotion.data.scene import load_scenes
-    from deepmotion.simulator.calibrate import POWER_LAW_GRID, TUNING_GRID, tune
+    from deepmotion.simulator.calibrate import default_grid, tune
     from deepmotion.simulator.crowd import CROWD_MODELS
+    from deepmotion.simulator.crowd_models import crowd_model_of
 
     scenes = load_scenes(resolve_data(args.folders))
-    model = args.model or "social_force"
-    grid = POWER_LAW_GRID if model == "power_law" else TUNING_GRID
+    grid = grid or default_grid(crowd)
+    base = CROWD_MODELS[args.model] if args.model else crowd_model_of(crowd)
     trials = tune(
-        scenes, grid, CROWD_MODELS[model], on_trial=lambda t: print(_trial_line(t), flush=True)
+        scenes, grid, base, crowd=crowd, on_trial=lambda t: print(_trial_line(t), flush=True)
     )
     print(f"\nbest of {len(trials)} (ok: no more contacts than the recording on every scene):")
     for trial in trials[: args.top]:
@@ -154,7 +233,8 @@ def run_tune(args: argparse.Namespace) -> int:
         write_json(
             args.out,
             {
-                "model": model,
+                "model": base.model,
+                "crowd": crowd,
                 "grid": {k: list(v) for k, v in grid.items()},
                 "scenes": [s.name for s in scenes],
                 "trials": [t.as_dict() for t in trials],

@@ -23,7 +23,8 @@ replaced, no robot) and compares it with the recording:
   no people forces; for ORCA with no neighbours, the walls still avoided), the reference the
   interactions should beat.
 
-:func:`tune` scores a grid of parameters on training scenes (:data:`TUNING_GRID`): the setting
+:func:`tune` scores a grid of parameters on training scenes (:data:`TUNING_GRID`,
+:data:`POWER_LAW_GRID` or :data:`ORCA_GRID`, :func:`default_grid`): the setting
 closest to the recording (lowest mean ``mean_error_m`` over the scenes) among those whose
 simulated people touch no more often than the recorded ones (``contacts_per_person <=
 recorded_contacts_per_person`` on every scene).
@@ -38,12 +39,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from deepmotion.data.scene import Scene, Track
+from deepmotion.data.scene import Scene
 from deepmotion.errors import DeepMotionError
 from deepmotion.simulator.config import SimConfig
 from deepmotion.simulator.constants import SIMULATED_CROWDS
 from deepmotion.simulator.crowd import GONE, CrowdConfig, SimulatedCrowd, plan_crowd
 from deepmotion.simulator.crowd_models import crowd_model_of, new_crowd
+from deepmotion.simulator.error_parts import (
+    ErrorParts,
+    error_parts,
+    person_offsets,
+    recorded_at,
+    straight_line_history,
+)
 from deepmotion.simulator.orca_crowd import OrcaConfig
 
 
@@ -106,7 +114,7 @@ def recorded_contacts(scene: Scene, within_m: float) -> int:
 
 
 def _simulate(
-    scene: Scene, config: CrowdConfig, sim: SimConfig, mode: str, orca: OrcaConfig | None
+    scene: Scene, config: CrowdConfig, orca: OrcaConfig | None, sim: SimConfig, mode: str
 ) -> tuple[SimulatedCrowd, np.ndarray, np.ndarray, int]:
     """The whole scene as one crowd; returns the crowd at the end, the positions (T, Q, 2)
     (NaN where absent), the simulator's frames (T,) and the contact events."""
@@ -135,35 +143,23 @@ def _errors(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Every person-frame's distance to the recording (pooled) and each person's distance at
     their recorded last frame."""
+    return _distances(scene, crowd.plan.ids[0], history, frames)
+
+
+def _distances(
+    scene: Scene, ids: np.ndarray, history: np.ndarray, frames: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_errors` of any ``history`` (T, Q, 2) of people ``ids`` (Q,)."""
     pooled, final = [], []
-    for q, pid in enumerate(crowd.plan.ids[0]):
-        if pid < 0:
-            continue
-        track = scene.track(int(pid))
-        inside = (frames >= track.frames[0]) & (frames <= track.frames[-1])
-        at = frames[inside]
-        recorded = _recorded_at(track, at)
-        simulated = history[inside, q]
+    for q, pid in enumerate(ids):
         # After leaving, a person counts where they were last (at the goal, for most).
-        seen = np.isfinite(simulated[:, 0])
-        if not seen.any():
+        pair = None if pid < 0 else person_offsets(scene, int(pid), history[:, q], frames)
+        if pair is None:
             continue
-        d = np.linalg.norm(_hold_last(simulated, seen) - recorded, axis=1)
-        d = d[np.isfinite(d)]  # from entering on
+        d = np.linalg.norm(pair[0] - pair[1], axis=1)
         pooled.append(d)
         final.append(d[-1])
     return np.concatenate(pooled) if pooled else np.zeros(0), np.array(final)
-
-
-def _recorded_at(track: Track, at: np.ndarray) -> np.ndarray:
-    """(T, 2) ``track``'s positions at frames ``at``, linearly interpolated."""
-    return np.stack(
-        [
-            np.interp(at, track.frames, track.xy_m[:, 0]),
-            np.interp(at, track.frames, track.xy_m[:, 1]),
-        ],
-        axis=1,
-    )
 
 
 def _group_spacing_error(
@@ -180,19 +176,12 @@ def _group_spacing_error(
             at = (frames >= lo) & (frames <= hi)
             simulated = np.linalg.norm(history[at, a] - history[at, b], axis=1)
             recorded = np.linalg.norm(
-                _recorded_at(ta, frames[at]) - _recorded_at(tb, frames[at]), axis=1
+                recorded_at(ta, frames[at]) - recorded_at(tb, frames[at]), axis=1
             )
             both = np.isfinite(simulated)
             errors.append(np.abs(simulated - recorded)[both])
     pooled = np.concatenate(errors) if errors else np.zeros(0)
     return float(pooled.mean()) if len(pooled) else float("nan")
-
-
-def _hold_last(xy: np.ndarray, seen: np.ndarray) -> np.ndarray:
-    """``xy`` (T, 2) with every unseen row after the first seen one set to the last seen."""
-    index = np.where(seen, np.arange(len(xy)), -1)
-    index = np.maximum.accumulate(index)
-    return np.where((index >= 0)[:, None], xy[np.maximum(index, 0)], np.nan)
 
 
 def calibrate(
@@ -217,15 +206,11 @@ def calibrate(
     config = config or crowd_model_of(crowd)
     if len(scene.frames) == 0:
         raise DeepMotionError(f"scene {scene.name!r} has no annotated frames to calibrate on")
-    simulated, history, frames, contacts = _simulate(scene, config, sim, crowd, orca)
+    simulated, history, frames, contacts = _simulate(scene, config, orca, sim, crowd)
     pooled, final = _errors(scene, simulated, history, frames)
     free_pooled = np.zeros(0)
     if free:
-        ignoring = with_params(
-            config, person_a_mps2=0.0, sidestep_factor=0.0, k_m2=0.0, group_attraction_per_s2=0.0
-        )
-        alone = dataclasses.replace(orca or OrcaConfig(), max_neighbors=0)
-        free_pooled, _ = _errors(scene, *_simulate(scene, ignoring, sim, crowd, alone)[:3])
+        free_pooled, _ = _errors(scene, *_simulate(scene, *_ignoring(config, orca), sim, crowd)[:3])
     used = simulated.plan.ids[0] >= 0
     reached = simulated.reached[0][used]
     tracks = [scene.track(int(p)) for p in simulated.plan.ids[0][used]]
@@ -245,6 +230,68 @@ def calibrate(
         free_error_m=float(free_pooled.mean()) if len(free_pooled) else float("nan"),
         group_spacing_error_m=_group_spacing_error(scene, simulated, history, frames),
     )
+
+
+def _ignoring(config: CrowdConfig, orca: OrcaConfig | None) -> tuple[CrowdConfig, OrcaConfig]:
+    """The walkers who ignore each other of ``config`` (and ORCA's ``orca``): no people
+    forces, no sidestep, no time to collision, no group pull; for ORCA no neighbours."""
+    ignoring = with_params(
+        config, person_a_mps2=0.0, sidestep_factor=0.0, k_m2=0.0, group_attraction_per_s2=0.0
+    )
+    return ignoring, dataclasses.replace(orca or OrcaConfig(), max_neighbors=0)
+
+
+@dataclass(frozen=True)
+class BreakdownRow:
+    """One kind of walkers of :func:`breakdown`: their mean error (m, as
+    :attr:`Calibration.mean_error_m`) and its :class:`ErrorParts`."""
+
+    walkers: str
+    error_m: float
+    parts: ErrorParts
+
+    def as_dict(self) -> dict:
+        return {"walkers": self.walkers, "error_m": self.error_m, **self.parts.as_dict()}
+
+
+# The walkers :func:`breakdown` compares, in its order.
+BREAKDOWN_WALKERS = ("straight line, preferred speed", "straight line, timed", "ignoring", "crowd")
+
+
+def breakdown(
+    scene: Scene,
+    config: CrowdConfig | None = None,
+    sim: SimConfig | None = None,
+    *,
+    crowd: str = "reactive",
+    orca: OrcaConfig | None = None,
+) -> list[BreakdownRow]:
+    """Where ``scene``'s calibration error comes from (:mod:`deepmotion.simulator.error_parts`):
+    the desired motion alone, not simulated (the straight line to the goal at the preferred
+    speed, and timed to arrive at the recorded end), the simulated walkers who ignore each
+    other (``free_error_m``'s) and the crowd ``crowd`` itself, a row each
+    (:data:`BREAKDOWN_WALKERS`)."""
+    sim = sim or SimConfig()
+    config = config or crowd_model_of(crowd)
+    simulated, history, frames, _ = _simulate(scene, config, orca, sim, crowd)
+    ids = simulated.plan.ids[0]
+    free, free_history = _simulate(scene, *_ignoring(config, orca), sim, crowd)[:2]
+    histories = [
+        straight_line_history(scene, ids, frames, timed=False),
+        straight_line_history(scene, ids, frames, timed=True),
+    ]
+    rows = []
+    for name, h, who in zip(
+        BREAKDOWN_WALKERS,
+        [*histories, free_history, history],
+        [ids, ids, free.plan.ids[0], ids],
+        strict=True,
+    ):
+        at = int(scene.frames[0]) + scene.frame_step * np.arange(len(h))  # _simulate's frames
+        pooled, _ = _distances(scene, who, h, at)
+        error = float(pooled.mean()) if len(pooled) else float("nan")
+        rows.append(BreakdownRow(name, error, error_parts(scene, who, h, at)))
+    return rows
 
 
 # The parameters :func:`tune` may vary: the social force terms and the crowd's own.
@@ -267,6 +314,56 @@ POWER_LAW_GRID: dict[str, tuple[float, ...]] = {
     "tau0_s": (1.5, 3.0),
     "person_a_mps2": (0.0, 6.0),
 }
+
+
+# ORCA's settings (``OrcaConfig``) ``deepmotion crowd tune --crowd orca`` may vary.
+ORCA_PARAMS = (
+    "neighbor_dist_m",
+    "max_neighbors",
+    "time_horizon_s",
+    "time_horizon_obst_s",
+    "margin_m",
+)
+# The grid of ``deepmotion crowd tune --crowd orca`` (docs/crowd.md): 36 settings.
+ORCA_GRID: dict[str, tuple[float, ...]] = {
+    "time_horizon_s": (0.5, 1.0, 2.0, 4.0),
+    "neighbor_dist_m": (2.0, 5.0, 10.0),
+    "margin_m": (0.0, 0.05, 0.1),
+}
+
+
+def default_grid(crowd: str) -> dict[str, tuple[float, ...]]:
+    """The grid ``tune`` scores for the simulated crowd ``crowd`` when none is given."""
+    grids = {"reactive": TUNING_GRID, "power_law": POWER_LAW_GRID, "orca": ORCA_GRID}
+    if crowd not in grids:
+        raise DeepMotionError(f"tune takes one of {', '.join(grids)}, got {crowd!r}")
+    return dict(grids[crowd])
+
+
+def with_orca_params(orca: OrcaConfig | None = None, **params: float) -> OrcaConfig:
+    """``orca`` (default ``OrcaConfig()``) with some of :data:`ORCA_PARAMS` replaced."""
+    unknown = sorted(set(params) - set(ORCA_PARAMS))
+    if unknown:
+        raise DeepMotionError(
+            f"unknown ORCA parameter {', '.join(unknown)}; expected some of "
+            f"{', '.join(ORCA_PARAMS)}"
+        )
+    values = {k: int(v) if k == "max_neighbors" else float(v) for k, v in params.items()}
+    if "max_neighbors" in params and values["max_neighbors"] != params["max_neighbors"]:
+        raise DeepMotionError(
+            f"max_neighbors must be a whole number, got {params['max_neighbors']}"
+        )
+    return dataclasses.replace(orca or OrcaConfig(), **values)
+
+
+def settings_of(
+    params: Mapping[str, float], base: CrowdConfig, orca: OrcaConfig | None = None
+) -> tuple[CrowdConfig, OrcaConfig]:
+    """A tuning setting ``params`` (crowd and ORCA parameters mixed, as :class:`Trial` keeps
+    them) as the crowd's parameters on top of ``base`` and ORCA's on top of ``orca``."""
+    own = {k: v for k, v in params.items() if k in ORCA_PARAMS}
+    rest = {k: v for k, v in params.items() if k not in ORCA_PARAMS}
+    return with_params(base, **rest), with_orca_params(orca, **own)
 
 
 def with_params(config: CrowdConfig, **params: float) -> CrowdConfig:
@@ -318,22 +415,27 @@ def tune(
     grid: Mapping[str, Sequence[float]] | None = None,
     base: CrowdConfig | None = None,
     *,
+    crowd: str = "reactive",
+    orca: OrcaConfig | None = None,
     on_trial: Callable[[Trial], None] | None = None,
 ) -> list[Trial]:
-    """Calibrate every setting of ``grid`` (default :data:`TUNING_GRID`; the full product of
-    its values, on top of ``base``) on ``scenes`` (training scenes only) and return the trials
-    best first: the feasible ones by objective, then the others by their excess of contacts
-    over the recording's."""
-    grid = dict(TUNING_GRID if grid is None else grid)
-    base = base or CrowdConfig()
+    """Calibrate every setting of ``grid`` (default :func:`default_grid` of ``crowd``; the
+    full product of its values, crowd parameters on top of ``base``, default ``crowd``'s own,
+    and ORCA's, :data:`ORCA_PARAMS`, on top of ``orca``) in the simulated crowd ``crowd`` on
+    ``scenes`` (training scenes only) and return the trials best first: the feasible ones by
+    objective, then the others by their excess of contacts over the recording's."""
+    grid = default_grid(crowd) if grid is None else dict(grid)
+    base = base or crowd_model_of(crowd)
     if not scenes:
         raise DeepMotionError("tune needs at least one training scene")
     names = sorted(grid)
     trials = []
     for values in itertools.product(*(grid[k] for k in names)):
         params = {k: float(v) for k, v in zip(names, values, strict=True)}
-        config = with_params(base, **params)
-        figures = tuple(calibrate(s, config, free=False) for s in scenes)
+        config, orca_config = settings_of(params, base, orca)
+        figures = tuple(
+            calibrate(s, config, free=False, crowd=crowd, orca=orca_config) for s in scenes
+        )
         trial = Trial(
             params=params,
             scenes=figures,
