@@ -307,15 +307,13 @@ TUNING_GRID: dict[str, tuple[float, ...]] = {
     "sidestep_factor": (0.5, 1.0, 2.0),
     "group_factor": (0.3, 1.0),
 }
-# The grid of ``deepmotion crowd tune --model power_law`` (docs/crowd.md): 12 settings on top
-# of the social force crowd's tuned terms, with or without its short-range distance repulsion.
+# The grid of ``deepmotion crowd tune --crowd power_law`` (docs/crowd.md): 9 settings of the
+# energy and the cap of each pair's push, on top of the tuned power-law crowd (tau0 = 3 s, no
+# distance repulsion between people).
 POWER_LAW_GRID: dict[str, tuple[float, ...]] = {
-    "k_m2": (0.1, 0.25, 0.5),
-    "tau0_s": (1.5, 3.0),
-    "person_a_mps2": (0.0, 6.0),
+    "k_m2": (0.02, 0.1, 0.5),
+    "max_accel_mps2": (2.0, 5.0, 20.0),
 }
-
-
 # ORCA's settings (``OrcaConfig``) ``deepmotion crowd tune --crowd orca`` may vary.
 ORCA_PARAMS = (
     "neighbor_dist_m",
@@ -323,21 +321,25 @@ ORCA_PARAMS = (
     "time_horizon_s",
     "time_horizon_obst_s",
     "margin_m",
+    "robot_margin_m",
 )
-# The grid of ``deepmotion crowd tune --crowd orca`` (docs/crowd.md): 36 settings.
+# The grid of ``deepmotion crowd tune --crowd orca`` (docs/crowd.md): 12 settings.
 ORCA_GRID: dict[str, tuple[float, ...]] = {
-    "time_horizon_s": (0.5, 1.0, 2.0, 4.0),
-    "neighbor_dist_m": (2.0, 5.0, 10.0),
-    "margin_m": (0.0, 0.05, 0.1),
+    "time_horizon_s": (0.5, 1.0, 2.0),
+    "neighbor_dist_m": (2.0, 5.0),
+    "margin_m": (0.0, 0.05),
 }
 
 
-def default_grid(crowd: str) -> dict[str, tuple[float, ...]]:
-    """The grid ``tune`` scores for the simulated crowd ``crowd`` when none is given."""
-    grids = {"reactive": TUNING_GRID, "power_law": POWER_LAW_GRID, "orca": ORCA_GRID}
-    if crowd not in grids:
-        raise DeepMotionError(f"tune takes one of {', '.join(grids)}, got {crowd!r}")
-    return dict(grids[crowd])
+def default_grid(crowd: str, model: str = "social_force") -> dict[str, tuple[float, ...]]:
+    """The grid ``tune`` scores for the simulated crowd ``crowd`` with parameters of the
+    interaction ``model`` (``CrowdConfig.model``) when none is given: :data:`ORCA_GRID` for
+    ORCA, else :data:`POWER_LAW_GRID` or :data:`TUNING_GRID`."""
+    if crowd not in SIMULATED_CROWDS:
+        raise DeepMotionError(f"tune takes one of {', '.join(SIMULATED_CROWDS)}, got {crowd!r}")
+    if crowd == "orca":
+        return dict(ORCA_GRID)
+    return dict(POWER_LAW_GRID if model == "power_law" else TUNING_GRID)
 
 
 def with_orca_params(orca: OrcaConfig | None = None, **params: float) -> OrcaConfig:
@@ -424,8 +426,8 @@ def tune(
     and ORCA's, :data:`ORCA_PARAMS`, on top of ``orca``) in the simulated crowd ``crowd`` on
     ``scenes`` (training scenes only) and return the trials best first: the feasible ones by
     objective, then the others by their excess of contacts over the recording's."""
-    grid = default_grid(crowd) if grid is None else dict(grid)
     base = base or crowd_model_of(crowd)
+    grid = default_grid(crowd, base.model) if grid is None else dict(grid)
     if not scenes:
         raise DeepMotionError("tune needs at least one training scene")
     names = sorted(grid)

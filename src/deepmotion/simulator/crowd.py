@@ -1,4 +1,6 @@
-"""The reactive crowd: the other people of an episode simulated by the social force model.
+"""The reactive crowd: the other people of an episode simulated by the social force model,
+with the time-to-collision power law (``CROWD_MODELS["power_law"]``, the default reactive
+crowd) or without it (``CROWD_MODELS["social_force"]``, ``CrowdConfig()``).
 
 With ``SimConfig(crowd="reactive")`` the people around the robot are not replayed but
 simulated, one crowd per episode of a batch (robots of different episodes never meet):
@@ -122,10 +124,11 @@ class CrowdConfig:
             )
 
 
-# The power-law crowd chosen by ``deepmotion crowd tune --model power_law`` on UCY, SDD and
-# Edinburgh scenes (docs/crowd.md): a weak energy (k = 0.02 for the paper's 1.5), the paper's
-# tau0 = 3 s, and no distance repulsion between people (A = 0; walls as before).
-TUNED_POWER_LAW = PowerLawConfig(k_m2=0.02, tau0_s=3.0)
+# The power-law crowd chosen by ``deepmotion crowd tune --crowd power_law`` on UCY, SDD and
+# Edinburgh scenes (docs/crowd.md): k = 0.5 m^2 (the paper's 1.5), the paper's tau0 = 3 s, each
+# pair's push capped at 2 m/s^2 (early and gentle, not a late swerve), and no distance
+# repulsion between people (A = 0; walls as before). The default reactive crowd.
+TUNED_POWER_LAW = PowerLawConfig(k_m2=0.5, tau0_s=3.0, max_accel_mps2=2.0)
 
 
 def _power_law_crowd() -> CrowdConfig:

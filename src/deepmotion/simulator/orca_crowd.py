@@ -52,18 +52,21 @@ class OrcaConfig:
     """RVO2's agent settings for the people (lengths in m, times in s): ``neighbor_dist_m``
     and ``max_neighbors``: whom an agent takes into account; ``time_horizon_s``: how far ahead
     it avoids other agents (the robot included); ``time_horizon_obst_s``: the same for walls;
-    ``substeps``: RVO2 steps per simulator step; ``margin_m``: added to every agent's radius
-    (the simulator's ``person_radius_m``, ``robot_radius_m``), a little personal space: ORCA
-    stops at exactly touching and, expecting the robot to take half of the avoidance, a
-    little inside it when the robot does not. Speeds, goals and leaving are the reactive
-    crowd's (:class:`CrowdConfig`)."""
+    ``substeps``: RVO2 steps per simulator step; ``margin_m``: added to every person's radius
+    (the simulator's ``person_radius_m``), a personal space (0, as tuned on the training
+    scenes: people may come to touching); ``robot_margin_m``: added to the robot's
+    (``robot_radius_m``): ORCA stops at exactly touching and, expecting the robot to take half
+    of the avoidance, a little inside it when the robot does not (not tuned: no recording has
+    a robot). Speeds, goals and leaving are the reactive crowd's (:class:`CrowdConfig`). The
+    defaults are ``deepmotion crowd tune --crowd orca``'s choice (docs/crowd.md)."""
 
     neighbor_dist_m: float = 5.0
     max_neighbors: int = 10
     time_horizon_s: float = 2.0
     time_horizon_obst_s: float = 1.0
     substeps: int = 1
-    margin_m: float = 0.05
+    margin_m: float = 0.0
+    robot_margin_m: float = 0.05
 
     def __post_init__(self) -> None:
         numbers = [getattr(self, f.name) for f in fields(self)]
@@ -160,7 +163,7 @@ class _Solver:
             sim.max_speed_mps,
         )
         robot = self.rvo.add_agent(_parked(0))
-        self.rvo.set_agent_radius(robot, sim.robot_radius_m + orca.margin_m)
+        self.rvo.set_agent_radius(robot, sim.robot_radius_m + orca.robot_margin_m)
         for polygon in walls:
             self.rvo.add_obstacle(polygon)
         if walls:
