@@ -114,3 +114,29 @@ def test_the_breakdown_of_walkers_at_constant_velocity(tmp_path: Path, capsys) -
     assert main(["crowd", "calibrate", str(tmp_path / "walkers"), "--breakdown"]) == 0
     printed = capsys.readouterr().out
     assert all(name in printed for name in BREAKDOWN_WALKERS)
+
+
+def test_the_tuned_settings_round_trip_through_what_is_printed(tmp_path: Path, capsys) -> None:
+    from deepmotion.simulator.crowd import TUNED_POWER_LAW, CrowdConfig
+    from deepmotion.simulator.power_law import PowerLawConfig
+    from deepmotion.simulator.social_force import SocialForceConfig
+
+    # The tune's winners (docs/crowd.md) are the defaults, and a trial's setting names them.
+    tuned = {"k_m2": 0.5, "tau0_s": 3.0, "max_accel_mps2": 2.0}
+    config, orca = settings_of(tuned, CROWD_MODELS["power_law"])
+    assert config == CROWD_MODELS["power_law"] and config.power_law == TUNED_POWER_LAW
+    assert orca == OrcaConfig() and orca.margin_m == 0.0 and orca.robot_margin_m == 0.05
+    folder = _head_on(tmp_path)
+    assert main(["crowd", "calibrate", folder, "--json"]) == 0  # the default reactive crowd
+    printed = json.loads(capsys.readouterr().out)["crowd"]
+    rebuilt = CrowdConfig(
+        **{
+            **printed,
+            "forces": SocialForceConfig(**printed["forces"]),
+            "power_law": PowerLawConfig(**printed["power_law"]),
+        }
+    )
+    assert rebuilt == CROWD_MODELS["power_law"]
+    pytest.importorskip("pyrvo")
+    assert main(["crowd", "calibrate", folder, "--crowd", "orca", "--json"]) == 0
+    assert OrcaConfig(**json.loads(capsys.readouterr().out)["orca"]) == OrcaConfig()
