@@ -140,3 +140,29 @@ def test_the_tuned_settings_round_trip_through_what_is_printed(tmp_path: Path, c
     pytest.importorskip("pyrvo")
     assert main(["crowd", "calibrate", folder, "--crowd", "orca", "--json"]) == 0
     assert OrcaConfig(**json.loads(capsys.readouterr().out)["orca"]) == OrcaConfig()
+
+
+@pytest.mark.parametrize("model", ["social_force", "power_law", "orca"])
+def test_a_nearly_head_on_pair_passes_without_contact_in_each_tuned_model(
+    tmp_path: Path, model: str
+) -> None:
+    from deepmotion.simulator.orca_crowd import OrcaCrowd
+    from tests.simulator.test_crowd import _run_crowd
+
+    # 0.05 m off one line, at each other at 1.25 m/s (exactly on one line the tuned power
+    # law, with no sidestep and no distance repulsion, lets them walk into each other:
+    # docs/crowd.md).
+    rows = _walk(1, (0.0, 5.0), (0.5, 0.0), 21) + _walk(2, (10.0, 5.05), (-0.5, 0.0), 21)
+    scene = _empty_scene(tmp_path, rows, "pair")
+    if model == "orca":
+        pytest.importorskip("pyrvo")
+        crowd, xy = _run_crowd(scene, 60, CROWD_MODELS["social_force"], kind=OrcaCrowd)
+    else:
+        crowd, xy = _run_crowd(scene, 60, CROWD_MODELS[model])
+    gap = np.linalg.norm(xy[:, 0] - xy[:, 1], axis=-1)
+    assert np.isfinite(gap).sum() > 10
+    # Never closer than touching (ORCA, with no margin since its tuning, passes at exactly
+    # touching, 0.4 m less a few 1e-7 m, as its head-on test of before allows).
+    assert np.nanmin(gap) > CROWD_MODELS["social_force"].forces.person_d_m - 1e-6
+    assert crowd.reached[0].all()  # both at their goals, on the far side
+    assert np.nanmax(np.abs(xy[..., 1] - 5.0)) > 0.1  # they stepped aside
