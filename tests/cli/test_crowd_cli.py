@@ -115,23 +115,23 @@ def test_crowd_calibrate_and_tune_commands(tmp_path: Path, capsys, monkeypatch) 
     assert main(["crowd", "calibrate", str(scene_dir), "--json"]) == 0
     printed = json.loads(capsys.readouterr().out)
     assert printed["scenes"][0]["scene"] == "walkers"
-    assert printed["crowd"]["power_law"]["k_m2"] == CROWD_MODELS["power_law"].power_law.k_m2
-    assert main(["crowd", "calibrate", str(scene_dir), "--json", "--model", "social_force"]) == 0
-    printed = json.loads(capsys.readouterr().out)
     assert printed["crowd"]["forces"]["person_a_mps2"] == CrowdConfig().forces.person_a_mps2
+    assert printed["crowd"]["model"] == "social_force"  # the default reactive crowd
+    assert main(["crowd", "calibrate", str(scene_dir), "--json", "--crowd", "power_law"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["crowd"]["power_law"]["k_m2"] == CROWD_MODELS["power_law"].power_law.k_m2
     assert main(["crowd", "calibrate", str(scene_dir)]) == 0
     assert "walkers" in capsys.readouterr().out
     # tune: every setting of the grid, best first; a small grid for the test.
     small = {"person_a_mps2": (1.0, 4.0), "sidestep_factor": (1.0,)}
     monkeypatch.setattr("deepmotion.simulator.calibrate.TUNING_GRID", small)
     out = tmp_path / "tune.json"
-    args = ["crowd", "tune", str(scene_dir), "--model", "social_force", "--out", str(out)]
-    assert main([*args, "--top", "1"]) == 0
+    assert main(["crowd", "tune", str(scene_dir), "--out", str(out), "--top", "1"]) == 0
     trials = json.loads(out.read_text())["trials"]
     assert len(trials) == 2 and all(t["feasible"] for t in trials)
     assert trials[0]["objective_m"] <= trials[1]["objective_m"]
     assert "best of 2" in capsys.readouterr().out
-    ranked = tune([load_scene(scene_dir)], small, CROWD_MODELS["social_force"])
+    ranked = tune([load_scene(scene_dir)], small)
     assert [t.params for t in ranked] == [t["params"] for t in trials]
 
 

@@ -138,23 +138,13 @@ def test_the_disturbance_of_a_robot_replaying_its_persons_track_is_near_zero(
     cost = replayed.disturbance
     assert cost.near_people == 1  # person 2 came within 2 m
     assert abs(cost.extra_path_m) < 0.05 and abs(cost.delay_s) < 0.1
-    # A robot that walks at person 2 instead costs them: in the default (power-law) crowd a
-    # delay (exactly head on, nothing breaks the symmetry: they brake, they do not step
-    # aside); in the social force crowd, whose sidestep breaks it, a detour too.
+    # A robot that walks at person 2 instead costs them a detour.
     rows = _walk(1, (0.0, 1.5), (0.5, 0.0), 21) + _walk(2, (10.0, 1.5), (-0.5, 0.0), 21)
     head_on = _empty_scene(tmp_path, rows, "head_on")
     (line,) = run_episodes(make_baseline("straight_line_oracle"), head_on, [1], REACTIVE)
     assert line.disturbance.near_people == 1
+    assert line.disturbance.extra_path_m > max(0.1, 10 * abs(cost.extra_path_m))
     assert line.disturbance.delay_s > max(0.1, 10 * abs(cost.delay_s))
-    social = ReplayBatch(head_on, [1], REACTIVE, crowd_model=CrowdConfig())
-    policy = make_baseline("straight_line_oracle")
-    policy.reset(social.n)
-    obs = social.reset()
-    while not social.done:
-        obs = social.step(policy.act(obs))
-    (walked,) = social.records()
-    assert walked.disturbance.extra_path_m > max(0.1, 10 * abs(cost.extra_path_m))
-    assert walked.disturbance.delay_s > max(0.1, 10 * abs(cost.delay_s))
 
 
 @pytest.mark.slow

@@ -1,7 +1,5 @@
-"""The simulated crowds by mode: ``SimConfig(crowd="power_law")`` and the default reactive
-crowd, ``SimConfig(crowd="reactive")``, are the reactive crowd moved with the tuned
-time-to-collision power law (the social force alone is ``CROWD_MODELS["social_force"]``);
-each mode's parameters by default
+"""The simulated crowds by mode: ``SimConfig(crowd="power_law")`` is the reactive crowd moved
+with the tuned time-to-collision power law; each mode's parameters by default
 (``crowd_model_of``), what results.json records of them (``crowd_record``)."""
 
 from __future__ import annotations
@@ -23,8 +21,6 @@ from deepmotion.simulator.crowd_models import crowd_model_of
 from deepmotion.simulator.orca_crowd import OrcaConfig
 from deepmotion.simulator.recorded import recorded_episodes
 from tests.simulator.test_crowd import _empty_scene, _walk
-
-SOCIAL = CROWD_MODELS["social_force"]  # the social force alone (CrowdConfig())
 
 
 def _head_on(tmp_path: Path) -> Scene:
@@ -57,14 +53,16 @@ def test_the_power_law_mode_is_the_reactive_crowd_with_the_tuned_power_law(
     assert batch.crowd_model.model == "power_law" and batch.crowd_model.power_law.k_m2 == 0.5
     assert batch.crowd_model.power_law.max_accel_mps2 == 2.0
     chosen = _drive(batch)
-    # The default reactive crowd is this one, step for step.
-    reactive = ReplayBatch(scene, [1], dataclasses.replace(sim, crowd="reactive"))
-    assert reactive.crowd_model == CROWD_MODELS["power_law"]
-    assert np.array_equal(_drive(reactive), chosen, equal_nan=True)
-    # Not the social force alone: the person meets the robot otherwise.
-    social = _drive(
-        ReplayBatch(scene, [1], SimConfig(crowd="reactive", max_steps=40), crowd_model=SOCIAL)
+    # The same as the reactive mode given the power-law parameters (the Python way before).
+    as_before = ReplayBatch(
+        scene,
+        [1],
+        dataclasses.replace(sim, crowd="reactive"),
+        crowd_model=CROWD_MODELS["power_law"],
     )
+    assert np.array_equal(_drive(as_before), chosen, equal_nan=True)
+    # Not the default reactive crowd: the person meets the robot otherwise.
+    social = _drive(ReplayBatch(scene, [1], dataclasses.replace(sim, crowd="reactive")))
     assert social.shape == chosen.shape
     assert not np.allclose(social, chosen, equal_nan=True)
 
@@ -77,17 +75,14 @@ def test_in_the_power_law_crowd_the_person_steps_aside_earlier(tmp_path: Path) -
     scene = _empty_scene(tmp_path, rows, "offset")
 
     def meeting(crowd: str) -> tuple[int, float]:
-        model = SOCIAL if crowd == "social_force" else None
-        batch = ReplayBatch(
-            scene, [1], SimConfig(crowd="reactive", max_steps=40), crowd_model=model
-        )
+        batch = ReplayBatch(scene, [1], SimConfig(crowd=crowd, max_steps=40))
         xy = _drive(batch)
         aside = np.abs(np.nan_to_num(xy[:, 1] - 1.7)) > 0.05
         assert aside.any(), crowd
         (record,) = batch.records()
         return int(np.argmax(aside)), record.min_gap_m
 
-    power_law, social = meeting("power_law"), meeting("social_force")
+    power_law, social = meeting("power_law"), meeting("reactive")
     assert power_law[0] < social[0]
     assert power_law[1] > social[1] + 0.05
 
@@ -95,7 +90,7 @@ def test_in_the_power_law_crowd_the_person_steps_aside_earlier(tmp_path: Path) -
 def test_the_recorded_track_in_the_power_law_crowd(tmp_path: Path) -> None:
     scene = _head_on(tmp_path)
     (pl,) = recorded_episodes(scene, [1], SimConfig(crowd="power_law"))
-    (sf,) = recorded_episodes(scene, [1], SimConfig(crowd="reactive"), crowd_model=SOCIAL)
+    (sf,) = recorded_episodes(scene, [1], SimConfig(crowd="reactive"))
     assert np.array_equal(pl.path_xy_m, scene.track(1).xy_m)  # the track itself is replayed
     assert pl.disturbance is not None and pl.disturbance.near_people == 1
     assert pl.disturbance != sf.disturbance  # the people around it are the power-law crowd's
@@ -106,8 +101,8 @@ def test_each_simulated_mode_has_its_parameters_and_a_mismatch_is_refused(
 ) -> None:
     assert CROWD_MODES == ("replay", "reactive", "power_law", "orca")
     assert set(SIMULATED_CROWDS) == set(CROWD_MODES) - {"replay"}
-    assert crowd_model_of("orca") == CrowdConfig() == SOCIAL
-    assert crowd_model_of("power_law") == CROWD_MODELS["power_law"] == crowd_model_of("reactive")
+    assert crowd_model_of("reactive") == CrowdConfig() == crowd_model_of("orca")
+    assert crowd_model_of("power_law") == CROWD_MODELS["power_law"]
     with pytest.raises(DeepMotionError, match="simulated crowd"):
         crowd_model_of("replay")
     scene = _head_on(tmp_path)
@@ -121,7 +116,7 @@ def test_results_record_the_parameters_of_each_crowd() -> None:
     replay, reactive = SimConfig(), SimConfig(crowd="reactive")
     power_law, orca = SimConfig(crowd="power_law"), SimConfig(crowd="orca")
     assert crowd_record(replay) == {}
-    assert crowd_record(reactive) == {"crowd_model": crowd_parameters(CROWD_MODELS["power_law"])}
+    assert crowd_record(reactive) == {"crowd_model": crowd_parameters(CrowdConfig())}
     alone = crowd_record(power_law)
     assert alone == {"crowd_model": crowd_parameters(CROWD_MODELS["power_law"])}
     assert alone["crowd_model"]["model"] == "power_law"
@@ -129,10 +124,10 @@ def test_results_record_the_parameters_of_each_crowd() -> None:
         CROWD_MODELS["power_law"].power_law
     )
     every = crowd_record(replay, reactive, power_law, orca)
-    assert every["crowd_model"] == crowd_parameters(CROWD_MODELS["power_law"])  # the first's
+    assert every["crowd_model"] == crowd_parameters(CrowdConfig())  # the first one's
     assert set(every["crowd_models"]) == {"reactive", "power_law", "orca"}
     assert every["crowd_models"]["power_law"]["power_law"]["k_m2"] == 0.5
-    assert every["crowd_models"]["orca"] == crowd_parameters(SOCIAL)  # its rules
+    assert every["crowd_models"]["orca"] == crowd_parameters(CrowdConfig())  # its rules
     assert every["orca_model"] == dataclasses.asdict(OrcaConfig())
 
 

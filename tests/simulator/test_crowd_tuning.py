@@ -127,7 +127,7 @@ def test_the_tuned_settings_round_trip_through_what_is_printed(tmp_path: Path, c
     assert config == CROWD_MODELS["power_law"] and config.power_law == TUNED_POWER_LAW
     assert orca == OrcaConfig() and orca.margin_m == 0.0 and orca.robot_margin_m == 0.05
     folder = _head_on(tmp_path)
-    assert main(["crowd", "calibrate", folder, "--json"]) == 0  # the default reactive crowd
+    assert main(["crowd", "calibrate", folder, "--crowd", "power_law", "--json"]) == 0
     printed = json.loads(capsys.readouterr().out)["crowd"]
     rebuilt = CrowdConfig(
         **{

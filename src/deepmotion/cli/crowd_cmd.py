@@ -36,9 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--crowd",
         choices=SIMULATED_CROWDS,
         default="reactive",
-        help="the crowd model: reactive (default) and power_law (the social force crowd with "
-        "the time-to-collision term, tuned; as --model power_law) or orca (ORCA; pip install "
-        "'deepmotion[orca]'); --model social_force: the social force alone",
+        help="the crowd model: reactive (the social force model, default), power_law (the "
+        "same with the time-to-collision term, tuned; as --model power_law) or orca (ORCA; "
+        "pip install 'deepmotion[orca]')",
     )
     cal.add_argument("--json", action="store_true", help="print JSON instead of a table")
     cal.add_argument(
@@ -71,9 +71,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--crowd",
         choices=SIMULATED_CROWDS,
         default="reactive",
-        help="the crowd model to tune: reactive (default) and power_law (the power-law crowd, "
-        "as --model power_law), orca (ORCA's settings; pip install 'deepmotion[orca]'); "
-        "--model social_force: the social force alone",
+        help="the crowd model to tune: reactive (the social force model, default), power_law "
+        "(as --model power_law) or orca (ORCA's settings; pip install 'deepmotion[orca]')",
     )
     tn.add_argument(
         "--grid",
@@ -95,9 +94,9 @@ def _model_option(parser: argparse.ArgumentParser) -> None:
         "--model",
         choices=("social_force", "power_law"),
         default=None,
-        help="the crowd's interaction: the social force alone or with the time-to-collision "
-        "power-law term (the default: --crowd reactive and --crowd power_law of "
-        "evaluate/reproduce; docs/crowd.md); tune's grid is the model's own",
+        help="the crowd's interaction: the social force alone (default; --crowd reactive of "
+        "evaluate/reproduce) or with the time-to-collision power-law term (--crowd power_law; "
+        "docs/crowd.md); tune's grid is the model's own",
     )
 
 

@@ -54,9 +54,10 @@ SIM_OPTIONS = (
         ("--crowd",),
         "crowd",
         "the other people: replay (as recorded, default), reactive (simulated from their "
-        "recorded starts and goals, making way for the robot: the social force model with the "
-        "time-to-collision power law, anticipating collisions; {note}), power_law (the same) "
-        "or orca (the same people moved by ORCA; pip install 'deepmotion[orca]')",
+        "recorded starts and goals, making way for the robot by the social force model; {note}), "
+        "power_law (the same people by the social force model with the time-to-collision power "
+        "law, anticipating collisions) or orca (the same people moved by ORCA; pip install "
+        "'deepmotion[orca]')",
         {"choices": CROWD_MODES},
     ),
     SimOption(

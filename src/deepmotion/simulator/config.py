@@ -39,10 +39,10 @@ class SimConfig:
     # Centre distance at or below which a people contact is also a close contact (the second
     # contact count, TrajNet++'s collision threshold); the body contact stays at both radii.
     close_contact_m: float = 0.2
-    # The other people: "replay" (as recorded, ignoring the robot), "reactive" and "power_law"
-    # (simulated from their recorded starts and goals by the social force model with the
-    # time-to-collision power law, tuned: deepmotion.simulator.crowd, .power_law) or "orca"
-    # (moved by ORCA: deepmotion.simulator.orca_crowd).
+    # The other people: "replay" (as recorded, ignoring the robot), "reactive" (simulated
+    # from their recorded starts and goals by the social force model: deepmotion.simulator.crowd),
+    # "power_law" (the same people, the social force plus the time-to-collision power law:
+    # deepmotion.simulator.power_law) or "orca" (moved by ORCA: deepmotion.simulator.orca_crowd).
     crowd: str = "replay"
     # True: the robot knows the static map and steers along its shortest path round the walls
     # (deepmotion.simulator.route): the goal it is shown is the route goal wherever a wall

@@ -1,6 +1,6 @@
-"""The reactive crowd: the other people of an episode simulated by the social force model,
-with the time-to-collision power law (``CROWD_MODELS["power_law"]``, the default reactive
-crowd) or without it (``CROWD_MODELS["social_force"]``, ``CrowdConfig()``).
+"""The reactive crowd: the other people of an episode simulated by the social force model
+(``CrowdConfig()``, ``CROWD_MODELS["social_force"]``, the default reactive crowd) or with the
+time-to-collision power law (``CROWD_MODELS["power_law"]``, ``--crowd power_law``).
 
 With ``SimConfig(crowd="reactive")`` the people around the robot are not replayed but
 simulated, one crowd per episode of a batch (robots of different episodes never meet):
@@ -127,7 +127,8 @@ class CrowdConfig:
 # The power-law crowd chosen by ``deepmotion crowd tune --crowd power_law`` on UCY, SDD and
 # Edinburgh scenes (docs/crowd.md): k = 0.5 m^2 (the paper's 1.5), the paper's tau0 = 3 s, each
 # pair's push capped at 2 m/s^2 (early and gentle, not a late swerve), and no distance
-# repulsion between people (A = 0; walls as before). The default reactive crowd.
+# repulsion between people (A = 0; walls as before). ``--crowd power_law``; not the default
+# reactive crowd: with no distance repulsion nothing breaks an exact head-on symmetry.
 TUNED_POWER_LAW = PowerLawConfig(k_m2=0.5, tau0_s=3.0, max_accel_mps2=2.0)
 
 

@@ -1,8 +1,7 @@
-"""The simulated crowds by mode (``SimConfig.crowd``): ``"reactive"`` and ``"power_law"`` the
-social force crowd with the time-to-collision term, tuned
-(:class:`deepmotion.simulator.crowd.ReactiveCrowd` with ``CROWD_MODELS["power_law"]``; chosen
-as the default reactive crowd on the training scenes' calibration, docs/crowd.md; the social
-force alone, ``CrowdConfig()``, is ``crowd_model=CROWD_MODELS["social_force"]``), ``"orca"`` ORCA (:class:`deepmotion.simulator.orca_crowd.OrcaCrowd`);
+"""The simulated crowds by mode (``SimConfig.crowd``): ``"reactive"`` the social force model
+(:class:`deepmotion.simulator.crowd.ReactiveCrowd` with ``CrowdConfig()``), ``"power_law"``
+the same crowd with the time-to-collision term, tuned (``ReactiveCrowd`` with
+``CROWD_MODELS["power_law"]``), ``"orca"`` ORCA (:class:`deepmotion.simulator.orca_crowd.OrcaCrowd`);
 all on the same plan and rules. :func:`crowd_model_of` is each mode's parameters by default."""
 
 from __future__ import annotations
@@ -21,13 +20,13 @@ from deepmotion.simulator.crowd import (
 from deepmotion.simulator.orca_crowd import OrcaConfig, OrcaCrowd
 
 # The interaction model (CrowdConfig.model) of each simulated crowd mode's parameters.
-MODE_MODELS = {"reactive": "power_law", "power_law": "power_law", "orca": "social_force"}
+MODE_MODELS = {"reactive": "social_force", "power_law": "power_law", "orca": "social_force"}
 
 
 def crowd_model_of(mode: str) -> CrowdConfig:
     """The crowd parameters of the simulated crowd ``mode`` when none are given: the tuned
-    power-law crowd (``"reactive"`` and ``"power_law"``), the tuned social force crowd's rules
-    for ORCA (``"orca"``: goals, leaving, speed caps)."""
+    social force crowd (``"reactive"``; its rules also ORCA's, ``"orca"``: goals, leaving,
+    speed caps), the tuned power-law crowd (``"power_law"``)."""
     if mode not in MODE_MODELS:
         raise DeepMotionError(
             f"a simulated crowd is one of {', '.join(SIMULATED_CROWDS)}, got {mode!r}"
