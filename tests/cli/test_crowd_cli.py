@@ -16,7 +16,7 @@ from deepmotion.evaluation.results import load_results
 from deepmotion.report.render import run_recorded_episode
 from deepmotion.simulator import SimConfig
 from deepmotion.simulator.calibrate import calibrate, tune
-from deepmotion.simulator.crowd import CrowdConfig
+from deepmotion.simulator.crowd import CROWD_MODELS, CrowdConfig
 from tests.helpers import write_scene
 
 
@@ -116,6 +116,10 @@ def test_crowd_calibrate_and_tune_commands(tmp_path: Path, capsys, monkeypatch) 
     printed = json.loads(capsys.readouterr().out)
     assert printed["scenes"][0]["scene"] == "walkers"
     assert printed["crowd"]["forces"]["person_a_mps2"] == CrowdConfig().forces.person_a_mps2
+    assert printed["crowd"]["model"] == "social_force"  # the default reactive crowd
+    assert main(["crowd", "calibrate", str(scene_dir), "--json", "--crowd", "power_law"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["crowd"]["power_law"]["k_m2"] == CROWD_MODELS["power_law"].power_law.k_m2
     assert main(["crowd", "calibrate", str(scene_dir)]) == 0
     assert "walkers" in capsys.readouterr().out
     # tune: every setting of the grid, best first; a small grid for the test.

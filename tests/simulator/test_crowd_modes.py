@@ -50,7 +50,8 @@ def test_the_power_law_mode_is_the_reactive_crowd_with_the_tuned_power_law(
     batch = ReplayBatch(scene, [1], sim)
     assert isinstance(batch.crowd, ReactiveCrowd)
     assert batch.crowd_model == CROWD_MODELS["power_law"]
-    assert batch.crowd_model.model == "power_law" and batch.crowd_model.power_law.k_m2 == 0.02
+    assert batch.crowd_model.model == "power_law" and batch.crowd_model.power_law.k_m2 == 0.5
+    assert batch.crowd_model.power_law.max_accel_mps2 == 2.0
     chosen = _drive(batch)
     # The same as the reactive mode given the power-law parameters (the Python way before).
     as_before = ReplayBatch(
@@ -125,7 +126,8 @@ def test_results_record_the_parameters_of_each_crowd() -> None:
     every = crowd_record(replay, reactive, power_law, orca)
     assert every["crowd_model"] == crowd_parameters(CrowdConfig())  # the first one's
     assert set(every["crowd_models"]) == {"reactive", "power_law", "orca"}
-    assert every["crowd_models"]["power_law"]["power_law"]["k_m2"] == 0.02
+    assert every["crowd_models"]["power_law"]["power_law"]["k_m2"] == 0.5
+    assert every["crowd_models"]["orca"] == crowd_parameters(CrowdConfig())  # its rules
     assert every["orca_model"] == dataclasses.asdict(OrcaConfig())
 
 

@@ -25,8 +25,8 @@ MODE_MODELS = {"reactive": "social_force", "power_law": "power_law", "orca": "so
 
 def crowd_model_of(mode: str) -> CrowdConfig:
     """The crowd parameters of the simulated crowd ``mode`` when none are given: the tuned
-    social force crowd (``"reactive"``; its rules also ORCA's, ``"orca"``), the tuned
-    power-law crowd (``"power_law"``)."""
+    social force crowd (``"reactive"``; its rules also ORCA's, ``"orca"``: goals, leaving,
+    speed caps), the tuned power-law crowd (``"power_law"``)."""
     if mode not in MODE_MODELS:
         raise DeepMotionError(
             f"a simulated crowd is one of {', '.join(SIMULATED_CROWDS)}, got {mode!r}"
