@@ -22,14 +22,15 @@ import torch
 
 from deepmotion.benchmarks.inputs import state_observation
 from deepmotion.benchmarks.timing import median_seconds
+from deepmotion.errors import DeepMotionError
 from deepmotion.models.base import StateNetwork
 from deepmotion.models.cost import model_cost
 from deepmotion.models.detour import with_detour
-from deepmotion.models.names import DETOUR_METHODS
+from deepmotion.models.names import DETOUR_METHODS, RUNTIMES
 from deepmotion.models.policy import NetworkPolicy
 from deepmotion.models.registry import METHODS, build_model
 from deepmotion.simulator.constants import LIDAR_RANGE_M
-from deepmotion.simulator.policy import Observation
+from deepmotion.simulator.policy import Observation, Policy
 
 
 def _observation(n: int, rng: np.random.Generator) -> Observation:
@@ -82,10 +83,13 @@ def bench_network(
     steps_per_run: int = 200,
     seed: int = 0,
     model: StateNetwork | None = None,
+    runtime: str = "torch",
 ) -> dict:
     """Latency (s) of one policy step at ``small_batch`` and steps/s at ``large_batch`` of
     ``model`` (default: a freshly initialised ``method`` network, seeded; pass a trained one,
-    ``load_checkpoint``, to time what a robot will run).
+    ``load_checkpoint``, to time what a robot will run), its network run by ``runtime``
+    (``"torch"`` or ``"onnx"``: :mod:`deepmotion.models.onnx_runtime`; the plain PyTorch
+    forward is timed beside it either way).
 
     Latency: the median (and 10th percentile) of ``repeats * steps_per_run`` individually timed
     steps, and the process CPU time per step; on a shared machine the wall-clock median of
@@ -97,10 +101,15 @@ def bench_network(
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
             model = build_model(method).eval()
-    policy = NetworkPolicy(model, method)
+    policy = runtime_policy(model, method, runtime)
     plain = NetworkPolicy(model, method, fast=False)
     obs1 = _observation(small_batch, rng)
-    results: dict = {"benchmark": "networks", "method": method, **model_cost(model)}
+    results: dict = {
+        "benchmark": "networks",
+        "method": method,
+        "runtime": runtime,
+        **model_cost(model),
+    }
     timed = [("policy", policy), ("plain", plain)]
     if method in DETOUR_METHODS:  # the step a robot runs: the network behind its detour
         timed.append(("detour_policy", with_detour(policy, method)))
@@ -121,6 +130,18 @@ def bench_network(
     return results
 
 
+def runtime_policy(model: StateNetwork, method: str, runtime: str) -> Policy:
+    """``model``'s policy with its network run by ``runtime`` (``"torch"``: the fast path of
+    :class:`NetworkPolicy`; ``"onnx"``: ONNX Runtime)."""
+    if runtime == "onnx":
+        from deepmotion.models.onnx_runtime import OnnxNetworkPolicy
+
+        return OnnxNetworkPolicy(model, method, method)
+    if runtime != "torch":
+        raise DeepMotionError(f"runtime must be one of {', '.join(RUNTIMES)}, got {runtime!r}")
+    return NetworkPolicy(model, method)
+
+
 def bench_networks(
     methods: tuple[str, ...] = METHODS,
     *,
@@ -128,22 +149,30 @@ def bench_networks(
     threads: int = 1,
     steps_per_run: int = 200,
     checkpoints: tuple[str | Path, ...] = (),
+    runtime: str = "torch",
 ) -> list[dict]:
     """:func:`bench_network` for each method (fresh weights) and each trained checkpoint, with
-    ``threads`` torch threads (restored after)."""
+    ``threads`` torch threads (restored after), the networks run by ``runtime``."""
     from deepmotion.models.checkpoint import load_checkpoint
 
     previous = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
         results = [
-            dict(bench_network(m, repeats=repeats, steps_per_run=steps_per_run), threads=threads)
+            dict(
+                bench_network(m, repeats=repeats, steps_per_run=steps_per_run, runtime=runtime),
+                threads=threads,
+            )
             for m in methods
         ]
         for path in checkpoints:
             model, meta = load_checkpoint(path)
             row = bench_network(
-                meta.method, repeats=repeats, steps_per_run=steps_per_run, model=model
+                meta.method,
+                repeats=repeats,
+                steps_per_run=steps_per_run,
+                model=model,
+                runtime=runtime,
             )
             results.append(dict(row, threads=threads, checkpoint=str(path)))
         return results

@@ -6,6 +6,7 @@ import argparse
 import json
 import shlex
 
+from deepmotion.cli.sim_options import add_runtime_option
 from deepmotion.data.paths import DATA_HELP, resolve_data
 from deepmotion.errors import DeepMotionError
 from deepmotion.io import output_file, write_json
@@ -105,6 +106,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--repeats", type=int, default=7, help="timed runs; the median is reported (default 7)"
     )
     nets.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    add_runtime_option(nets)
     nets.add_argument(
         "--steps", type=int, default=200, help="policy steps per timed run at batch 1"
     )
@@ -261,6 +263,7 @@ def run_networks(args: argparse.Namespace) -> int:
         threads=args.threads,
         steps_per_run=args.steps,
         checkpoints=tuple(args.checkpoint),
+        runtime=args.runtime,
     )
     for r in results:
         name = r["method"] + (" (trained)" if "checkpoint" in r else "")
@@ -269,7 +272,8 @@ def run_networks(args: argparse.Namespace) -> int:
             f"policy step {1e3 * r['policy_latency_s']:6.3f} ms median, {1e3 * r['policy_cpu_s_per_step']:6.3f} ms CPU "
             f"(plain PyTorch {1e3 * r['plain_latency_s']:6.3f} ms) "
             f"at batch {r['small_batch']}  {r['throughput_steps_per_s']:>8.0f} steps/s at batch "
-            f"{r['large_batch']}  ({r['threads']} thread(s), median of {r['repeats']})"
+            f"{r['large_batch']}  ({r['threads']} thread(s), median of {r['repeats']}, "
+            f"runtime {r['runtime']})"
         )
         if "detour_policy_latency_s" in r:
             print(

@@ -13,6 +13,7 @@ from deepmotion.cli.sim_options import (
     BASELINE_LIST,
     add_decision_option,
     add_detour_option,
+    add_runtime_option,
     add_sim_options,
     decision_settings,
     sim_config,
@@ -100,6 +101,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_detour_option(p)
     add_decision_option(p)
+    add_runtime_option(p)
     p.add_argument(
         "--seed",
         type=int,
@@ -151,6 +153,7 @@ def run(args: argparse.Namespace) -> int:
         figures=not args.no_figures,
         detour=not args.no_detour,
         decision=tuple(decision_settings(args.plus_setting).items()),
+        runtime=args.runtime,
     )
     scenes, folders = load_data(args.data, request.checkpoints)
     plan = plan_evaluate(request, scenes)  # input errors before any folder is made

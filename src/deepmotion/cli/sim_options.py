@@ -1,6 +1,6 @@
 """The simulator's options, declared once (:data:`SIM_OPTIONS`, one per SimConfig field) and
 added as one group to ``evaluate`` and ``render`` (``--route`` also to ``reproduce`` and
-``sweep``); ``--no-detour`` (a row's, not the simulator's); :func:`sim_config` builds the
+``sweep``); ``--no-detour`` and ``--runtime`` (a row's, not the simulator's); :func:`sim_config` builds the
 SimConfig, whose own checks are the only ones, their error said on one line with the options.
 Light on purpose: the parsers are built for every ``--help``, so this module loads no
 network, no numpy and no pipeline; the commands load those when they run."""
@@ -14,6 +14,7 @@ from typing import Any
 
 from deepmotion.errors import DeepMotionError
 from deepmotion.evaluation.row_keys import BASELINES
+from deepmotion.models.names import RUNTIMES
 from deepmotion.simulator.config import CROWD_MODES, SimConfig
 
 BASELINE_LIST = ", ".join(BASELINES)
@@ -104,6 +105,19 @@ def add_detour_option(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="drive deepmotion_plus's network alone, without the detour that goes round the "
         "walls its scan shows (the row deepmotion_plus@nodetour); other methods never detour",
+    )
+
+
+def add_runtime_option(p: argparse.ArgumentParser) -> None:
+    """``--runtime torch|onnx``: what runs the checkpoints' networks (``load_policy``'s
+    ``runtime``; ``deepmotion.models.onnx_runtime``)."""
+    p.add_argument(
+        "--runtime",
+        choices=RUNTIMES,
+        default=RUNTIMES[0],
+        help="what runs the checkpoints' networks: torch (PyTorch, the default: the tables' "
+        "own outputs) or onnx (ONNX Runtime on one thread, needs the onnx extra: the same "
+        "headings, speeds within 1e-6, not the same bits; docs/models.md)",
     )
 
 

@@ -30,7 +30,7 @@ from deepmotion.models.detour import with_detour
 from deepmotion.models.emp import EMPConfig
 from deepmotion.models.grp import GRPConfig
 from deepmotion.models.known_map import with_known_map
-from deepmotion.models.names import PLUS
+from deepmotion.models.names import PLUS, RUNTIMES
 from deepmotion.models.plus import PlusConfig
 from deepmotion.models.policy import NetworkPolicy
 from deepmotion.models.registry import (
@@ -303,14 +303,25 @@ def load_policy(
     detour: bool = True,
     decision: dict[str, Any] | None = None,
     fast: bool = True,
+    runtime: str = "torch",
 ) -> Policy:
     """A :class:`NetworkPolicy` driving the checkpoint's model, named by its method by default;
     for ``deepmotion_plus`` (unless ``detour`` is False) inside the detour that goes round the
     walls its scan shows (:mod:`deepmotion.models.detour`), with ``decision`` settings changed
     if given (:func:`with_decision`); with its ``known_map`` decision on, the network reads its
     scans with the static map's returns taken out (:mod:`deepmotion.models.known_map`).
-    ``fast``: as for :class:`NetworkPolicy`."""
+    ``fast``: as for :class:`NetworkPolicy`. ``runtime``: ``"torch"`` (the default) or
+    ``"onnx"``, the network run by ONNX Runtime on one thread
+    (:class:`~deepmotion.models.onnx_runtime.OnnxNetworkPolicy`: within 1e-6 of PyTorch, not
+    the same bits; ``fast`` and ``device`` are then not used)."""
+    if runtime not in RUNTIMES:
+        raise DeepMotionError(f"runtime must be one of {', '.join(RUNTIMES)}, got {runtime!r}")
     model, meta = load_checkpoint(path, decision=decision)
-    network = NetworkPolicy(model, name or meta.method, device=device, fast=fast)
+    if runtime == "onnx":
+        from deepmotion.models.onnx_runtime import OnnxNetworkPolicy
+
+        network: Policy = OnnxNetworkPolicy(model, name or meta.method, meta.method)
+    else:
+        network = NetworkPolicy(model, name or meta.method, device=device, fast=fast)
     known_map = bool(getattr(model.config, "known_map", False))
     return with_detour(with_known_map(network, known_map), meta.method, detour)

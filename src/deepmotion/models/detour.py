@@ -162,22 +162,57 @@ def _line_start(goals: np.ndarray, config: DetourConfig) -> np.ndarray:
     return np.minimum(config.clearance_m + config.cell_m, np.linalg.norm(goals, axis=1))
 
 
+@functools.lru_cache(maxsize=4)
+def _next_beam(n_beams: int) -> np.ndarray:
+    """The index of each beam's next one, ``(b + 1) % n_beams``, read-only."""
+    nxt = (np.arange(n_beams) + 1) % n_beams
+    nxt.flags.writeable = False
+    return nxt
+
+
+# How far (m) past ``clearance_m`` across the line a segment is still tested exactly: more than
+# the rounding of the test's own arithmetic, so no segment it would find close is left out.
+SLACK_M = 1e-6
+
+
 def close_segments(points_m: np.ndarray, goals_m: np.ndarray, config: DetourConfig) -> np.ndarray:
     """(N, B) whether the segment from return ``b`` to return ``b + 1`` of ``points_m``
     (N, B, 2, robot-relative) comes within ``clearance_m`` of the straight line to the goal
     ``goals_m`` (N, 2), from :func:`_line_start` on. Computed in each goal's frame (the line
-    on the x axis from ``s`` to ``d``), in few operations: it runs for every robot and step."""
+    on the x axis from ``s`` to ``d``), in few operations: it runs for every robot and step.
+    Only the segments reaching within ``clearance_m`` (+ :data:`SLACK_M`) of the x axis can be
+    close, and the exact test (:func:`_close_to_line`) runs on those alone."""
     goals = np.asarray(goals_m, dtype=np.float64)
-    d = np.linalg.norm(goals, axis=1)[:, None]
-    s = _line_start(goals, config)[:, None]
+    d = np.linalg.norm(goals, axis=1)
+    s = np.minimum(config.clearance_m + config.cell_m, d)  # _line_start's
+    d = d[:, None]
     unit = np.where(d > 1e-9, goals / np.maximum(d, 1e-9), [1.0, 0.0])  # at the goal: any
     c, n = unit.T[..., None]  # the goal direction's cos and sin
     x = points_m[..., 0] * c + points_m[..., 1] * n
     y = points_m[..., 1] * c - points_m[..., 0] * n
-    nxt = (np.arange(x.shape[1]) + 1) % x.shape[1]
-    x2, y2 = x[:, nxt], y[:, nxt]
-    to_line = np.hypot(x - np.clip(x, s, d), y)  # each return to the line
-    gap = np.minimum(to_line, to_line[:, nxt])
+    nxt = _next_beam(x.shape[1])
+    y2 = y[:, nxt]
+    reach = config.clearance_m + SLACK_M
+    rows, b = np.nonzero((np.minimum(y, y2) < reach) & (np.maximum(y, y2) > -reach))
+    close = np.zeros(x.shape, dtype=bool)
+    if len(rows):
+        ends = (x[rows, b], y[rows, b], x[rows, nxt[b]], y2[rows, b])
+        close[rows, b] = _close_to_line(*ends, s[rows], d[rows, 0], config.clearance_m)
+    return close
+
+
+def _close_to_line(
+    x: np.ndarray,
+    y: np.ndarray,
+    x2: np.ndarray,
+    y2: np.ndarray,
+    s: np.ndarray,
+    d: np.ndarray,
+    clearance_m: float,
+) -> np.ndarray:
+    """Whether each segment from ``(x, y)`` to ``(x2, y2)`` (goal frame, all (K,)) crosses the
+    line on the x axis from ``s`` to ``d`` (K,) or comes within ``clearance_m`` of it."""
+    gap = np.minimum(np.hypot(x - np.clip(x, s, d), y), np.hypot(x2 - np.clip(x2, s, d), y2))
     ex, ey = x2 - x, y2 - y
     length2 = np.maximum(ex * ex + ey * ey, 1e-12)
     for end in (s, d):  # each end of the line to each segment
@@ -186,7 +221,7 @@ def close_segments(points_m: np.ndarray, goals_m: np.ndarray, config: DetourConf
     with np.errstate(divide="ignore", invalid="ignore"):
         across = x - ex * y / ey  # where the segment crosses the x axis
     crossing = (y * y2 < 0) & (across > s) & (across < d)
-    return crossing | (gap < config.clearance_m)
+    return crossing | (gap < clearance_m)
 
 
 def blocked_by_walls(walls: ScanWalls, goals_m: np.ndarray, config: DetourConfig) -> np.ndarray:
@@ -285,7 +320,7 @@ def detour_state(
     ranges = state[rows, 1, :N_BINS].astype(np.float64)
     hit = ranges < range_m * (1.0 - 1e-6)
     points = ranges[..., None] * _directions(N_BINS)[None]
-    after = hit[:, (np.arange(N_BINS) + 1) % N_BINS]  # the next beam's (np.roll costs more)
+    after = hit[:, _next_beam(N_BINS)]  # the next beam's (np.roll costs more)
     close = close_segments(points, goals, config) & hit & after
     near = np.nonzero(close.any(axis=1))[0]
     if len(near) == 0:

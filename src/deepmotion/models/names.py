@@ -10,3 +10,6 @@ METHODS = (*PAPER_METHODS, PLUS)
 # The methods driven with the detour by default (deepmotion.models.detour): our own planner.
 # The paper's networks stay as published (they are the reproduction).
 DETOUR_METHODS = (PLUS,)
+# What runs a checkpoint's network (load_policy's runtime, --runtime): PyTorch (the default,
+# the tables' own) or ONNX Runtime (deepmotion.models.onnx_runtime: within 1e-6, not the bits).
+RUNTIMES = ("torch", "onnx")

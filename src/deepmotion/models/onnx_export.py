@@ -95,9 +95,14 @@ def check_opset(opset: object, method: str | None = None) -> int:
     return opset
 
 
-def onnx_bytes(model: StateNetwork, *, method: str, opset: int = OPSET) -> bytes:
+def onnx_bytes(
+    model: StateNetwork, *, method: str, opset: int = OPSET, batch: int | None = None
+) -> bytes:
     """The serialised ONNX model of ``model`` (in eval mode), with deepmotion's metadata.
-    ``opset`` must be one :func:`check_opset` accepts for ``method``."""
+    ``opset`` must be one :func:`check_opset` accepts for ``method``. ``batch``: None for the
+    dynamic batch axis (what ``deepmotion export`` writes); a number for a graph of that batch
+    size only, whose shapes are all known (ONNX Runtime folds more of it: the batch-1 step of
+    :mod:`deepmotion.models.onnx_runtime`)."""
     import onnx
     import torch
 
@@ -107,8 +112,8 @@ def onnx_bytes(model: StateNetwork, *, method: str, opset: int = OPSET) -> bytes
 
     recurrent_cls, feedforward_cls = _wrappers()
     model = model.eval()
-    example_state = torch.zeros((2, 2, STATE_WIDTH), dtype=torch.float32)
-    batch = {0: BATCH}
+    traced_batch = 2 if batch is None else batch
+    example_state = torch.zeros((traced_batch, 2, STATE_WIDTH), dtype=torch.float32)
     in_tensors, out_tensors = graph_tensors(method, model.hidden_shape())
     inputs = [t.name for t in in_tensors]
     outputs = [t.name for t in out_tensors]
@@ -119,7 +124,7 @@ def onnx_bytes(model: StateNetwork, *, method: str, opset: int = OPSET) -> bytes
         )
     if model.recurrent:
         wrapper = recurrent_cls(model).eval()
-        args = (example_state, model.initial_hidden(2))
+        args = (example_state, model.initial_hidden(traced_batch))
     else:
         wrapper = feedforward_cls(model).eval()
         args = (example_state,)
@@ -135,7 +140,9 @@ def onnx_bytes(model: StateNetwork, *, method: str, opset: int = OPSET) -> bytes
                 dynamo=False,
                 input_names=inputs,
                 output_names=outputs,
-                dynamic_axes={name: batch for name in inputs + outputs},
+                dynamic_axes=None
+                if batch is not None
+                else {n: {0: BATCH} for n in inputs + outputs},
                 opset_version=opset,
                 do_constant_folding=True,
             )

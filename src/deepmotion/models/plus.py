@@ -505,7 +505,7 @@ class PlusNet(StateNetwork):
         short = torch.gather(at_speed, 1, best_beam[:, None])[:, 0] < c.safety_margin_m
         levels = self.levels[None, :]
         usable = (levels < speed[:, None]) & (per_level >= c.safety_margin_m)
-        fastest = torch.where(usable, levels, torch.full_like(per_level, -1.0)).max(dim=1).values
+        fastest = torch.where(usable, levels, -1.0).max(dim=1).values
         roomiest = levels[0][torch.argmax(per_level, dim=1)]
         fallback = torch.where(fastest >= 0, fastest, roomiest)
         return score, torch.where(short, torch.minimum(fallback, speed), speed)

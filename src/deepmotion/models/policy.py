@@ -51,17 +51,10 @@ class NetworkPolicy:
             self.hidden = self.hidden.to(self.device)
 
     def act(self, observation: Observation) -> Action:
-        state = np.asarray(observation.state, dtype=np.float32)
-        n = state.shape[0]
-        if n != self.n_episodes:
-            raise DeepMotionError(
-                f"{self.name}: observation has {n} episodes but reset() was called for "
-                f"{self.n_episodes}; call reset(n_episodes) at the start of each batch"
-            )
-        active = np.asarray(observation.active, dtype=bool)
+        state, rows = active_rows(observation, self.n_episodes, self.name)
+        n = len(state)
         heading_deg = np.zeros(n)
         speed_mps = np.zeros(n)
-        rows = np.nonzero(active)[0]
         if len(rows) == 0:
             return Action(heading_deg=heading_deg, speed_mps=speed_mps)
         everyone = len(rows) == n
@@ -72,6 +65,24 @@ class NetworkPolicy:
             logits, speed, hidden = self.net(x, hidden)
             if self.hidden is not None and hidden is not None:
                 self.hidden = hidden if index is None else self.hidden.index_copy(0, index, hidden)
-        heading_deg[rows] = logits.argmax(dim=-1).cpu().numpy() + 0.5
-        speed_mps[rows] = np.maximum(speed.cpu().numpy(), 0.0)
+        heading = logits.argmax(dim=-1).cpu().numpy() + 0.5
+        speed = np.maximum(speed.cpu().numpy(), 0.0)
+        if everyone:  # no rows to pick (one robot)
+            return Action(heading_deg=heading, speed_mps=speed.astype(np.float64))
+        heading_deg[rows] = heading
+        speed_mps[rows] = speed
         return Action(heading_deg=heading_deg, speed_mps=speed_mps)
+
+
+def active_rows(
+    observation: Observation, n_episodes: int, name: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """The states (N, 2, 721) float32 of ``observation`` and the rows of its active episodes;
+    a DeepMotionError if N is not the ``n_episodes`` of the last ``reset``."""
+    state = np.asarray(observation.state, dtype=np.float32)
+    if state.shape[0] != n_episodes:
+        raise DeepMotionError(
+            f"{name}: observation has {state.shape[0]} episodes but reset() was called for "
+            f"{n_episodes}; call reset(n_episodes) at the start of each batch"
+        )
+    return state, np.flatnonzero(np.asarray(observation.active, dtype=bool))

@@ -38,6 +38,7 @@ from deepmotion.evaluation.runner import (
     run_method,
 )
 from deepmotion.models.detour import with_detour
+from deepmotion.models.names import RUNTIMES
 from deepmotion.models.registry import decision_settings
 from deepmotion.pipeline.policies import load_user_policy, network_policy
 from deepmotion.report.html import write_report
@@ -78,6 +79,8 @@ class EvaluateRequest:
     # deepmotion_plus's decision settings other than its checkpoints' ((name, value) pairs of
     # models.plus.DECISION_SETTINGS), for every deepmotion_plus row
     decision: tuple[tuple[str, Any], ...] = ()
+    # what runs the checkpoints' networks (models.names.RUNTIMES): PyTorch or ONNX Runtime
+    runtime: str = RUNTIMES[0]
 
     def __post_init__(self) -> None:
         for kind in ("checkpoints", "onnx", "policies", "methods"):
@@ -92,6 +95,8 @@ class EvaluateRequest:
         if self.test_people is not None and self.test_people < 1:
             raise DeepMotionError(f"--test-people must be >= 1, got {self.test_people}")
         object.__setattr__(self, "decision", tuple((str(k), v) for k, v in self.decision))
+        if self.runtime not in RUNTIMES:
+            raise DeepMotionError(f"--runtime must be one of {', '.join(RUNTIMES)}")
 
     def sources(self) -> list[tuple[str, str]]:
         """Every row's ``(kind, source)``: the file, the policy spec or the method's key."""
@@ -176,7 +181,9 @@ def _row_method(
         row = network_row(meta.method, request.detour)  # type: ignore[attr-defined]
         decides = bool(decision_settings(meta.method))  # type: ignore[attr-defined]
         decision = dict(request.decision) if decides else None
-        policy = network_policy(source, row.key, detour=request.detour, decision=decision)
+        policy = network_policy(
+            source, row.key, detour=request.detour, decision=decision, runtime=request.runtime
+        )
         return with_sim(row, request.sim), ClosedLoop(policy)
     if kind == "onnx":
         from deepmotion.models.onnx_policy import OnnxPolicy
@@ -433,6 +440,7 @@ def evaluate_config(request: EvaluateRequest, plan: EvaluatePlan, data: list[Pat
         "scenes": sorted(plan.people),
         # only when given (older results read the same)
         **({"plus_decision": dict(request.decision)} if request.decision else {}),
+        **({"runtime": request.runtime} if request.runtime != RUNTIMES[0] else {}),
     }
 
 

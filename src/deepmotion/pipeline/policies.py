@@ -23,16 +23,24 @@ def network_policy(
     *,
     detour: bool = True,
     decision: dict | None = None,
+    runtime: str = "torch",
 ) -> Policy:
     """The checkpoint's network as a policy (``load_policy``), named ``name`` (default: its
-    method); ``detour`` and ``decision`` as for ``load_policy`` (``deepmotion_plus`` goes round
-    walls; its decision settings changed).
+    method); ``detour``, ``decision`` and ``runtime`` as for ``load_policy``
+    (``deepmotion_plus`` goes round walls; its decision settings changed; ONNX Runtime).
 
-    If the fast inference path (folded batch norm) cannot be built for this model, the network
+    With the torch runtime, if the fast inference path (folded batch norm) cannot be built for this model, the network
     runs as trained instead (same outputs, slower); ``notes["inference"]`` records which.
     """
     from deepmotion.models.checkpoint import load_policy
 
+    if runtime != "torch":
+        policy = load_policy(
+            checkpoint, name=name, detour=detour, decision=decision, runtime=runtime
+        )
+        if notes is not None:
+            notes["inference"] = runtime
+        return policy
     try:
         policy = load_policy(checkpoint, name=name, detour=detour, decision=decision)
         mode = "fast"
