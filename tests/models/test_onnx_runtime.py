@@ -176,3 +176,25 @@ def test_without_onnxruntime_the_onnx_runtime_is_refused_in_one_line(tmp_path, m
     assert str(err.value) == MISSING and "\n" not in MISSING
     assert "pip install 'deepmotion[onnx]'" in MISSING
     load_policy(path)  # the torch runtime needs none
+
+
+@pytest.mark.parametrize("method", ["deepmotion_lstm", "emp"])
+def test_the_paper_networks_run_in_onnx_runtime_too(method: str) -> None:
+    from deepmotion.models.registry import build_model
+    from tests.models.tiny import TINY
+
+    torch.manual_seed(0)
+    model = build_model(method, TINY[method]).eval()
+    states = _random_states(30, seed=7)
+    torch_policy, onnx_policy = (
+        NetworkPolicy(model, method),
+        OnnxNetworkPolicy(model, method, method),
+    )
+    for policy in (torch_policy, onnx_policy):
+        policy.reset(1)
+    for s in states:
+        want = torch_policy.act(state_observation(s[None]))
+        got = onnx_policy.act(state_observation(s[None]))
+        np.testing.assert_array_equal(got.heading_deg, want.heading_deg)
+        np.testing.assert_allclose(got.speed_mps, want.speed_mps, rtol=0, atol=1e-6)
+    assert (onnx_policy.hidden is None) == (method == "emp")

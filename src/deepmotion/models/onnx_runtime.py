@@ -58,6 +58,10 @@ def single_thread_session(model: bytes):
     options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
     options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_EXTENDED
     options.add_session_config_entry("session.set_denormal_as_zero", "1")
+    # no thread of the pool waits for work by spinning between runs (taking a core from the
+    # rest of the step: the detour, the simulator)
+    options.add_session_config_entry("session.intra_op.allow_spinning", "0")
+    options.add_session_config_entry("session.inter_op.allow_spinning", "0")
     return ort.InferenceSession(model, options, providers=["CPUExecutionProvider"])
 
 
