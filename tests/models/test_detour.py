@@ -200,3 +200,53 @@ def test_beams_at_the_lidar_range_saw_nothing(tmp_path: Path) -> None:
     for range_m in (6.0, 30.0):
         obs = ReplayBatch(scene, [1], SimConfig(lidar_range_m=range_m)).reset()
         assert obs.lidar_range_m == range_m
+
+
+def _dense_close_segments(points_m: np.ndarray, goals_m: np.ndarray, config: DetourConfig):
+    """The wall test of step 2 on every segment (as it was before it skipped the far ones)."""
+    d = np.linalg.norm(goals_m, axis=1)[:, None]
+    s = np.minimum(config.clearance_m + config.cell_m, d)
+    unit = np.where(d > 1e-9, goals_m / np.maximum(d, 1e-9), [1.0, 0.0])
+    c, n = unit.T[..., None]
+    x = points_m[..., 0] * c + points_m[..., 1] * n
+    y = points_m[..., 1] * c - points_m[..., 0] * n
+    nxt = (np.arange(x.shape[1]) + 1) % x.shape[1]
+    x2, y2 = x[:, nxt], y[:, nxt]
+    to_line = np.hypot(x - np.clip(x, s, d), y)
+    gap = np.minimum(to_line, to_line[:, nxt])
+    ex, ey = x2 - x, y2 - y
+    length2 = np.maximum(ex * ex + ey * ey, 1e-12)
+    for end in (s, d):
+        t = np.clip(((end - x) * ex - y * ey) / length2, 0.0, 1.0)
+        gap = np.minimum(gap, np.hypot(x + t * ex - end, y + t * ey))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        across = x - ex * y / ey
+    crossing = (y * y2 < 0) & (across > s) & (across < d)
+    return crossing | (gap < config.clearance_m)
+
+
+def test_the_wall_test_skips_only_segments_it_would_not_find_close() -> None:
+    from deepmotion.models.detour import close_segments
+
+    rng = np.random.default_rng(0)
+    config = DetourConfig()
+    directions = beam_directions(N_BINS)
+    found = 0
+    for trial in range(300):
+        n = int(rng.integers(1, 4))
+        if trial % 3 == 0:  # scattered returns
+            ranges = rng.uniform(0.5, RANGE_M, (n, N_BINS))
+        elif trial % 3 == 1:  # a wall in front, nothing elsewhere
+            ranges = np.full((n, N_BINS), RANGE_M)
+            k = int(rng.integers(0, N_BINS - 40))
+            ranges[:, k : k + 40] = rng.uniform(1, 5) / np.cos(np.radians(np.arange(40) - 20))
+        else:  # close by, on a 0.1 m grid (ties with the clearance)
+            ranges = np.round(rng.uniform(0.1, 4.0, (n, N_BINS)), 1)
+        points = ranges[..., None] * directions[None]
+        goals = rng.normal(0.0, 5.0, (n, 2)) * (rng.random((n, 1)) < 0.9)  # some at the robot
+        if trial % 5 == 0:
+            goals[0] = points[0, rng.integers(0, N_BINS)]  # a goal on a return
+        want = _dense_close_segments(points, goals, config)
+        np.testing.assert_array_equal(close_segments(points, goals, config), want)
+        found += int(want.sum())
+    assert found > 1000  # segments near the line were there to be found

@@ -198,3 +198,16 @@ def test_the_paper_networks_run_in_onnx_runtime_too(method: str) -> None:
         np.testing.assert_array_equal(got.heading_deg, want.heading_deg)
         np.testing.assert_allclose(got.speed_mps, want.speed_mps, rtol=0, atol=1e-6)
     assert (onnx_policy.hidden is None) == (method == "emp")
+
+
+def test_the_onnx_runtime_leaves_the_flush_to_zero_switch_as_it_was() -> None:
+    tiny = torch.finfo(torch.float32).tiny
+
+    def flushing() -> bool:
+        return float(torch.tensor([tiny / 4]) * 1.0) == 0.0
+
+    assert not flushing()
+    policy = OnnxNetworkPolicy(_net(seed=10), PLUS, PLUS)  # making the sessions
+    policy.reset(1)
+    policy.act(state_observation(_random_states(1, seed=8)))  # and running one
+    assert not flushing()  # later computations of the process keep their subnormals

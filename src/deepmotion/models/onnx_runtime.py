@@ -6,8 +6,8 @@ The network is exported once, in memory (never to a file), when the policy is bu
 of batch 1 with every shape known, which ONNX Runtime folds further than the dynamic one (the
 step of one robot, as on a robot), and the dynamic-batch graph of ``deepmotion export`` when a
 step of several robots first comes. Each runs in its own session on one thread, sequentially,
-with subnormal floats flushed to zero as the PyTorch path does
-(:func:`deepmotion.models.fast.flush_denormals`).
+each run with subnormal floats flushed to zero as the PyTorch path does
+(:func:`deepmotion.models.fast.flush_denormals`, which sets the switch back after it).
 
 Not the same bits as PyTorch: ONNX Runtime's convolutions and matrix products sum in another
 order. Measured on ``deepmotion_plus`` (tests/models/test_onnx_runtime.py; docs/models.md):
@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from deepmotion.errors import DeepMotionError
+from deepmotion.models.fast import flush_denormals
 from deepmotion.models.onnx_export import onnx_bytes
 from deepmotion.models.policy import active_rows
 from deepmotion.simulator.policy import Action, Observation
@@ -50,14 +51,16 @@ def require_onnxruntime():
 
 def single_thread_session(model: bytes):
     """An ONNX Runtime session of the serialised graph ``model`` on one thread, its nodes run
-    one after another, subnormal floats flushed to zero."""
+    one after another (on the calling thread). Not ONNX Runtime's own flush-to-zero option,
+    which leaves the switch on in the thread that made the session, for every later
+    computation of the process: :class:`OnnxSteps` runs inside
+    :func:`~deepmotion.models.fast.flush_denormals`, which sets it back."""
     ort = require_onnxruntime()
     options = ort.SessionOptions()
     options.intra_op_num_threads = 1
     options.inter_op_num_threads = 1
     options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
     options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_EXTENDED
-    options.add_session_config_entry("session.set_denormal_as_zero", "1")
     # no thread of the pool waits for work by spinning between runs (taking a core from the
     # rest of the step: the detour, the simulator)
     options.add_session_config_entry("session.intra_op.allow_spinning", "0")
@@ -91,7 +94,8 @@ class OnnxSteps:
             if self.general is None:
                 self.general = single_thread_session(onnx_bytes(self.model, method=self.method))
             session = self.general
-        outputs = session.run(self.names, feeds)
+        with flush_denormals():  # as the PyTorch path (a trained network's subnormal weights)
+            outputs = session.run(self.names, feeds)
         return outputs[0], outputs[1], outputs[2] if self.recurrent else None
 
 
