@@ -4,8 +4,6 @@ with the state it keeps."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 import torch
@@ -13,34 +11,10 @@ import torch
 from deepmotion.benchmarks.inputs import state_observation
 from deepmotion.models.fast import TracedStep, fast_inference, flush_denormals
 from deepmotion.models.fast_plus import ColumnConv1d, FastPlus
-from deepmotion.models.plus import PlusConfig, PlusNet, circular_pad
+from deepmotion.models.plus import PlusNet, circular_pad
 from deepmotion.models.policy import NetworkPolicy
 from deepmotion.simulator.constants import LIDAR_RANGE_M
-
-
-def _net(seed: int = 0, **changes) -> PlusNet:
-    """The default-size network with random weights everywhere (the direction head too, which
-    starts at zero), so that every input matters."""
-    torch.manual_seed(seed)
-    net = PlusNet(dataclasses.replace(PlusConfig(), **changes)).eval()
-    with torch.no_grad():
-        net.direction_head.weight.normal_(0.0, 0.2)
-        net.direction_head.bias.normal_(0.0, 0.5)
-        net.speed_head.weight.normal_(0.0, 0.5)
-        net.speed_head.bias.fill_(1.0)
-        net.trunk[1].weight[0, 0, 0] = torch.finfo(torch.float32).tiny / 8  # a subnormal
-    return net
-
-
-def _random_states(n: int, seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    state = np.zeros((n, 2, 721), np.float32)
-    state[:, :, :360] = rng.uniform(0.3, 12.0, (n, 2, 360))
-    near = rng.random((n, 2, 360)) < 0.3  # people and walls close by
-    state[:, :, :360][near] = rng.uniform(0.2, 2.0, int(near.sum()))
-    state[np.arange(n), :, 360 + rng.integers(0, 360, n)] = 1.0
-    state[:, :, 720] = rng.uniform(0.0, 25.0, (n, 1))
-    return state
+from tests.models.plus_inputs import random_plus_net, random_plus_states
 
 
 def _drive(policy, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -84,15 +58,15 @@ def _assert_same(model: PlusNet, states: np.ndarray) -> None:
         {"goal_cone_deg": 90.0, "safety_weight": 1.0},
     ],
 )
-def test_the_fast_step_decides_as_the_network_on_random_states(changes: dict) -> None:
-    _assert_same(_net(**changes), _random_states(60, seed=1))
+def test_the_fast_step_decides_as_the_network_onrandom_plus_states(changes: dict) -> None:
+    _assert_same(random_plus_net(**changes), random_plus_states(60, seed=1))
 
 
 def test_the_fast_step_decides_as_the_network_on_recorded_eth_states(seq_eth) -> None:
     from deepmotion.benchmarks.detour import recorded_states
 
     states = recorded_states(seq_eth, 150, range_m=LIDAR_RANGE_M, seed=0)
-    _assert_same(_net(seed=3), states)
+    _assert_same(random_plus_net(seed=3), states)
 
 
 @pytest.mark.parametrize(
@@ -129,10 +103,10 @@ def test_a_column_convolution_is_the_padded_convolution_bit_for_bit(
 
 
 def test_other_batches_and_sequences_take_the_general_path() -> None:
-    model = _net(seed=2)
+    model = random_plus_net(seed=2)
     fast = fast_inference(model)
     assert isinstance(fast, FastPlus)
-    states = torch.from_numpy(_random_states(5, seed=4))
+    states = torch.from_numpy(random_plus_states(5, seed=4))
     with torch.inference_mode():
         for got, want in zip(fast(states), model(states), strict=True):
             torch.testing.assert_close(got, want, rtol=0, atol=1e-5)

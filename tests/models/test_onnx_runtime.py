@@ -21,41 +21,17 @@ from deepmotion.models.checkpoint import load_policy, save_checkpoint
 from deepmotion.models.detour import DetourPolicy
 from deepmotion.models.fast import fast_inference, flush_denormals, small_batch_context
 from deepmotion.models.onnx_runtime import MISSING, OnnxNetworkPolicy
-from deepmotion.models.plus import PlusConfig, PlusNet
+from deepmotion.models.plus import PlusNet
 from deepmotion.models.policy import NetworkPolicy
 from deepmotion.simulator.constants import LIDAR_RANGE_M
 from deepmotion.simulator.policy import Observation
+from tests.models.plus_inputs import random_plus_net, random_plus_states
 
 PLUS = "deepmotion_plus"
 # Decision scores: the network's log-probabilities within 1e-6 (relative to 1 + |score|);
 # where the clearance penalty acts (SCORE_PER_M * safety_weight per metre of clearance short
 # of the margin) the float32 rounding of the clearance's squared distances is multiplied by it.
 SCORE_RTOL = 1e-6
-
-
-def _net(seed: int = 0, **changes) -> PlusNet:
-    """The default-size network with random weights everywhere (the direction head too, which
-    starts at zero), so that every input matters; one subnormal weight."""
-    torch.manual_seed(seed)
-    net = PlusNet(dataclasses.replace(PlusConfig(), **changes)).eval()
-    with torch.no_grad():
-        net.direction_head.weight.normal_(0.0, 0.2)
-        net.direction_head.bias.normal_(0.0, 0.5)
-        net.speed_head.weight.normal_(0.0, 0.5)
-        net.speed_head.bias.fill_(1.0)
-        net.trunk[1].weight[0, 0, 0] = torch.finfo(torch.float32).tiny / 8
-    return net
-
-
-def _random_states(n: int, seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    state = np.zeros((n, 2, 721), np.float32)
-    state[:, :, :360] = rng.uniform(0.3, 12.0, (n, 2, 360))
-    near = rng.random((n, 2, 360)) < 0.3  # people and walls close by
-    state[:, :, :360][near] = rng.uniform(0.2, 2.0, int(near.sum()))
-    state[np.arange(n), :, 360 + rng.integers(0, 360, n)] = 1.0
-    state[:, :, 720] = rng.uniform(0.0, 25.0, (n, 1))
-    return state
 
 
 def _drive(policy, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -104,27 +80,31 @@ def _scores(model: PlusNet, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]
         {"slow_down": True, "safety_weight": 0.0},
     ],
 )
-def test_onnx_runtime_decides_as_torch_on_random_states(changes: dict) -> None:
-    _assert_close(_net(**changes), _random_states(60, seed=1))
+def test_onnx_runtime_decides_as_torch_onrandom_plus_states(changes: dict) -> None:
+    _assert_close(random_plus_net(**changes), random_plus_states(60, seed=1))
 
 
 def test_onnx_runtime_decides_as_torch_on_recorded_eth_states(seq_eth) -> None:
     from deepmotion.benchmarks.detour import recorded_states
 
     states = recorded_states(seq_eth, 150, range_m=LIDAR_RANGE_M, seed=0)
-    _assert_close(_net(seed=3), states)
-    _assert_close(_net(seed=4, follow_pace=True, goal_cone_deg=90.0, safety_weight=1.0), states)
+    _assert_close(random_plus_net(seed=3), states)
+    _assert_close(
+        random_plus_net(seed=4, follow_pace=True, goal_cone_deg=90.0, safety_weight=1.0), states
+    )
 
 
 def test_the_scores_are_the_log_probabilities_within_1e6_without_the_penalty() -> None:
-    got, want = _scores(_net(seed=5, safety_weight=0.0), _random_states(40, seed=2))
+    got, want = _scores(random_plus_net(seed=5, safety_weight=0.0), random_plus_states(40, seed=2))
     np.testing.assert_allclose(got, want, rtol=SCORE_RTOL, atol=SCORE_RTOL)
 
 
 def test_with_the_penalty_the_scores_differ_by_its_rounding_only() -> None:
-    model = _net(seed=6)
-    got, want = _scores(model, _random_states(40, seed=3))
-    penalised = np.abs(want - _scores(_net(seed=6, safety_weight=0.0), _random_states(40, 3))[1])
+    model = random_plus_net(seed=6)
+    got, want = _scores(model, random_plus_states(40, seed=3))
+    penalised = np.abs(
+        want - _scores(random_plus_net(seed=6, safety_weight=0.0), random_plus_states(40, 3))[1]
+    )
     assert penalised.max() > 1.0  # the penalty acts on these states
     # 30 per metre of clearance: a few float32 roundings of squared distances of metres
     np.testing.assert_allclose(got, want, rtol=0, atol=model.config.safety_weight * 10 * 1e-5)
@@ -135,8 +115,8 @@ def _observation(states: np.ndarray, active: np.ndarray) -> Observation:
 
 
 def test_several_robots_with_ended_episodes_keep_their_state() -> None:
-    model = _net(seed=7, slow_down=True)
-    states = _random_states(3 * 8, seed=5).reshape(8, 3, 2, 721)
+    model = random_plus_net(seed=7, slow_down=True)
+    states = random_plus_states(3 * 8, seed=5).reshape(8, 3, 2, 721)
     actives = [np.array(a, bool) for a in ([1, 1, 1], [1, 0, 1], [0, 0, 1], [1, 1, 1])]
     torch_policy, onnx_policy = NetworkPolicy(model, PLUS), OnnxNetworkPolicy(model, PLUS, PLUS)
     torch_policy.reset(3)
@@ -153,12 +133,12 @@ def test_several_robots_with_ended_episodes_keep_their_state() -> None:
 
 
 def test_load_policy_runs_the_checkpoint_in_onnx_runtime_behind_its_detour(tmp_path) -> None:
-    model = _net(seed=8)
+    model = random_plus_net(seed=8)
     path = save_checkpoint(tmp_path / "best.pt", model, model.config)
     policy = load_policy(path, runtime="onnx")
     assert isinstance(policy, DetourPolicy) and isinstance(policy.policy, OnnxNetworkPolicy)
     assert not list(tmp_path.glob("*.onnx"))  # exported in memory, nothing written
-    states = _random_states(20, seed=6)
+    states = random_plus_states(20, seed=6)
     torch_heading, torch_speed, _ = _drive(load_policy(path).policy, states)
     onnx_heading, onnx_speed, _ = _drive(policy.policy, states)
     np.testing.assert_array_equal(onnx_heading, torch_heading)
@@ -168,7 +148,7 @@ def test_load_policy_runs_the_checkpoint_in_onnx_runtime_behind_its_detour(tmp_p
 
 
 def test_without_onnxruntime_the_onnx_runtime_is_refused_in_one_line(tmp_path, monkeypatch) -> None:
-    model = _net(seed=9)
+    model = random_plus_net(seed=9)
     path = save_checkpoint(tmp_path / "best.pt", model, model.config)
     monkeypatch.setitem(sys.modules, "onnxruntime", None)  # import onnxruntime -> ImportError
     with pytest.raises(DeepMotionError) as err:
@@ -185,7 +165,7 @@ def test_the_paper_networks_run_in_onnx_runtime_too(method: str) -> None:
 
     torch.manual_seed(0)
     model = build_model(method, TINY[method]).eval()
-    states = _random_states(30, seed=7)
+    states = random_plus_states(30, seed=7)
     torch_policy, onnx_policy = (
         NetworkPolicy(model, method),
         OnnxNetworkPolicy(model, method, method),
@@ -207,7 +187,7 @@ def test_the_onnx_runtime_leaves_the_flush_to_zero_switch_as_it_was() -> None:
         return float(torch.tensor([tiny / 4]) * 1.0) == 0.0
 
     assert not flushing()
-    policy = OnnxNetworkPolicy(_net(seed=10), PLUS, PLUS)  # making the sessions
+    policy = OnnxNetworkPolicy(random_plus_net(seed=10), PLUS, PLUS)  # making the sessions
     policy.reset(1)
-    policy.act(state_observation(_random_states(1, seed=8)))  # and running one
+    policy.act(state_observation(random_plus_states(1, seed=8)))  # and running one
     assert not flushing()  # later computations of the process keep their subnormals
