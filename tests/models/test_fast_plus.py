@@ -58,7 +58,7 @@ def _assert_same(model: PlusNet, states: np.ndarray) -> None:
         {"goal_cone_deg": 90.0, "safety_weight": 1.0},
     ],
 )
-def test_the_fast_step_decides_as_the_network_onrandom_plus_states(changes: dict) -> None:
+def test_the_fast_step_decides_as_the_network_on_random_states(changes: dict) -> None:
     _assert_same(random_plus_net(**changes), random_plus_states(60, seed=1))
 
 

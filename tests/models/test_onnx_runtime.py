@@ -80,7 +80,7 @@ def _scores(model: PlusNet, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]
         {"slow_down": True, "safety_weight": 0.0},
     ],
 )
-def test_onnx_runtime_decides_as_torch_onrandom_plus_states(changes: dict) -> None:
+def test_onnx_runtime_decides_as_torch_on_random_states(changes: dict) -> None:
     _assert_close(random_plus_net(**changes), random_plus_states(60, seed=1))
 
 
