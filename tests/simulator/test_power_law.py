@@ -70,6 +70,7 @@ def _pair_loop(config: PowerLawConfig, xy, vel, oxy, ovel, present, radius, weig
     out = np.zeros_like(xy)
     for i in range(len(xy)):
         fx = fy = braking = 0.0
+        side_x = side_y = 0.0  # the head-on sidestep: each push turned anticlockwise, gated
         speed = math.hypot(*vel[i])
         hx, hy = vel[i] / max(speed, 1e-9)
         for j in range(oxy.shape[1]):
@@ -89,9 +90,13 @@ def _pair_loop(config: PowerLawConfig, xy, vel, oxy, ovel, present, radius, weig
             f *= min(1.0, config.max_accel_mps2 / max(math.hypot(*f), 1e-12)) * weight[i, j]
             fx, fy = fx + f[0], fy + f[1]
             braking += max(-(f[0] * hx + f[1] * hy), 0.0)
+            miss = math.sqrt(max(radius[i, j] ** 2 - disc / a, 0.0))  # at closest approach
+            gate = max(1.0 - miss / radius[i, j], 0.0)
+            side_x -= config.head_on_sidestep * gate * f[1]
+            side_y += config.head_on_sidestep * gate * f[0]
         out[i] = (
-            fx + config.sidestep_factor * braking * hy,
-            fy - config.sidestep_factor * braking * hx,
+            fx + config.sidestep_factor * braking * hy + side_x,
+            fy - config.sidestep_factor * braking * hx + side_y,
         )
     return out
 
@@ -108,12 +113,45 @@ def test_the_vectorised_force_equals_a_loop_over_pairs() -> None:
     radius = rng.choice([0.4, 0.45], (m, p))
     weight = rng.choice([0.3, 1.0], (m, p))
     config = PowerLawConfig(
-        k_m2=2.0, tau0_s=2.5, sensing_m=5.0, max_accel_mps2=4.0, sidestep_factor=0.5
+        k_m2=2.0,
+        tau0_s=2.5,
+        sensing_m=5.0,
+        max_accel_mps2=4.0,
+        sidestep_factor=0.5,
+        head_on_sidestep=0.7,
     )
     got = power_law_force(config, xy, vel, oxy, ovel, present, radius, weight=weight)
     want = _pair_loop(config, xy, vel, np.nan_to_num(oxy), ovel, present, radius, weight)
     assert np.abs(got).sum() > 1.0  # some pairs interact
     np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-12)
+    plain = dataclasses.replace(config, head_on_sidestep=0.0)
+    assert (
+        np.abs(
+            got - power_law_force(plain, xy, vel, oxy, ovel, present, radius, weight=weight)
+        ).max()
+        > 1e-3
+    )
+
+
+def test_the_head_on_sidestep_acts_on_a_line_of_approach_and_fades_off_it() -> None:
+    on = PowerLawConfig(k_m2=0.5, max_accel_mps2=2.0, head_on_sidestep=1.0)
+    off = dataclasses.replace(on, head_on_sidestep=0.0)
+    # Exactly head on: the plain push only brakes (-x); the sidestep adds as much to the right
+    # of the walker (-y when walking +x), and to the right of the other one (+y).
+    plain = _one_pair(off, (0, 0), (1.3, 0), (3, 0), (-1.3, 0))
+    push = _one_pair(on, (0, 0), (1.3, 0), (3, 0), (-1.3, 0))
+    assert plain[0] < -0.05 and abs(plain[1]) < 1e-12
+    np.testing.assert_allclose(push, [plain[0], plain[0]], rtol=1e-12)
+    other = _one_pair(on, (3, 0), (-1.3, 0), (0, 0), (1.3, 0))
+    assert other[1] > 0.05
+    # A standing person approached on their line steps to the right of the push they feel.
+    standing = _one_pair(on, (3, 0), (0, 0), (0, 0), (1.3, 0))
+    assert standing[0] > 0 and standing[1] > 0.5 * standing[0]
+    # Lines that miss by half the combined radius: half the sidestep; by nearly all: almost none.
+    for miss, share in ((0.2, 0.5), (0.39, 0.025)):
+        a = _one_pair(on, (0, 0), (1.3, 0), (3, miss), (-1.3, 0))
+        b = _one_pair(off, (0, 0), (1.3, 0), (3, miss), (-1.3, 0))
+        np.testing.assert_allclose(a - b, share * np.array([-b[1], b[0]]), rtol=1e-9, atol=1e-15)
 
 
 def test_two_people_walking_head_on_pass_without_contact(tmp_path: Path) -> None:
@@ -223,3 +261,57 @@ def test_crowd_calibrate_and_tune_take_the_power_law_model(
     contacts = {k: t["scenes"][0]["contacts_per_person"] for k, t in by_k.items()}
     assert contacts[0.0] > 0.0 == contacts[0.5]
     assert scene.name == "meet"
+
+
+# The head-on sidestep the tune scored best of its settings above 0 (docs/crowd.md); the tuned
+# power law itself keeps 0, the tune's winner by 0.004 m.
+HEAD_ON = 0.5
+
+
+@pytest.mark.slow
+def test_the_power_law_with_a_head_on_sidestep_walks_around_a_robot_in_its_way(
+    tmp_path: Path,
+) -> None:
+    from deepmotion.simulator.calibrate import with_params
+    from deepmotion.simulator.crowd import CROWD_MODELS
+    from tests.simulator.test_crowd import _corridor, standing_robot_path
+
+    scene = _corridor(tmp_path)  # a person walks along y = 5 through a robot standing there
+    config = SimConfig(max_steps=60, crowd="power_law")
+    stepping = with_params(CROWD_MODELS["power_law"], head_on_sidestep=HEAD_ON)
+    batch = ReplayBatch(scene, [9], config, crowd_model=stepping)
+    path, record = standing_robot_path(batch)
+    assert record.contacts == 0 and record.close_contacts == 0 and record.min_gap_m > 0.0
+    assert path[:, 0].max() > 16.0  # past the robot
+    assert path[:, 1].min() < 5.0 - 0.3  # stepped to their right (-y when walking +x)
+    assert 3.0 < path[:, 1].min() and path[:, 1].max() < 7.0  # between the walls
+    assert batch.crowd is not None and batch.crowd.reached[0, 0]
+    assert record.disturbance.extra_path_m > 0.05  # the detour it cost them
+    # The tuned power law (no sidestep) only brakes and walks into the robot.
+    _, record = standing_robot_path(ReplayBatch(scene, [9], config))
+    assert record.contacts == 1
+
+
+def test_an_exact_head_on_pair_passes_in_the_power_law_crowd_with_a_sidestep(
+    tmp_path: Path,
+) -> None:
+    from deepmotion.simulator.calibrate import with_params
+    from deepmotion.simulator.crowd import CROWD_MODELS
+
+    rows = _walk(1, (0.0, 5.0), (0.5, 0.0), 21) + _walk(2, (10.0, 5.0), (-0.5, 0.0), 21)
+    scene = _empty_scene(tmp_path, rows)
+    touching = CrowdConfig().forces.person_d_m
+
+    def closest(config: CrowdConfig) -> tuple[float, np.ndarray, object]:
+        crowd, xy = _run_crowd(scene, 60, config)
+        gap = np.linalg.norm(xy[:, 0] - xy[:, 1], axis=-1)
+        assert np.isfinite(gap).sum() > 10
+        return float(np.nanmin(gap)), xy, crowd
+
+    tuned = CROWD_MODELS["power_law"]
+    gap, xy, crowd = closest(with_params(tuned, head_on_sidestep=HEAD_ON))
+    assert gap > touching  # never touched
+    assert crowd.reached[0].all()  # both at their goals, on the far side
+    # Each stepped to their own right: person 1 (walking +x) below the line, person 2 above.
+    assert np.nanmin(xy[:, 0, 1]) < 5.0 - 0.1 and np.nanmax(xy[:, 1, 1]) > 5.0 + 0.1
+    assert closest(tuned)[0] < touching  # without it they walk into each other

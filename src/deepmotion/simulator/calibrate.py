@@ -299,7 +299,14 @@ FORCE_PARAMS = ("kappa_per_s", "person_a_mps2", "person_b_m", "anisotropy_lambda
 CROWD_PARAMS = ("sidestep_factor", "group_factor", "group_attraction_per_s2")
 # The power-law (time-to-collision) terms, ``CrowdConfig.power_law``; its sidestep is named
 # ``power_law_sidestep`` beside the social force's ``sidestep_factor``.
-POWER_LAW_PARAMS = ("k_m2", "tau0_s", "sensing_m", "max_accel_mps2", "power_law_sidestep")
+POWER_LAW_PARAMS = (
+    "k_m2",
+    "tau0_s",
+    "sensing_m",
+    "max_accel_mps2",
+    "power_law_sidestep",
+    "head_on_sidestep",
+)
 # The grid of ``deepmotion crowd tune`` (docs/crowd.md): 180 settings.
 TUNING_GRID: dict[str, tuple[float, ...]] = {
     "person_a_mps2": (1.5, 2.66, 4.0, 6.0, 8.0),

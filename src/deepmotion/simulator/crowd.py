@@ -142,6 +142,7 @@ CROWD_MODELS = {"social_force": CrowdConfig(), "power_law": _power_law_crowd()}
 # Settings results.json records only when they are on (not at their default, off): a run
 # without them records what it recorded before they existed.
 _RECORDED_WHEN_ON = {"group_attraction_per_s2": 0.0}
+_POWER_LAW_RECORDED_WHEN_ON = {"head_on_sidestep": 0.0}
 
 
 def crowd_parameters(config: CrowdConfig) -> dict:
@@ -151,6 +152,9 @@ def crowd_parameters(config: CrowdConfig) -> dict:
     for name, off in _RECORDED_WHEN_ON.items():
         if out[name] == off:
             del out[name]
+    for name, off in _POWER_LAW_RECORDED_WHEN_ON.items():
+        if out["power_law"][name] == off:
+            del out["power_law"][name]
     return out
 
 

@@ -17,6 +17,15 @@ People moving apart, or whose straight lines never bring them within ``r``, feel
 however close. ``sidestep_factor`` (not in the paper, which breaks the symmetry of a perfect
 head-on meeting by noise) turns that share of the braking part of the force into a step to
 the agent's right, so that two people meeting exactly head on pass each other.
+
+``head_on_sidestep`` (not in the paper either) breaks that symmetry only where it is one:
+each pair's push ``F`` is joined by ``head_on_sidestep * g * F`` turned a quarter turn
+anticlockwise (to the right of whoever it brakes: people step to their right, a fixed
+convention), where ``g = 1 - m / r`` and ``m = sqrt(r^2 - D / a)`` is the pair's predicted
+distance at closest approach (the miss distance, ``0 <= m < r`` on a collision course): ``g = 1`` on an exact
+line of approach, where ``F`` only brakes, fading to 0 for a grazing course, where ``F``
+already steers them apart. It needs no velocity of the agent's own (a person standing in
+someone's way steps to the right of the push they feel).
 """
 
 from __future__ import annotations
@@ -31,13 +40,15 @@ class PowerLawConfig:
     """Power-law parameters. ``k_m2`` (m^2, per unit mass) scales the energy, ``tau0_s`` (s)
     is the horizon beyond which interactions fade; others farther than ``sensing_m`` (centre
     distance) are ignored; each pair's acceleration is capped at ``max_accel_mps2`` (the
-    force diverges as ``tau -> 0``); ``sidestep_factor`` as in the module doc."""
+    force diverges as ``tau -> 0``); ``sidestep_factor`` and ``head_on_sidestep`` as in the
+    module doc."""
 
     k_m2: float = 1.5
     tau0_s: float = 3.0
     sensing_m: float = 10.0
     max_accel_mps2: float = 20.0
     sidestep_factor: float = 0.0
+    head_on_sidestep: float = 0.0
 
 
 def time_to_collision(
@@ -89,6 +100,12 @@ def power_law_force(
     if weight is not None:
         pair = pair * weight[..., None]
     force = pair.sum(axis=1)
+    if c.head_on_sidestep:
+        miss = np.sqrt(np.maximum(radius**2 - root**2 / a, 0.0))
+        gate = np.where(use, np.maximum(1.0 - miss / np.maximum(radius, 1e-12), 0.0), 0.0)
+        # A quarter turn anticlockwise of a push against one's way is one's right.
+        turned = np.stack([-pair[..., 1], pair[..., 0]], axis=-1)
+        force = force + c.head_on_sidestep * (gate[..., None] * turned).sum(axis=1)
     if c.sidestep_factor:
         speed = np.linalg.norm(velocity_mps, axis=1, keepdims=True)
         heading = velocity_mps / np.maximum(speed, 1e-9)
