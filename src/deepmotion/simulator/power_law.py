@@ -22,9 +22,9 @@ the agent's right, so that two people meeting exactly head on pass each other.
 each pair's push ``F`` is joined by ``head_on_sidestep * g * F`` turned a quarter turn
 anticlockwise (to the right of whoever it brakes: people step to their right, a fixed
 convention), where ``g = 1 - m / r`` and ``m = sqrt(r^2 - D / a)`` is the pair's predicted
-distance at closest approach (the miss distance, ``0 <= m < r`` on a collision course): ``g = 1`` on an exact
-line of approach, where ``F`` only brakes, fading to 0 for a grazing course, where ``F``
-already steers them apart. It needs no velocity of the agent's own (a person standing in
+distance at closest approach (the miss distance, ``0 <= m < r`` on a collision course):
+``g = 1`` on an exact line of approach, where ``F`` only brakes, fading to 0 for a grazing
+course, where ``F`` already steers them apart. It needs no velocity of the agent's own (a person standing in
 someone's way steps to the right of the push they feel).
 """
 
