@@ -128,7 +128,8 @@ class CrowdConfig:
 # Edinburgh scenes (docs/crowd.md): k = 0.5 m^2 (the paper's 1.5), the paper's tau0 = 3 s, each
 # pair's push capped at 2 m/s^2 (early and gentle, not a late swerve), and no distance
 # repulsion between people (A = 0; walls as before). ``--crowd power_law``; not the default
-# reactive crowd: with no distance repulsion nothing breaks an exact head-on symmetry.
+# reactive crowd: with no distance repulsion nothing breaks an exact head-on symmetry (the
+# breaker ``head_on_sidestep`` does, but its tune on the same scenes kept it at 0).
 TUNED_POWER_LAW = PowerLawConfig(k_m2=0.5, tau0_s=3.0, max_accel_mps2=2.0)
 
 
