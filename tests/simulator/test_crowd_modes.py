@@ -120,7 +120,7 @@ def test_results_record_the_parameters_of_each_crowd() -> None:
     alone = crowd_record(power_law)
     assert alone == {"crowd_model": crowd_parameters(CROWD_MODELS["power_law"])}
     assert alone["crowd_model"]["model"] == "power_law"
-    assert alone["crowd_model"]["power_law"] == dataclasses.asdict(
+    assert {**alone["crowd_model"]["power_law"], "head_on_sidestep": 0.0} == dataclasses.asdict(
         CROWD_MODELS["power_law"].power_law
     )
     every = crowd_record(replay, reactive, power_law, orca)
@@ -135,6 +135,13 @@ def test_an_option_that_is_off_is_not_recorded() -> None:
     # results.json of a run without the group attraction is what it was before it existed.
     off = crowd_parameters(CrowdConfig())
     assert "group_attraction_per_s2" not in off
+    assert "head_on_sidestep" not in off["power_law"]  # nor the power law's head-on sidestep
+    off["power_law"]["head_on_sidestep"] = 0.0
     assert {**off, "group_attraction_per_s2": 0.0} == dataclasses.asdict(CrowdConfig())
+    stepping = dataclasses.replace(
+        CROWD_MODELS["power_law"],
+        power_law=dataclasses.replace(CROWD_MODELS["power_law"].power_law, head_on_sidestep=0.5),
+    )
+    assert crowd_parameters(stepping)["power_law"]["head_on_sidestep"] == 0.5
     on = crowd_parameters(CrowdConfig(group_attraction_per_s2=2.0))
     assert on["group_attraction_per_s2"] == 2.0
