@@ -28,6 +28,7 @@ from deepmotion.errors import DeepMotionError
 from deepmotion.io import write_atomic
 from deepmotion.models.names import PLUS
 from deepmotion.models.onnx_interface import BATCH, HIDDEN_INPUT, graph_tensors
+from deepmotion.models.onnx_plus import export_twin
 
 if TYPE_CHECKING:  # pragma: no cover
     from deepmotion.models.base import StateNetwork
@@ -123,10 +124,10 @@ def onnx_bytes(
             f"{method}, whose graph {'has no' if model.recurrent else 'has a'} recurrent state"
         )
     if model.recurrent:
-        wrapper = recurrent_cls(model).eval()
+        wrapper = recurrent_cls(export_twin(model)).eval()
         args = (example_state, model.initial_hidden(traced_batch))
     else:
-        wrapper = feedforward_cls(model).eval()
+        wrapper = feedforward_cls(export_twin(model)).eval()
         args = (example_state,)
     buffer = io.BytesIO()
     with warnings.catch_warnings(), torch.no_grad():

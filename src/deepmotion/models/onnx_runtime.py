@@ -60,7 +60,8 @@ def single_thread_session(model: bytes):
     options.intra_op_num_threads = 1
     options.inter_op_num_threads = 1
     options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-    options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_EXTENDED
+    # every optimisation: on these 1-d convolutions the same outputs as ORT_ENABLE_EXTENDED
+    options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
     # no thread of the pool waits for work by spinning between runs (taking a core from the
     # rest of the step: the detour, the simulator)
     options.add_session_config_entry("session.intra_op.allow_spinning", "0")
