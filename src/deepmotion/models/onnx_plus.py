@@ -33,20 +33,8 @@ def graph_clearance(
     pooled_m: torch.Tensor,
 ) -> torch.Tensor:
     """:meth:`PlusNet.clearance` (the same arguments and result) in fewer large passes."""
-    c = net.config
-    units = net.beam_units
-    nb = c.n_beams
-    is_person = person_prob > c.person_threshold
-    centres = (pooled_m + c.person_radius_m)[..., None] * units  # (B, nb, 2)
-    velocity = (
-        person_velocity_mps[..., :1] * units + person_velocity_mps[..., 1:] * net.across_units
-    )
-    walls = pooled_m[..., None] * units
-    people = centres + net.horizon_s * velocity
-    points = torch.stack([people, walls.expand_as(people)], dim=1).flatten(2, 3)
-    points_sq = (points * points).sum(-1, keepdim=True)  # (steps, 2, B nb, 1)
-    far = 1e6
-    hide = (torch.stack([~is_person, is_person]).to(pooled_m.dtype) * far).reshape(2, -1, 1)
+    nb = net.config.n_beams
+    points, points_sq, hide = net.clearance_points(person_prob, person_velocity_mps, pooled_m)
     nearest_sq = None
     for step_points, step_points_sq, robot_sq, robot_cross in zip(
         points.unbind(0), points_sq.unbind(0), net.robot_sq_m2, net.robot_cross_m, strict=True
@@ -57,9 +45,7 @@ def graph_clearance(
         sq = torch.addmm(total, step_points.reshape(-1, 2), robot_cross[0])
         step_sq = sq.reshape(2, -1, nb, sq.shape[-1]).amin(dim=2)
         nearest_sq = step_sq if nearest_sq is None else torch.minimum(nearest_sq, step_sq)
-    gap = torch.sqrt(torch.clamp(nearest_sq, min=0.0)) - net.gap_offset_m
-    gap = (gap + net.static_bonus_m).amin(dim=0)
-    return torch.clamp(gap.reshape(-1, c.n_beams, c.n_levels), 0.0, c.max_clearance_m)
+    return net.clearance_from_nearest(nearest_sq)
 
 
 def export_twin(model: torch.nn.Module) -> torch.nn.Module:

@@ -441,9 +441,30 @@ class PlusNet(StateNetwork):
 
         ``person_prob`` (B, n_beams), ``person_velocity_mps`` (B, n_beams, 2) along/across,
         ``pooled_m`` (B, n_beams) the current pooled ranges, goal frame."""
+        nb = self.config.n_beams
+        points, points_sq, hide = self.clearance_points(person_prob, person_velocity_mps, pooled_m)
+        nearest_sq = None  # (2, B, nb * L): squared distances to the nearest person and wall
+        for step_points, step_points_sq, robot_sq, robot_cross in zip(
+            points.unbind(0), points_sq.unbind(0), self.robot_sq_m2, self.robot_cross_m, strict=True
+        ):
+            # |p|^2 + |r|^2 - 2 p.r (2, B nb, nb * L) in place, the one large tensor (robot
+            # positions innermost: the minimum over the points is one over rows)
+            sq = step_points_sq + robot_sq
+            sq.baddbmm_(step_points, robot_cross)
+            sq.add_(hide)
+            step_sq = sq.unflatten(1, (-1, nb)).amin(dim=2)
+            nearest_sq = step_sq if nearest_sq is None else torch.minimum(nearest_sq, step_sq)
+        return self.clearance_from_nearest(nearest_sq)
+
+    def clearance_points(
+        self, person_prob: torch.Tensor, person_velocity_mps: torch.Tensor, pooled_m: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """What :meth:`clearance` measures against (its arguments): the points (steps, 2,
+        B nb, 2) at every step, the people walking on at their velocity, then the walls where
+        they are; their squared norms (steps, 2, B nb, 1); and ``hide`` (2, B nb, 1), the
+        squared metres that take a point of the other kind out of each minimum."""
         c = self.config
         units = self.beam_units
-        nb = c.n_beams
         is_person = person_prob > c.person_threshold
         centres = (pooled_m + c.person_radius_m)[..., None] * units  # (B, nb, 2)
         velocity = (
@@ -458,17 +479,12 @@ class PlusNet(StateNetwork):
         far = 1e6  # squared metres added to the points of the other kind
         # (2, B nb, 1): among the people, the beams that are not; among the walls, the people
         hide = (torch.stack([~is_person, is_person]).to(pooled_m.dtype) * far).reshape(2, -1, 1)
-        nearest_sq = None  # (2, B, nb * L): squared distances to the nearest person and wall
-        for step_points, step_points_sq, robot_sq, robot_cross in zip(
-            points.unbind(0), points_sq.unbind(0), self.robot_sq_m2, self.robot_cross_m, strict=True
-        ):
-            # |p|^2 + |r|^2 - 2 p.r (2, B nb, nb * L) in place, the one large tensor (robot
-            # positions innermost: the minimum over the points is one over rows)
-            sq = step_points_sq + robot_sq
-            sq.baddbmm_(step_points, robot_cross)
-            sq.add_(hide)
-            step_sq = sq.unflatten(1, (-1, nb)).amin(dim=2)
-            nearest_sq = step_sq if nearest_sq is None else torch.minimum(nearest_sq, step_sq)
+        return points, points_sq, hide
+
+    def clearance_from_nearest(self, nearest_sq: torch.Tensor) -> torch.Tensor:
+        """Clearances (B, n_beams, n_levels) from the squared distances (2, B, nb * L) to the
+        nearest person and wall over the horizon: gaps, the walls' margin, clipped."""
+        c = self.config
         gap = torch.sqrt(torch.clamp(nearest_sq, min=0.0)) - self.gap_offset_m
         gap = (gap + self.static_bonus_m).amin(dim=0)  # the nearer of the person and the wall
         return torch.clamp(gap.reshape(-1, c.n_beams, c.n_levels), 0.0, c.max_clearance_m)
