@@ -156,10 +156,10 @@ def scan_walls(ranges_m: np.ndarray, range_m: float, config: DetourConfig) -> Sc
     return ScanWalls(points_m=points, segment=segment)
 
 
-def _line_start(goals: np.ndarray, config: DetourConfig) -> np.ndarray:
-    """How far along the straight line to each goal (N, 2) the test of step 2 begins (N,): the
-    robot's own neighbourhood, where it may touch a wall, is left out."""
-    return np.minimum(config.clearance_m + config.cell_m, np.linalg.norm(goals, axis=1))
+def _line_start(goal_distance_m: np.ndarray, config: DetourConfig) -> np.ndarray:
+    """How far along the straight line to each goal, ``goal_distance_m`` (N,) away, the test of
+    step 2 begins (N,): the robot's own neighbourhood, where it may touch a wall, is left out."""
+    return np.minimum(config.clearance_m + config.cell_m, goal_distance_m)
 
 
 @functools.lru_cache(maxsize=4)
@@ -184,7 +184,7 @@ def close_segments(points_m: np.ndarray, goals_m: np.ndarray, config: DetourConf
     close, and the exact test (:func:`_close_to_line`) runs on those alone."""
     goals = np.asarray(goals_m, dtype=np.float64)
     d = np.linalg.norm(goals, axis=1)
-    s = np.minimum(config.clearance_m + config.cell_m, d)  # _line_start's
+    s = _line_start(d, config)
     d = d[:, None]
     unit = np.where(d > 1e-9, goals / np.maximum(d, 1e-9), [1.0, 0.0])  # at the goal: any
     c, n = unit.T[..., None]  # the goal direction's cos and sin
