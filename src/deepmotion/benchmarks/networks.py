@@ -22,15 +22,14 @@ import torch
 
 from deepmotion.benchmarks.inputs import state_observation
 from deepmotion.benchmarks.timing import median_seconds
-from deepmotion.errors import DeepMotionError
 from deepmotion.models.base import StateNetwork
 from deepmotion.models.cost import model_cost
 from deepmotion.models.detour import with_detour
-from deepmotion.models.names import DETOUR_METHODS, RUNTIMES
-from deepmotion.models.policy import NetworkPolicy
+from deepmotion.models.names import DETOUR_METHODS
+from deepmotion.models.policy import NetworkPolicy, runtime_policy
 from deepmotion.models.registry import METHODS, build_model
 from deepmotion.simulator.constants import LIDAR_RANGE_M
-from deepmotion.simulator.policy import Observation, Policy
+from deepmotion.simulator.policy import Observation
 
 
 def _observation(n: int, rng: np.random.Generator) -> Observation:
@@ -101,7 +100,7 @@ def bench_network(
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
             model = build_model(method).eval()
-    policy = runtime_policy(model, method, runtime)
+    policy = runtime_policy(model, method, method, runtime)
     plain = NetworkPolicy(model, method, fast=False)
     obs1 = _observation(small_batch, rng)
     results: dict = {
@@ -128,18 +127,6 @@ def bench_network(
     x = torch.from_numpy(obs1.state)
     results["plain_forward_top_ops"] = _top_ops(model, x, model.initial_hidden(small_batch))
     return results
-
-
-def runtime_policy(model: StateNetwork, method: str, runtime: str) -> Policy:
-    """``model``'s policy with its network run by ``runtime`` (``"torch"``: the fast path of
-    :class:`NetworkPolicy`; ``"onnx"``: ONNX Runtime)."""
-    if runtime == "onnx":
-        from deepmotion.models.onnx_runtime import OnnxNetworkPolicy
-
-        return OnnxNetworkPolicy(model, method, method)
-    if runtime != "torch":
-        raise DeepMotionError(f"runtime must be one of {', '.join(RUNTIMES)}, got {runtime!r}")
-    return NetworkPolicy(model, method)
 
 
 def bench_networks(

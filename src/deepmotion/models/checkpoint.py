@@ -30,9 +30,9 @@ from deepmotion.models.detour import with_detour
 from deepmotion.models.emp import EMPConfig
 from deepmotion.models.grp import GRPConfig
 from deepmotion.models.known_map import with_known_map
-from deepmotion.models.names import PLUS, RUNTIMES
+from deepmotion.models.names import PLUS
 from deepmotion.models.plus import PlusConfig
-from deepmotion.models.policy import NetworkPolicy
+from deepmotion.models.policy import runtime_policy
 from deepmotion.models.registry import (
     ModelConfig,
     build_model,
@@ -314,14 +314,9 @@ def load_policy(
     ``"onnx"``, the network run by ONNX Runtime on one thread
     (:class:`~deepmotion.models.onnx_runtime.OnnxNetworkPolicy`: within 1e-6 of PyTorch, not
     the same bits; ``fast`` and ``device`` are then not used)."""
-    if runtime not in RUNTIMES:
-        raise DeepMotionError(f"runtime must be one of {', '.join(RUNTIMES)}, got {runtime!r}")
     model, meta = load_checkpoint(path, decision=decision)
-    if runtime == "onnx":
-        from deepmotion.models.onnx_runtime import OnnxNetworkPolicy
-
-        network: Policy = OnnxNetworkPolicy(model, name or meta.method, meta.method)
-    else:
-        network = NetworkPolicy(model, name or meta.method, device=device, fast=fast)
+    network = runtime_policy(
+        model, name or meta.method, meta.method, runtime, device=device, fast=fast
+    )
     known_map = bool(getattr(model.config, "known_map", False))
     return with_detour(with_known_map(network, known_map), meta.method, detour)

@@ -26,7 +26,7 @@ import numpy as np
 from deepmotion.errors import DeepMotionError
 from deepmotion.models.fast import flush_denormals
 from deepmotion.models.onnx_export import onnx_bytes
-from deepmotion.models.policy import active_rows
+from deepmotion.models.policy import active_rows, rows_action
 from deepmotion.simulator.policy import Action, Observation
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -121,18 +121,13 @@ class OnnxNetworkPolicy:
     def act(self, observation: Observation) -> Action:
         state, rows = active_rows(observation, self.n_episodes, self.name)
         n = len(state)
+        if len(rows) == 0:
+            return Action(heading_deg=np.zeros(n), speed_mps=np.zeros(n))
         if len(rows) == n:  # every episode (one robot): no rows to pick
             scores, speed, self.hidden = self.steps(state, self.hidden)
-            heading = scores.argmax(axis=-1) + 0.5
-            return Action(heading_deg=heading, speed_mps=np.maximum(speed, 0.0).astype(np.float64))
-        heading_deg = np.zeros(n)
-        speed_mps = np.zeros(n)
-        if len(rows) == 0:
-            return Action(heading_deg=heading_deg, speed_mps=speed_mps)
-        hidden = None if self.hidden is None else self.hidden[rows]
-        scores, speed, hidden = self.steps(state[rows], hidden)
-        if self.hidden is not None:
-            self.hidden[rows] = hidden
-        heading_deg[rows] = scores.argmax(axis=-1) + 0.5
-        speed_mps[rows] = np.maximum(speed, 0.0)
-        return Action(heading_deg=heading_deg, speed_mps=speed_mps)
+        else:
+            hidden = None if self.hidden is None else self.hidden[rows]
+            scores, speed, hidden = self.steps(state[rows], hidden)
+            if self.hidden is not None:
+                self.hidden[rows] = hidden
+        return rows_action(n, rows, scores.argmax(axis=-1) + 0.5, speed)

@@ -18,6 +18,7 @@ import torch
 from deepmotion.errors import DeepMotionError
 from deepmotion.models.base import StateNetwork
 from deepmotion.models.fast import fast_inference, flush_denormals, small_batch_context
+from deepmotion.models.names import RUNTIMES
 from deepmotion.simulator.policy import Action, Observation
 
 
@@ -53,10 +54,8 @@ class NetworkPolicy:
     def act(self, observation: Observation) -> Action:
         state, rows = active_rows(observation, self.n_episodes, self.name)
         n = len(state)
-        heading_deg = np.zeros(n)
-        speed_mps = np.zeros(n)
         if len(rows) == 0:
-            return Action(heading_deg=heading_deg, speed_mps=speed_mps)
+            return Action(heading_deg=np.zeros(n), speed_mps=np.zeros(n))
         everyone = len(rows) == n
         x = torch.from_numpy(state if everyone else state[rows]).to(self.device)
         index = None if everyone else torch.from_numpy(rows).to(self.device)
@@ -65,13 +64,7 @@ class NetworkPolicy:
             logits, speed, hidden = self.net(x, hidden)
             if self.hidden is not None and hidden is not None:
                 self.hidden = hidden if index is None else self.hidden.index_copy(0, index, hidden)
-        heading = logits.argmax(dim=-1).cpu().numpy() + 0.5
-        speed = np.maximum(speed.cpu().numpy(), 0.0)
-        if everyone:  # no rows to pick (one robot)
-            return Action(heading_deg=heading, speed_mps=speed.astype(np.float64))
-        heading_deg[rows] = heading
-        speed_mps[rows] = speed
-        return Action(heading_deg=heading_deg, speed_mps=speed_mps)
+        return rows_action(n, rows, logits.argmax(dim=-1).cpu().numpy() + 0.5, speed.cpu().numpy())
 
 
 def active_rows(
@@ -86,3 +79,37 @@ def active_rows(
             f"{n_episodes}; call reset(n_episodes) at the start of each batch"
         )
     return state, np.flatnonzero(np.asarray(observation.active, dtype=bool))
+
+
+def rows_action(n: int, rows: np.ndarray, heading_deg: np.ndarray, speed_mps: np.ndarray) -> Action:
+    """The :class:`Action` of ``n`` episodes from the headings and speeds of their active
+    ``rows`` (speeds clipped at 0 m/s); heading 0 and speed 0 for the others."""
+    speed = np.maximum(speed_mps, 0.0)
+    if len(rows) == n:  # every episode (one robot): no rows to pick
+        return Action(heading_deg=heading_deg, speed_mps=speed.astype(np.float64))
+    heading_all, speed_all = np.zeros(n), np.zeros(n)
+    heading_all[rows] = heading_deg
+    speed_all[rows] = speed
+    return Action(heading_deg=heading_all, speed_mps=speed_all)
+
+
+def runtime_policy(
+    model: StateNetwork,
+    name: str,
+    method: str,
+    runtime: str = "torch",
+    *,
+    device: str = "cpu",
+    fast: bool = True,
+):
+    """``model``'s policy named ``name``, its network run by ``runtime``
+    (:data:`~deepmotion.models.names.RUNTIMES`): ``"torch"``, a :class:`NetworkPolicy`
+    (``device``, ``fast``); ``"onnx"``, ONNX Runtime
+    (:class:`~deepmotion.models.onnx_runtime.OnnxNetworkPolicy`, exported as ``method``)."""
+    if runtime not in RUNTIMES:
+        raise DeepMotionError(f"runtime must be one of {', '.join(RUNTIMES)}, got {runtime!r}")
+    if runtime == "onnx":
+        from deepmotion.models.onnx_runtime import OnnxNetworkPolicy
+
+        return OnnxNetworkPolicy(model, name, method)
+    return NetworkPolicy(model, name, device=device, fast=fast)
