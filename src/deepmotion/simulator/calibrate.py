@@ -275,19 +275,15 @@ def breakdown(
     config = config or crowd_model_of(crowd)
     simulated, history, frames, _ = _simulate(scene, config, orca, sim, crowd)
     ids = simulated.plan.ids[0]
-    free, free_history = _simulate(scene, *_ignoring(config, orca), sim, crowd)[:2]
-    histories = [
-        straight_line_history(scene, ids, frames, timed=False),
-        straight_line_history(scene, ids, frames, timed=True),
+    free, free_history, free_frames = _simulate(scene, *_ignoring(config, orca), sim, crowd)[:3]
+    runs = [  # (who, their positions, the frames of those positions)
+        (ids, straight_line_history(scene, ids, frames, timed=False), frames),
+        (ids, straight_line_history(scene, ids, frames, timed=True), frames),
+        (free.plan.ids[0], free_history, free_frames),
+        (ids, history, frames),
     ]
     rows = []
-    for name, h, who in zip(
-        BREAKDOWN_WALKERS,
-        [*histories, free_history, history],
-        [ids, ids, free.plan.ids[0], ids],
-        strict=True,
-    ):
-        at = int(scene.frames[0]) + scene.frame_step * np.arange(len(h))  # _simulate's frames
+    for name, (who, h, at) in zip(BREAKDOWN_WALKERS, runs, strict=True):
         pooled, _ = _distances(scene, who, h, at)
         error = float(pooled.mean()) if len(pooled) else float("nan")
         rows.append(BreakdownRow(name, error, error_parts(scene, who, h, at)))
