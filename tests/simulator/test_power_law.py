@@ -154,6 +154,12 @@ def test_the_head_on_sidestep_acts_on_a_line_of_approach_and_fades_off_it() -> N
         np.testing.assert_allclose(a - b, share * np.array([-b[1], b[0]]), rtol=1e-9, atol=1e-15)
 
 
+def test_a_negative_head_on_sidestep_is_refused_in_one_line() -> None:
+    for value in (-0.5, math.inf, math.nan):
+        with pytest.raises(DeepMotionError, match="finite numbers >= 0"):
+            CrowdConfig(model="power_law", power_law=PowerLawConfig(head_on_sidestep=value))
+
+
 def test_two_people_walking_head_on_pass_without_contact(tmp_path: Path) -> None:
     rows = _walk(1, (0.0, 5.0), (0.5, 0.0), 21) + _walk(2, (10.0, 5.0), (-0.5, 0.0), 21)
     scene = _empty_scene(tmp_path, rows)
